@@ -1,0 +1,131 @@
+"""The ``coe-mj`` command. ``coe-mj --help`` lists the subcommands.
+
+Bad input ends with one line on stderr, ``coe-mj: error: …``, and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from coe_mj.errors import ConfigError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, status 2, no usage dump
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _add_tabular(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "tabular", help="Table 1: COE value iteration vs Bellman VI on a gridworld (paper §4.2, §6.1)",
+        description="Run Bellman VI and COE-VI to convergence on a gridworld board, check both against "
+                    "BFS distances, and print the paper's Table 1 for start-goal pairs grouped by distance.",
+    )
+    board = p.add_argument_group("board (a random board unless --board or --layout serpentine)")
+    board.add_argument("--size", type=int, default=50, help="board side n for an n×n board (default 50)")
+    board.add_argument("--wall-prob", type=float, default=0.3,
+                       help="probability that a cell is a wall on a random board, in [0, 1) (default 0.3)")
+    board.add_argument("--seed", type=int, default=0, help="seed of the random board and pair sample")
+    board.add_argument("--layout", choices=("random", "serpentine"), default="random",
+                       help="'serpentine': one long snaking corridor of side --size (distances ≈ size²/2)")
+    board.add_argument("--board", type=Path, help="read the board from a text file ('#' wall, '.' floor)")
+    p.add_argument("--gamma", type=float, default=0.99,
+                   help="discount γ in (0, 1); values are γ^distance (default 0.99)")
+    p.add_argument("--distances", type=str, default=None,
+                   help="comma-separated distances for the rows (default: 2,10,25,50 and the longer "
+                        "ones among 100,250,500,1000,2500,5000,10000 that the board has)")
+    p.add_argument("--pairs-per-distance", type=int, default=200,
+                   help="start-goal pairs sampled per distance row (default 200)")
+    p.add_argument("--vi-init", choices=("zero", "grounded"), default="zero",
+                   help="Bellman VI start: 'zero' (textbook, V=0 but V(g,g)=1: d sweeps, as Table 1) or "
+                        "'grounded' (Algorithm 1's init: d-1 sweeps). COE-VI always starts grounded.")
+    p.add_argument("--device", default="auto", help="torch device: auto (CUDA if present), cpu, cuda")
+    p.add_argument("--json", type=Path, help="write the results as JSON here")
+    p.add_argument("--frames", type=Path,
+                   help="write V(·,g) after each sweep as PNGs and an animated GIF into this folder")
+    p.add_argument("--frame-goal", type=str, default=None,
+                   help="goal cell 'row,col' for --frames (default: an end of the longest shortest path)")
+    p.set_defaults(func=cmd_tabular)
+
+
+def _board_from_args(args: argparse.Namespace):
+    from coe_mj import boards
+
+    if args.board is not None:
+        return boards.load_board(args.board)
+    if args.layout == "serpentine":
+        return boards.serpentine_board(args.size)
+    return boards.random_board(args.size, args.wall_prob, args.seed)
+
+
+def _frame_goal(board, text: str | None, dist) -> int:
+    import numpy as np
+
+    if text is None:
+        return int(np.unravel_index(np.argmax(dist), dist.shape)[1])
+    try:
+        r, c = (int(x) for x in text.split(","))
+    except ValueError:
+        raise ConfigError(f"--frame-goal must be 'row,col', got {text!r}") from None
+    h, w = board.shape
+    if not (0 <= r < h and 0 <= c < w) or board.walls[r, c]:
+        raise ConfigError(f"--frame-goal {text!r} is not a floor cell of the {h}x{w} board")
+    return int(board.state_index()[r, c])
+
+
+def cmd_tabular(args: argparse.Namespace) -> int:
+    from coe_mj.artifacts import atomic_write_json, provenance
+    from coe_mj.boards import bfs_distances
+    from coe_mj.table1 import format_table, parse_distances, run_table1
+
+    if not (0.0 < args.gamma < 1.0):
+        raise ConfigError(f"--gamma must be in (0, 1), got {args.gamma}")
+    board = _board_from_args(args)
+    distances = parse_distances(args.distances) if args.distances else None
+    goal = _frame_goal(board, args.frame_goal, bfs_distances(board)) if args.frames else None
+    result = run_table1(board, distances=distances, pairs_per_distance=args.pairs_per_distance,
+                        seed=args.seed, device=args.device, vi_init=args.vi_init, frame_goal=goal,
+                        progress=sys.stderr.isatty())
+    columns = result.pop("_columns", None)
+    result["gamma"] = args.gamma
+    print(format_table(result))
+    if args.json:
+        atomic_write_json(args.json, {**result, **provenance()})
+        print(f"wrote {args.json}")
+    if args.frames and columns is not None:
+        from coe_mj.frames import write_propagation_frames
+
+        paths = write_propagation_frames(board, columns, goal, args.gamma, args.frames)
+        print(f"wrote {len(paths)} frames and {args.frames / 'propagation.gif'}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="coe-mj", description="coe-mj: goal-reaching RL with the Compositional "
+                                                "Optimality Equation. Each subcommand has its own --help.")
+    from coe_mj import __version__
+
+    parser.add_argument("--version", action="version", version=f"coe-mj {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser, required=True)
+    _add_tabular(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as e:
+        print(f"coe-mj: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("coe-mj: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,69 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from coe_mj.cli import main
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "coe_mj.cli", *args], capture_output=True, text=True)
+
+
+def test_help_lists_the_subcommands():
+    out = run_cli("--help")
+    assert out.returncode == 0
+    assert "tabular" in out.stdout
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["tabular", "--size", "1"], "board size must be an integer >= 2, got 1"),
+        (["tabular", "--wall-prob", "1.0"], "wall probability must be in [0, 1), got 1.0"),
+        (["tabular", "--gamma", "0"], "--gamma must be in (0, 1), got 0.0"),
+        (["tabular", "--gamma", "1.5"], "--gamma must be in (0, 1), got 1.5"),
+        (["tabular", "--board", "/no/such/board.txt"], "does not exist"),
+        (["tabular", "--size", "abc"], "invalid int value: 'abc'"),
+        (["tabular", "--distances", "2,x"], "--distances must be comma-separated integers"),
+        (["nope"], "invalid choice: 'nope'"),
+    ],
+)
+def test_bad_input_is_one_line_and_status_2(args, words):
+    out = run_cli(*args)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0], out.stderr
+    assert "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [("..x\n", "character 'x'"), ("...\n..\n", "ragged rows"), ("##\n", "no floor")],
+)
+def test_bad_board_file(tmp_path, text, words):
+    path = tmp_path / "b.txt"
+    path.write_text(text)
+    out = run_cli("tabular", "--board", str(path))
+    assert out.returncode == 2 and words in out.stderr and "Traceback" not in out.stderr
+
+
+def test_tabular_writes_json_and_frames(tmp_path, capsys):
+    board = tmp_path / "b.txt"
+    board.write_text("......\n.##...\n......\n...#..\n")
+    rc = main(["tabular", "--board", str(board), "--distances", "2,4", "--json", str(tmp_path / "t.json"),
+               "--frames", str(tmp_path / "frames")])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "#steps to Opt. Value" in printed and "Theoretical guarantees" in printed
+    data = json.loads((tmp_path / "t.json").read_text())
+    row = data["rows"][0]
+    for key in ("distance", "pairs", "vi_value_steps", "coe_value_steps", "vi_policy_steps",
+                "coe_policy_steps"):
+        assert key in row
+    assert set(data["seconds"]) >= {"coe", "vi", "bfs"}
+    assert data["command"] and "machine" in data
+    pngs = sorted((tmp_path / "frames").glob("sweep_*.png"))
+    assert len(pngs) == data["sweeps"]["vi"] + 1
+    assert (tmp_path / "frames" / "propagation.gif").stat().st_size > 0

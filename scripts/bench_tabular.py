@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Benchmark COE-VI sweeps: the blocked int16 (min,+) torch kernel against a naive blocked numpy
-broadcast of the same product, both run to convergence in the same process, with BFS all-pairs
-distances (the cost of the exact answer) timed beside them.
+broadcast of the same product, the same number of sweeps (to convergence) in the same process, with
+BFS all-pairs distances (the cost of the exact answer) timed beside them.
 
     .venv/bin/python scripts/bench_tabular.py        # 30x30 and 50x50 -> results/bench_tabular.json
     .venv/bin/python scripts/bench_tabular.py --sizes 30 --json /tmp/b.json
@@ -34,19 +34,18 @@ from coe_mj.tabular import (  # noqa: E402
 )
 
 
-def naive_coe_vi(v: np.ndarray, block: int) -> tuple[np.ndarray, int, float]:
-    """COE-VI to convergence with a blocked numpy broadcast of the (max,×) product."""
+def naive_coe_vi(v: np.ndarray, block: int, sweeps: int) -> tuple[np.ndarray, float]:
+    """``sweeps`` COE-VI sweeps with a blocked numpy broadcast of the (max,×) product. It runs the same
+    number of sweeps as the torch run (whose last sweep confirms convergence): in floats, products
+    through different subgoals round differently, so "until nothing changes" is no fair stop."""
     n = len(v)
     t0 = time.perf_counter()
-    sweeps = 0
-    while True:
+    for _ in range(sweeps):
         new = np.empty_like(v)
         for r0 in range(0, n, block):
             new[r0:r0 + block] = (v[r0:r0 + block, :, None] * v[None, :, :]).max(axis=1)
-        sweeps += 1
-        if np.array_equal(new, v):
-            return v, sweeps, time.perf_counter() - t0
         v = new
+    return v, time.perf_counter() - t0
 
 
 def main() -> int:
@@ -69,11 +68,11 @@ def main() -> int:
         res = value_iteration(board, AllStatesSubgoal(), device=device)
         assert np.array_equal(to_numpy_distances(res.distances, res.inf), dist)
         d0, inf = initial_distances(board, "grounded", torch.device("cpu"))
-        v, naive_sweeps, naive_s = naive_coe_vi(values(d0, inf, args.gamma), args.naive_block)
+        v, naive_s = naive_coe_vi(values(d0, inf, args.gamma), args.naive_block, res.sweeps_run)
         np.testing.assert_allclose(v, values(res.distances, res.inf, args.gamma), rtol=1e-9)
         row = {
             "board": board.name, "states": board.n_states, "max_distance": int(dist.max()),
-            "sweeps_run": res.sweeps_run, "naive_sweeps_run": naive_sweeps,
+            "sweeps_run": res.sweeps_run,
             "coe_torch_seconds": res.seconds, "coe_naive_numpy_seconds": naive_s,
             "bfs_seconds": bfs_s, "speedup_vs_naive": naive_s / res.seconds,
             "torch_vs_bfs": res.seconds / bfs_s,

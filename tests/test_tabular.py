@@ -106,8 +106,10 @@ def test_minplus_blocking_does_not_change_the_result():
     g = torch.Generator().manual_seed(0)
     a = torch.randint(0, 50, (37, 29), generator=g, dtype=torch.int16)
     b = torch.randint(0, 50, (29, 41), generator=g, dtype=torch.int16)
+    a[torch.rand(a.shape, generator=g) < 0.7] = 16383  # mostly unknown: exercises block skipping
+    a[:16, :] = 16383
     ref = (a[:, :, None].long() + b[None].long()).amin(1).clamp(max=16383).to(torch.int16)
-    for br, bm in [(1, 1), (5, 7), (64, 64)]:
+    for br, bm in [(1, 1), (5, 7), (64, 64), (None, None)]:
         assert torch.equal(minplus(a, b, 16383, br, bm), ref)
 
 

@@ -103,6 +103,30 @@ def cmd_tabular(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_video(sub: argparse._SubParsersAction) -> None:
+    from envs.adapter import SUPPORTED_IDS
+
+    p = sub.add_parser("video", help="render rollouts offscreen to an mp4 (goal and subgoal drawn)",
+                       description="Roll out a policy on an env and write an mp4 (MUJOCO_GL=egl unless set).")
+    p.add_argument("--env", required=True, help=f"env id: {', '.join(SUPPORTED_IDS)}")
+    p.add_argument("--policy", default="random", help="'random' or a training run folder / checkpoint file")
+    p.add_argument("--episodes", type=int, default=3, help="episodes to record (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (then +1 each)")
+    p.add_argument("--fps", type=int, default=10)
+    p.add_argument("--out", type=Path, required=True, help="the .mp4 file to write")
+    p.set_defaults(func=cmd_video)
+
+
+def cmd_video(args: argparse.Namespace) -> int:
+    from coe_mj.video import record_video
+
+    s = record_video(args.env, args.policy, args.episodes, args.out, seed=args.seed, fps=args.fps,
+                     progress=sys.stderr.isatty())
+    print(f"wrote {s['out']}: {s['frames']} frames, "
+          f"{s['successes']}/{s['episodes']} episodes reached the goal")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="coe-mj", description="coe-mj: goal-reaching RL with the Compositional "
                                                 "Optimality Equation. Each subcommand has its own --help.")
@@ -111,6 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"coe-mj {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser, required=True)
     _add_tabular(sub)
+    _add_video(sub)
     return parser
 
 

@@ -1,0 +1,89 @@
+"""Offscreen rollout videos for every env family (``coe-mj video``).
+
+A policy here is a callable ``policy(obs) -> (action, subgoal_or_None)``; the subgoal, when given, is
+drawn in the frame (COE agents return the Generator's subgoal ``G(s, a, g)``).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from coe_mj.errors import ConfigError
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+Policy = Callable[[dict], tuple[np.ndarray, np.ndarray | None]]
+
+
+def random_policy(action_space, seed: int) -> Policy:
+    action_space.seed(seed)
+
+    def act(obs: dict) -> tuple[np.ndarray, None]:
+        return action_space.sample(), None
+
+    return act
+
+
+def record_video(env_id: str, policy_spec: str, episodes: int, out: str | Path, seed: int = 0,
+                 fps: int = 10, progress: bool = True, device: str = "cpu") -> dict:
+    """Roll ``episodes`` episodes of ``policy_spec`` ("random" or a checkpoint) on ``env_id`` and write
+    an mp4 to ``out`` (atomically). Returns a summary: frames, episodes, successes."""
+    import imageio.v2 as imageio
+    from tqdm import tqdm
+
+    from envs.adapter import make_adapter
+
+    if episodes < 1:
+        raise ConfigError(f"--episodes must be >= 1, got {episodes}")
+    out = Path(out)
+    if out.suffix.lower() != ".mp4":
+        raise ConfigError(f"--out must name an .mp4 file, got {str(out)!r}")
+    adapter = make_adapter(env_id)
+    env = adapter.make_env(render_mode="rgb_array")
+    policy = load_policy(policy_spec, adapter, env, seed, device)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=".mp4")
+    os.close(fd)
+    frames, successes = 0, 0
+    try:
+        with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7,
+                                macro_block_size=16, ffmpeg_log_level="error") as writer:
+            bar = tqdm(total=episodes, desc=f"video {env_id}", unit="ep", disable=not progress)
+            for ep in range(episodes):
+                obs, _ = env.reset(seed=seed + ep)
+                done = False
+                while True:
+                    action, subgoal = policy(obs)
+                    adapter.set_subgoal(env, subgoal)
+                    writer.append_data(env.render())
+                    frames += 1
+                    if done:
+                        break
+                    obs, _, term, trunc, info = env.step(action)
+                    done = term or trunc
+                    successes += int(bool(term))
+                bar.update(1)
+            bar.close()
+        os.replace(tmp, out)
+    finally:
+        env.close()
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return {"out": str(out), "frames": frames, "episodes": episodes, "successes": successes}
+
+
+def load_policy(spec: str, adapter, env, seed: int, device: str = "cpu") -> Policy:
+    """``"random"``, or the path of a training run directory / checkpoint file."""
+    if spec == "random":
+        return random_policy(env.action_space, seed)
+    path = Path(spec)
+    if not path.exists():
+        raise ConfigError(f"--policy must be 'random' or an existing checkpoint, got {spec!r}")
+    from coe_mj.checkpoint import policy_from_checkpoint
+
+    return policy_from_checkpoint(path, adapter, device)

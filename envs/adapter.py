@@ -1,0 +1,236 @@
+"""The shared state-goal adapter: the one interface every agent talks to.
+
+No agent reads an env's dict layout. From an observation the adapter gives the agent's state vector,
+the goal and the achieved goal; it turns a goal into a state (position = goal, velocity = 0) so that
+a generated subgoal can be evaluated as a state (paper §5.2); it knows the goal-space bounds (for the
+Generator's tanh scaling) and the success radius; it builds the env and a batch of them.
+
+Supported ids: ``coe_mj/ContinuousGrid-v0``, ``coe_mj/PointMassGrid-v0`` and gymnasium-robotics
+``PointMaze_UMaze-v3``, ``PointMaze_Medium-v3``, ``PointMaze_Large-v3``.
+
+PointMaze pitfalls this adapter handles:
+
+* By default PointMaze is a *continuing* task: reaching the goal neither terminates nor ends the
+  episode, a new goal is drawn instead. The adapter makes it with ``continuing_task=False``, so
+  success terminates, as in the paper's setting.
+* Its success test is ``distance <= 0.45`` (the docs say 0.5): the adapter's ``success_radius`` is
+  0.45 and its success test is inclusive for PointMaze (strict ``< 0.5`` for the coe-mj envs).
+* Its observation is ``[x, y, vx, vy]`` while goals are ``[x, y]``: ``goal_to_state`` pads zeros.
+* Its goal spaces are unbounded boxes; the adapter derives bounds from the maze map (the free cells'
+  extent), which is where goals and the ball can be.
+* ``gym.register_envs(gymnasium_robotics)`` must run before ``gym.make``; the adapter does it.
+* Its episodes are long by registration (300 / 600 / 800 steps): ``max_episode_steps`` reports them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import envs  # noqa: F401  (registers the coe-mj ids)
+from coe_mj.errors import ConfigError
+from envs.goal_task import GoalTaskSpec
+
+POINTMAZE_IDS = ("PointMaze_UMaze-v3", "PointMaze_Medium-v3", "PointMaze_Large-v3")
+SUPPORTED_IDS = (*envs.ENV_IDS, *POINTMAZE_IDS)
+POINTMAZE_RADIUS = 0.45
+
+
+@dataclass
+class StateGoalAdapter:
+    """One env family seen as states, goals and actions (all arrays with leading batch dims).
+
+    Attributes:
+        env_id: the Gymnasium id.
+        state_dim, goal_dim, action_dim: vector sizes.
+        velocity_dims: how many zero velocity components :meth:`goal_to_state` appends.
+        goal_low, goal_high: the goal-space box (Generator outputs are scaled into it).
+        action_low, action_high: the action box.
+        success_radius: the success distance.
+        inclusive: success is ``distance <= radius`` (PointMaze) rather than ``< radius``.
+        max_episode_steps: the time limit of the registration.
+    """
+
+    env_id: str
+    state_dim: int
+    goal_dim: int
+    action_dim: int
+    velocity_dims: int
+    goal_low: np.ndarray
+    goal_high: np.ndarray
+    action_low: np.ndarray
+    action_high: np.ndarray
+    success_radius: float
+    inclusive: bool
+    max_episode_steps: int
+    make_kwargs: dict[str, Any] = field(default_factory=dict)
+    _batch_factory: Callable[[int], Any] | None = None
+
+    # ---- observations -------------------------------------------------------------------------
+    def state(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        return np.asarray(obs["observation"], dtype=np.float64)
+
+    def goal(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        return np.asarray(obs["desired_goal"], dtype=np.float64)
+
+    def achieved(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        return np.asarray(obs["achieved_goal"], dtype=np.float64)
+
+    def goal_to_state(self, goal: np.ndarray) -> np.ndarray:
+        """A goal as a state: position = goal, velocity = 0 (numpy or torch, any leading dims)."""
+        if self.velocity_dims == 0:
+            return goal
+        if isinstance(goal, np.ndarray):
+            pad = np.zeros((*goal.shape[:-1], self.velocity_dims), dtype=goal.dtype)
+            return np.concatenate([goal, pad], axis=-1)
+        import torch
+
+        pad = torch.zeros((*goal.shape[:-1], self.velocity_dims), dtype=goal.dtype, device=goal.device)
+        return torch.cat([goal, pad], dim=-1)
+
+    # ---- task ---------------------------------------------------------------------------------
+    def success(self, achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
+        d = np.linalg.norm(np.asarray(achieved, dtype=np.float64) - np.asarray(desired, dtype=np.float64),
+                           axis=-1)
+        return d <= self.success_radius if self.inclusive else d < self.success_radius
+
+    def reward(self, achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
+        """The env's sparse reward, vectorised: 1.0 on success, else 0.0."""
+        return self.success(achieved, desired).astype(np.float64)
+
+    # ---- construction -------------------------------------------------------------------------
+    def make_env(self, render_mode: str | None = None, **kwargs: Any) -> gym.Env:
+        env = gym.make(self.env_id, render_mode=render_mode, **{**self.make_kwargs, **kwargs})
+        if self.env_id in POINTMAZE_IDS:
+            env = PointMazeSubgoalMarker(env)
+        return env
+
+    def make_batch(self, num_envs: int):
+        """A batch of episodes stepped as arrays (``reset(seed)``, same-step autoreset ``step``)."""
+        if self._batch_factory is not None:
+            return self._batch_factory(num_envs)
+        return SerialBatch([self.make_env() for _ in range(num_envs)])
+
+    def set_subgoal(self, env: gym.Env, subgoal: np.ndarray | None) -> None:
+        """Draw ``subgoal`` in the env's next rendered frames (None hides it)."""
+        target = env
+        while not hasattr(target, "set_subgoal") and hasattr(target, "env"):
+            target = target.env
+        if hasattr(target, "set_subgoal"):
+            target.set_subgoal(subgoal)
+
+
+class PointMazeSubgoalMarker(gym.Wrapper):
+    """Adds :meth:`set_subgoal` to PointMaze: an orange sphere added to the scene at each render."""
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self.subgoal: np.ndarray | None = None
+
+    def set_subgoal(self, subgoal) -> None:
+        self.subgoal = None if subgoal is None else np.asarray(subgoal, dtype=np.float64).reshape(2)
+
+    def reset(self, **kwargs):
+        self.subgoal = None
+        return self.env.reset(**kwargs)
+
+    def render(self):
+        if self.subgoal is not None and self.env.unwrapped.render_mode == "rgb_array":
+            import mujoco
+
+            viewer = self.env.unwrapped.point_env.mujoco_renderer._get_viewer("rgb_array")
+            viewer.add_marker(pos=np.array([*self.subgoal, 0.3]), size=np.full(3, 0.15),
+                              rgba=np.array([0.94, 0.55, 0.08, 0.9]), type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                              label="")
+        return self.env.render()
+
+
+class SerialBatch:
+    """Several gymnasium goal envs behind the batch interface of the coe-mj batches (a Python loop)."""
+
+    def __init__(self, envs_: list[gym.Env]):
+        self.envs = envs_
+        self.num_envs = len(envs_)
+        self._obs: list[dict[str, np.ndarray]] = []
+
+    def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
+        self._obs = [e.reset(seed=None if seed is None else seed + i)[0] for i, e in enumerate(self.envs)]
+        return _stack(self._obs)
+
+    def step(self, actions: np.ndarray):
+        finals, rewards, terms, truncs, succ = [], [], [], [], []
+        for i, (env, a) in enumerate(zip(self.envs, actions, strict=True)):
+            obs, r, term, trunc, info = env.step(a)
+            finals.append(obs)
+            rewards.append(r)
+            terms.append(term)
+            truncs.append(trunc)
+            succ.append(bool(info.get("success", term)))
+            self._obs[i] = env.reset()[0] if (term or trunc) else obs
+        info = {"success": np.array(succ), "final_observation": _stack(finals)}
+        return _stack(self._obs), np.array(rewards, dtype=np.float64), np.array(terms), np.array(truncs), info
+
+    def close(self) -> None:
+        for e in self.envs:
+            e.close()
+
+
+def _stack(obs: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    return {k: np.stack([np.asarray(o[k], dtype=np.float64) for o in obs]) for k in obs[0]}
+
+
+def _grid_adapter(env_id: str) -> StateGoalAdapter:
+    spec = GoalTaskSpec()
+    h = np.full(2, spec.half_size)
+    if env_id == "coe_mj/ContinuousGrid-v0":
+        from envs.continuous_grid import ContinuousGridBatch
+
+        state_dim, vel, factory = 2, 0, lambda n: ContinuousGridBatch(n, spec)
+    else:
+        from envs.point_mass import PointMassGridBatch
+
+        state_dim, vel, factory = 4, 2, lambda n: PointMassGridBatch(n, spec)
+    return StateGoalAdapter(
+        env_id=env_id, state_dim=state_dim, goal_dim=2, action_dim=2, velocity_dims=vel,
+        goal_low=-h, goal_high=h.copy(), action_low=-np.ones(2), action_high=np.ones(2),
+        success_radius=spec.goal_radius, inclusive=False, max_episode_steps=spec.max_episode_steps,
+        _batch_factory=factory,
+    )
+
+
+def _pointmaze_adapter(env_id: str) -> StateGoalAdapter:
+    import gymnasium_robotics
+
+    gym.register_envs(gymnasium_robotics)
+    kwargs = {"continuing_task": False}
+    env = gym.make(env_id, **kwargs)
+    try:
+        maze = env.unwrapped.maze
+        free = np.array([maze.cell_rowcol_to_xy(np.array([i, j]))
+                         for i in range(maze.map_length) for j in range(maze.map_width)
+                         if maze.maze_map[i][j] != 1])
+        half_cell = maze.maze_size_scaling / 2
+        low, high = free.min(axis=0) - half_cell, free.max(axis=0) + half_cell
+        steps = env.spec.max_episode_steps
+        act = env.action_space
+    finally:
+        env.close()
+    return StateGoalAdapter(
+        env_id=env_id, state_dim=4, goal_dim=2, action_dim=2, velocity_dims=2,
+        goal_low=low, goal_high=high, action_low=act.low.astype(np.float64),
+        action_high=act.high.astype(np.float64), success_radius=POINTMAZE_RADIUS, inclusive=True,
+        max_episode_steps=int(steps), make_kwargs=kwargs,
+    )
+
+
+def make_adapter(env_id: str) -> StateGoalAdapter:
+    """The adapter of ``env_id``; a clear error for an id it does not know."""
+    if env_id in envs.ENV_IDS:
+        return _grid_adapter(env_id)
+    if env_id in POINTMAZE_IDS:
+        return _pointmaze_adapter(env_id)
+    raise ConfigError(f"unknown env {env_id!r}; allowed: {', '.join(SUPPORTED_IDS)}")

@@ -1,0 +1,37 @@
+import imageio.v2 as imageio
+import pytest
+
+from coe_mj.cli import main
+from coe_mj.errors import ConfigError
+from coe_mj.video import record_video
+from envs.adapter import SUPPORTED_IDS
+
+
+@pytest.mark.parametrize("env_id", ["coe_mj/ContinuousGrid-v0", "coe_mj/PointMassGrid-v0",
+                                    "PointMaze_UMaze-v3"])
+def test_short_video_is_readable_with_the_expected_frames(tmp_path, env_id):
+    out = tmp_path / "v.mp4"
+    summary = record_video(env_id, "random", episodes=2, out=out, progress=False)
+    reader = imageio.get_reader(out)
+    n = reader.count_frames()
+    frame = reader.get_data(0)
+    reader.close()
+    # each episode: its first frame and one per step
+    assert n == summary["frames"]
+    steps = 50 if env_id.startswith("coe_mj") else 300
+    assert 2 * 2 <= n <= 2 * (steps + 1)
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 1
+
+
+def test_video_cli_and_errors(tmp_path, capsys):
+    out = tmp_path / "grid.mp4"
+    assert main(["video", "--env", SUPPORTED_IDS[0], "--episodes", "1", "--out", str(out)]) == 0
+    assert out.stat().st_size > 0
+    assert main(["video", "--env", SUPPORTED_IDS[0], "--out", str(tmp_path / "x.gif")]) == 2
+    assert main(["video", "--env", SUPPORTED_IDS[0], "--policy", "nothing/here", "--out",
+                 str(tmp_path / "y.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert "must name an .mp4 file" in err and "'random' or an existing checkpoint" in err
+    assert not (tmp_path / "y.mp4").exists()
+    with pytest.raises(ConfigError):
+        record_video(SUPPORTED_IDS[0], "random", episodes=0, out=tmp_path / "z.mp4")

@@ -10,3 +10,5 @@ Modules:
 """
 
 __version__ = "0.1.0"
+
+import envs as _envs  # noqa: E402,F401  (registers the coe_mj/... Gymnasium ids)

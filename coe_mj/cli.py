@@ -127,6 +127,54 @@ def cmd_video(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_train(sub: argparse._SubParsersAction) -> None:
+    from coe_mj.config import ALGOS, PRESETS
+
+    p = sub.add_parser("train", help="train DDPG or COE-DDPG (paper §5, §6.2, Algorithm 3)",
+                       description="Train an agent; writes DIR/config.json, metrics.jsonl, checkpoint.pt "
+                                   "(after every epoch), summary.json and learning_curve.png.")
+    p.add_argument("--env", default="coe_mj/ContinuousGrid-v0", help="env id (see `coe-mj video --help`)")
+    p.add_argument("--algo", default="coe-ddpg", help=f"one of {', '.join(ALGOS)}")
+    p.add_argument("--preset", default="fast", help=f"one of {', '.join(PRESETS)} (default fast)")
+    p.add_argument("--epochs", type=int, default=None, help="epochs after exploration (preset's default)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default=None, help="cpu, cuda or auto (default cpu)")
+    p.add_argument("--out", type=Path, help="run folder (default runs/ALGO-ENV-seedS)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any config field, e.g. --set batch_size=128 (repeatable)")
+    p.add_argument("--resume", type=Path, metavar="DIR",
+                   help="continue the run in DIR from its last complete epoch (--epochs may extend it)")
+    p.set_defaults(func=cmd_train)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from coe_mj.checkpoint import read_config
+    from coe_mj.config import TrainConfig, apply_overrides, preset_config
+    from coe_mj.train import train
+
+    if args.resume is not None:
+        cfg = TrainConfig.from_dict(read_config(args.resume))
+        if args.epochs is not None:
+            cfg = dataclasses.replace(cfg, epochs=args.epochs)
+        run_dir = args.resume
+    else:
+        cfg = preset_config(args.preset, env=args.env, algo=args.algo, seed=args.seed)
+        if args.epochs is not None:
+            cfg = dataclasses.replace(cfg, epochs=args.epochs)
+        if args.device is not None:
+            cfg = dataclasses.replace(cfg, device=args.device)
+        cfg = apply_overrides(cfg, args.set).validate()
+        run_dir = args.out or Path("runs") / f"{cfg.algo}-{cfg.env.split('/')[-1]}-seed{cfg.seed}"
+    s = train(cfg, run_dir, resume=args.resume is not None, progress_bar=sys.stderr.isatty())
+    solved = f"solved at epoch {s['solved_epoch']}" if s["solved_epoch"] else "not solved"
+    print(f"{cfg.algo} on {cfg.env}, seed {cfg.seed}: {solved}; last epoch success "
+          f"{s['final_success_rate']:.2f}, eval {s['final_eval_success_rate']:.2f}; "
+          f"{s['env_steps']} env steps, {s['updates']} updates, {s['wall_seconds']:.0f} s -> {run_dir}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="coe-mj", description="coe-mj: goal-reaching RL with the Compositional "
                                                 "Optimality Equation. Each subcommand has its own --help.")
@@ -135,6 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"coe-mj {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser, required=True)
     _add_tabular(sub)
+    _add_train(sub)
     _add_video(sub)
     return parser
 

@@ -53,6 +53,7 @@ class StateGoalAdapter:
         success_radius: the success distance.
         inclusive: success is ``distance <= radius`` (PointMaze) rather than ``< radius``.
         max_episode_steps: the time limit of the registration.
+        velocity_scale: typical speed, used to scale velocity inputs of networks.
     """
 
     env_id: str
@@ -67,6 +68,7 @@ class StateGoalAdapter:
     success_radius: float
     inclusive: bool
     max_episode_steps: int
+    velocity_scale: float = 1.0
     make_kwargs: dict[str, Any] = field(default_factory=dict)
     _batch_factory: Callable[[int], Any] | None = None
 
@@ -183,8 +185,14 @@ def _stack(obs: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     return {k: np.stack([np.asarray(o[k], dtype=np.float64) for o in obs]) for k in obs[0]}
 
 
-def _grid_adapter(env_id: str) -> StateGoalAdapter:
-    spec = GoalTaskSpec()
+GRID_TASK_KEYS = ("half_size", "noise_std", "goal_radius", "max_episode_steps")
+
+
+def _grid_adapter(env_id: str, task: dict[str, Any]) -> StateGoalAdapter:
+    bad = sorted(set(task) - set(GRID_TASK_KEYS))
+    if bad:
+        raise ConfigError(f"unknown env_kwargs {bad} for {env_id}; allowed: {', '.join(GRID_TASK_KEYS)}")
+    spec = GoalTaskSpec(**task)
     h = np.full(2, spec.half_size)
     if env_id == "coe_mj/ContinuousGrid-v0":
         from envs.continuous_grid import ContinuousGridBatch
@@ -194,10 +202,12 @@ def _grid_adapter(env_id: str) -> StateGoalAdapter:
         from envs.point_mass import PointMassGridBatch
 
         state_dim, vel, factory = 4, 2, lambda n: PointMassGridBatch(n, spec)
+    kwargs = {k: v for k, v in task.items() if k != "max_episode_steps"}
     return StateGoalAdapter(
         env_id=env_id, state_dim=state_dim, goal_dim=2, action_dim=2, velocity_dims=vel,
         goal_low=-h, goal_high=h.copy(), action_low=-np.ones(2), action_high=np.ones(2),
         success_radius=spec.goal_radius, inclusive=False, max_episode_steps=spec.max_episode_steps,
+        velocity_scale=10.0, make_kwargs={**kwargs, "max_episode_steps": spec.max_episode_steps},
         _batch_factory=factory,
     )
 
@@ -223,14 +233,17 @@ def _pointmaze_adapter(env_id: str) -> StateGoalAdapter:
         env_id=env_id, state_dim=4, goal_dim=2, action_dim=2, velocity_dims=2,
         goal_low=low, goal_high=high, action_low=act.low.astype(np.float64),
         action_high=act.high.astype(np.float64), success_radius=POINTMAZE_RADIUS, inclusive=True,
-        max_episode_steps=int(steps), make_kwargs=kwargs,
+        max_episode_steps=int(steps), velocity_scale=5.0, make_kwargs=kwargs,
     )
 
 
-def make_adapter(env_id: str) -> StateGoalAdapter:
-    """The adapter of ``env_id``; a clear error for an id it does not know."""
+def make_adapter(env_id: str, env_kwargs: dict[str, Any] | None = None) -> StateGoalAdapter:
+    """The adapter of ``env_id``; a clear error for an id it does not know. ``env_kwargs`` change the
+    task of the coe-mj grids (:data:`GRID_TASK_KEYS`)."""
     if env_id in envs.ENV_IDS:
-        return _grid_adapter(env_id)
+        return _grid_adapter(env_id, dict(env_kwargs or {}))
     if env_id in POINTMAZE_IDS:
+        if env_kwargs:
+            raise ConfigError(f"env_kwargs are not supported for {env_id}, got {env_kwargs}")
         return _pointmaze_adapter(env_id)
     raise ConfigError(f"unknown env {env_id!r}; allowed: {', '.join(SUPPORTED_IDS)}")

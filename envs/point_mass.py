@@ -109,17 +109,17 @@ class PointMassGridEnv(GoalEnv):
 
     Args:
         render_mode: ``None`` or ``"rgb_array"`` (offscreen, from the top camera).
-        noise_std, goal_radius: the task numbers (:class:`envs.goal_task.GoalTaskSpec`).
+        noise_std, goal_radius, half_size: the task numbers (:class:`envs.goal_task.GoalTaskSpec`).
         width, height: rendered picture size in pixels.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, render_mode: str | None = None, noise_std: float = 0.1, goal_radius: float = 0.5,
-                 width: int = 480, height: int = 480):
+                 half_size: float = 20.0, width: int = 480, height: int = 480):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.spec_task = GoalTaskSpec(noise_std=noise_std, goal_radius=goal_radius)
+        self.spec_task = GoalTaskSpec(noise_std=noise_std, goal_radius=goal_radius, half_size=half_size)
         self.render_mode = render_mode
         self.model = mujoco.MjModel.from_xml_string(arena_xml(self.spec_task.half_size, goal_radius))
         self.data = mujoco.MjData(self.model)

@@ -175,3 +175,12 @@ def test_no_render_mode_renders_nothing(env_id):
     env = gym.make(env_id)
     env.reset(seed=0)
     assert env.unwrapped.render() is None
+
+
+def test_importing_coe_mj_registers_the_envs():
+    import subprocess
+    import sys
+
+    code = "import coe_mj, gymnasium as gym; gym.make('coe_mj/PointMassGrid-v0'); print('ok')"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.stdout.strip() == "ok", out.stderr

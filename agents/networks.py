@@ -1,0 +1,104 @@
+"""The three dense networks of paper §6.2: actor and Generator end in a tanh scaled to their box,
+the critic in a sigmoid (values are γ^steps, in (0, 1))."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+
+class InputScale(nn.Module):
+    """``(x − center) / scale`` with fixed vectors from the env's known bounds (positions and goals by
+    the goal box, velocities by their typical size), so inputs are O(1) whatever the arena size."""
+
+    def __init__(self, center: np.ndarray, scale: np.ndarray):
+        super().__init__()
+        self.register_buffer("center", torch.as_tensor(center, dtype=torch.float32))
+        self.register_buffer("inv_scale", 1.0 / torch.as_tensor(scale, dtype=torch.float32))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.center) * self.inv_scale
+
+
+def mlp(inputs: int, hidden: int, layers: int, outputs: int, norm: InputScale | None = None) -> nn.Sequential:
+    """``layers`` hidden ReLU layers of width ``hidden``, then a linear output."""
+    mods: list[nn.Module] = [norm] if norm is not None else []
+    width = inputs
+    for _ in range(layers):
+        mods += [nn.Linear(width, hidden), nn.ReLU()]
+        width = hidden
+    mods.append(nn.Linear(width, outputs))
+    return nn.Sequential(*mods)
+
+
+class BoxHead(nn.Module):
+    """tanh scaled into ``[low, high]``."""
+
+    def __init__(self, low: np.ndarray, high: np.ndarray):
+        super().__init__()
+        low_t = torch.as_tensor(low, dtype=torch.float32)
+        high_t = torch.as_tensor(high, dtype=torch.float32)
+        self.register_buffer("center", (high_t + low_t) / 2)
+        self.register_buffer("halfwidth", (high_t - low_t) / 2)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.center + self.halfwidth * torch.tanh(x)
+
+
+class Actor(nn.Module):
+    """μ(s, g) → action in the action box."""
+
+    def __init__(self, scales: InputScales, action_low, action_high, hidden: int, layers: int):
+        super().__init__()
+        self.net = mlp(scales.dims("s", "g"), hidden, layers, len(action_low), scales.norm("s", "g"))
+        self.head = BoxHead(action_low, action_high)
+
+    def forward(self, s: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        return self.head(self.net(torch.cat([s, g], dim=-1)))
+
+
+class Critic(nn.Module):
+    """Q(s, a, g) ∈ (0, 1) through a sigmoid."""
+
+    def __init__(self, scales: InputScales, hidden: int, layers: int):
+        super().__init__()
+        self.net = mlp(scales.dims("s", "a", "g"), hidden, layers, 1, scales.norm("s", "a", "g"))
+
+    def forward(self, s: torch.Tensor, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        return torch.sigmoid(self.net(torch.cat([s, a, g], dim=-1))).squeeze(-1)
+
+
+class Generator(nn.Module):
+    """G(s, a, g) → a subgoal in the goal box (§5.2)."""
+
+    def __init__(self, scales: InputScales, goal_low, goal_high, hidden: int, layers: int):
+        super().__init__()
+        self.net = mlp(scales.dims("s", "a", "g"), hidden, layers, len(goal_low), scales.norm("s", "a", "g"))
+        self.head = BoxHead(goal_low, goal_high)
+
+    def forward(self, s: torch.Tensor, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        return self.head(self.net(torch.cat([s, a, g], dim=-1)))
+
+
+class InputScales:
+    """Centers and scales of states, actions and goals, from the adapter."""
+
+    def __init__(self, adapter):
+        goal_c = (adapter.goal_high + adapter.goal_low) / 2
+        goal_s = (adapter.goal_high - adapter.goal_low) / 2
+        act_c = (adapter.action_high + adapter.action_low) / 2
+        act_s = (adapter.action_high - adapter.action_low) / 2
+        vel = np.full(adapter.velocity_dims, adapter.velocity_scale)
+        self.parts = {
+            "s": (np.concatenate([goal_c, np.zeros_like(vel)]), np.concatenate([goal_s, vel])),
+            "a": (act_c, act_s),
+            "g": (goal_c, goal_s),
+        }
+
+    def dims(self, *names: str) -> int:
+        return sum(len(self.parts[n][0]) for n in names)
+
+    def norm(self, *names: str) -> InputScale:
+        return InputScale(np.concatenate([self.parts[n][0] for n in names]),
+                          np.concatenate([self.parts[n][1] for n in names]))

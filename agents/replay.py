@@ -1,0 +1,63 @@
+"""The replay buffer (Lin, 1992; paper §6.2: capacity 50,000): preallocated arrays, a ring."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+
+class ReplayBuffer:
+    """Transitions ``(s, a, s', g, achieved goal of s', terminal)`` in preallocated float32 arrays.
+
+    ``terminal`` is True only when ``s'`` reaches ``g``; a time-limit truncation is stored as a
+    non-terminal transition. ``episode`` and ``step`` record where each transition came from.
+    """
+
+    FIELDS = ("state", "action", "next_state", "goal", "next_achieved")
+
+    def __init__(self, capacity: int, state_dim: int, action_dim: int, goal_dim: int):
+        self.capacity = int(capacity)
+        dims = {"state": state_dim, "action": action_dim, "next_state": state_dim, "goal": goal_dim,
+                "next_achieved": goal_dim}
+        self.data = {k: np.zeros((self.capacity, d), dtype=np.float32) for k, d in dims.items()}
+        self.terminal = np.zeros(self.capacity, dtype=bool)
+        self.episode = np.zeros(self.capacity, dtype=np.int64)
+        self.step = np.zeros(self.capacity, dtype=np.int64)
+        self.ptr = 0
+        self.size = 0
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(self, state, action, next_state, goal, next_achieved, terminal, episode, step) -> None:
+        """Add a batch of ``n`` transitions (leading dimension n)."""
+        n = len(terminal)
+        idx = (self.ptr + np.arange(n)) % self.capacity
+        for k, v in zip(self.FIELDS, (state, action, next_state, goal, next_achieved), strict=True):
+            self.data[k][idx] = v
+        self.terminal[idx] = terminal
+        self.episode[idx] = episode
+        self.step[idx] = step
+        self.ptr = int((self.ptr + n) % self.capacity)
+        self.size = min(self.size + n, self.capacity)
+
+    def sample(self, batch_size: int, rng: np.random.Generator,
+               device: torch.device) -> dict[str, torch.Tensor]:
+        idx = rng.integers(0, self.size, size=batch_size)
+        out = {k: torch.from_numpy(self.data[k][idx]).to(device) for k in self.FIELDS}
+        out["terminal"] = torch.from_numpy(self.terminal[idx]).to(device)
+        return out
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"ptr": self.ptr, "size": self.size, "terminal": self.terminal[: self.size].copy(),
+                "episode": self.episode[: self.size].copy(), "step": self.step[: self.size].copy(),
+                **{k: v[: self.size].copy() for k, v in self.data.items()}}
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        n = int(d["size"])
+        self.size, self.ptr = n, int(d["ptr"])
+        for k in self.data:
+            self.data[k][:n] = d[k]
+        self.terminal[:n], self.episode[:n], self.step[:n] = d["terminal"], d["episode"], d["step"]

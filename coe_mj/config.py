@@ -1,0 +1,197 @@
+"""Training configuration: one dataclass, three presets, ``key=value`` overrides, validation.
+
+Every choice the paper leaves open is a field here with its default stated; ``paper`` is §6.2's setup.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+from coe_mj.errors import ConfigError
+
+ALGOS = ("ddpg", "coe-ddpg")
+PRESETS = ("smoke", "fast", "paper")
+GENERATOR_OBJECTIVES = ("paper", "consistent")
+GROUNDING_MODES = ("separate", "joint")
+
+
+@dataclass
+class TrainConfig:
+    """One training run. Fields marked (paper) are §6.2's numbers; the others are open in the paper."""
+
+    env: str = "coe_mj/ContinuousGrid-v0"
+    """Gymnasium id of the env (see ``envs.adapter.SUPPORTED_IDS``)."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Task overrides for the coe-mj grids (``half_size``, ``noise_std``, ``goal_radius``,
+    ``max_episode_steps``), e.g. a small square for quick checks."""
+    algo: str = "coe-ddpg"
+    """``ddpg`` or ``coe-ddpg``."""
+    preset: str = "fast"
+    """The preset the other fields started from: ``smoke``, ``fast`` or ``paper``."""
+    seed: int = 0
+    """Seeds torch, the exploration noise, replay sampling and every env reset."""
+    epochs: int = 30
+    """Training epochs after the exploration phase."""
+    hidden: int = 512
+    """Width of every hidden layer (paper: 512)."""
+    actor_layers: int = 3
+    """Hidden layers of the actor μ(s, g) (paper: 3)."""
+    critic_layers: int = 4
+    """Hidden layers of the critic Q(s, a, g) (paper: 4)."""
+    generator_layers: int = 3
+    """Hidden layers of the Generator G(s, a, g) (paper: 3)."""
+    lr_actor: float = 1e-5
+    """Adam learning rate of the actor (paper: 1e-5)."""
+    lr_critic: float = 1e-5
+    """Adam learning rate of the critic (paper: 1e-5)."""
+    lr_generator: float = 1e-5
+    """Adam learning rate of the Generator (paper: 1e-5)."""
+    batch_size: int = 256
+    """Transitions per update (open in the paper)."""
+    tau: float = 0.005
+    """Polyak factor of the target networks: θ_t ← (1 − τ) θ_t + τ θ (open)."""
+    gamma: float = 0.98
+    """Discount; values are γ^(steps to the goal) (open)."""
+    exploration_noise: float = 0.2
+    """Std of the Gaussian noise added to the actor's action while collecting (open)."""
+    exploration_steps: int = 50_000
+    """Env steps collected with the untrained policy before the first epoch (paper: 50,000)."""
+    replay_capacity: int = 50_000
+    """Replay buffer size in transitions (paper: 50,000)."""
+    steps_per_epoch: int = 5_000
+    """Env steps per epoch (paper: 5,000)."""
+    updates_per_epoch: int = 3_000
+    """Gradient updates per epoch, spread evenly over its env steps (paper: 3,000)."""
+    num_envs: int = 10
+    """Episodes collected side by side (a batch of envs); env steps count all of them."""
+    eval_episodes: int = 50
+    """Size of the fixed evaluation set of start-goal pairs (the same for every run)."""
+    generator_init_steps: int = 500
+    """COE-DDPG: steps fitting G(s, a, g) ≈ achieved goal of s' before the first COE update (§5.4)."""
+    generator_objective: str = "paper"
+    """COE-DDPG: ``paper`` maximises Q_t(s', a, m)·Q_t(m, μ_t(m, g), g) as §5.2/Algorithm 3 write it;
+    ``consistent`` uses Q_t(s, a, m), the first factor of the critic's target."""
+    grounding: str = "separate"
+    """COE-DDPG: ``separate`` takes the grounding step Q(s, a, s') → γ as its own Adam step after the
+    critic step (Algorithm 3, line 20); ``joint`` adds both losses into one step (cheaper)."""
+    stop_when_solved: bool = False
+    """End the run at the first solved epoch (every episode of the epoch succeeded): the paper's
+    metric needs nothing after it. Reproductions set it; plain training runs all epochs."""
+    device: str = "cpu"
+    """Torch device: ``cpu``, ``cuda`` or ``auto``."""
+
+    def validate(self) -> TrainConfig:
+        from envs.adapter import SUPPORTED_IDS
+
+        if self.env not in SUPPORTED_IDS:
+            raise ConfigError(f"unknown env {self.env!r}; allowed: {', '.join(SUPPORTED_IDS)}")
+        _choice("algo", self.algo, ALGOS)
+        _choice("preset", self.preset, PRESETS)
+        _choice("generator_objective", self.generator_objective, GENERATOR_OBJECTIVES)
+        _choice("grounding", self.grounding, GROUNDING_MODES)
+        for name in ("epochs", "hidden", "actor_layers", "critic_layers", "generator_layers", "batch_size",
+                     "replay_capacity", "steps_per_epoch", "num_envs", "eval_episodes"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        for name in ("exploration_steps", "updates_per_epoch", "generator_init_steps"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("lr_actor", "lr_critic", "lr_generator"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not (0.0 < self.gamma < 1.0):
+            raise ConfigError(f"gamma must be in (0, 1), got {self.gamma}")
+        if not (0.0 < self.tau <= 1.0):
+            raise ConfigError(f"tau must be in (0, 1], got {self.tau}")
+        if self.exploration_noise < 0:
+            raise ConfigError(f"exploration_noise must be >= 0, got {self.exploration_noise}")
+        if self.batch_size > self.replay_capacity:
+            raise ConfigError(f"batch_size ({self.batch_size}) exceeds replay_capacity "
+                              f"({self.replay_capacity})")
+        if self.steps_per_epoch % self.num_envs:
+            raise ConfigError(f"steps_per_epoch ({self.steps_per_epoch}) must be a multiple of num_envs "
+                              f"({self.num_envs})")
+        if self.exploration_steps % self.num_envs:
+            raise ConfigError(f"exploration_steps ({self.exploration_steps}) must be a multiple of num_envs "
+                              f"({self.num_envs})")
+        if self.exploration_steps < self.batch_size:
+            raise ConfigError(f"exploration_steps ({self.exploration_steps}) must be at least batch_size "
+                              f"({self.batch_size}) so the first update has a batch")
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        known = {f.name for f in dataclasses.fields(cls)}
+        extra = sorted(set(d) - known)
+        if extra:
+            raise ConfigError(f"unknown config field(s) {extra}")
+        return cls(**d)
+
+
+_PRESETS: dict[str, dict[str, Any]] = {
+    # §6.2 as written (batch size, τ, exploration σ and γ are this project's choices)
+    "paper": {},
+    # the same code, small and quick: solves coe_mj/ContinuousGrid-v0 in minutes on 2 CPU cores
+    "fast": dict(hidden=128, actor_layers=2, critic_layers=3, generator_layers=2,
+                 lr_actor=1e-3, lr_critic=1e-3, lr_generator=1e-3, batch_size=256, tau=0.01,
+                 exploration_steps=5_000, replay_capacity=50_000, steps_per_epoch=5_000,
+                 updates_per_epoch=1_500, epochs=30, eval_episodes=50, generator_init_steps=300),
+    # seconds, for tests
+    "smoke": dict(hidden=64, actor_layers=2, critic_layers=2, generator_layers=2,
+                  lr_actor=1e-3, lr_critic=1e-3, lr_generator=1e-3, batch_size=128, tau=0.01,
+                  exploration_steps=500, replay_capacity=10_000, steps_per_epoch=1_000,
+                  updates_per_epoch=600, epochs=4, eval_episodes=20, generator_init_steps=100),
+}
+
+
+def preset_config(preset: str, **fields: Any) -> TrainConfig:
+    """The config of ``preset`` with ``fields`` on top."""
+    _choice("preset", preset, PRESETS)
+    return TrainConfig(**{**_PRESETS[preset], "preset": preset, **fields})
+
+
+def apply_overrides(cfg: TrainConfig, items: list[str]) -> TrainConfig:
+    """Apply ``key=value`` strings; values are parsed as the field's type (JSON for dicts)."""
+    types = {f.name: f.type for f in dataclasses.fields(TrainConfig)}
+    updates: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        key = key.strip().replace("-", "_")
+        if not sep:
+            raise ConfigError(f"override {item!r} must look like key=value")
+        if key not in types:
+            raise ConfigError(f"unknown config field {key!r}; fields: {', '.join(types)}")
+        updates[key] = _parse(key, raw.strip(), str(types[key]))
+    return dataclasses.replace(cfg, **updates)
+
+
+def _parse(key: str, raw: str, typ: str) -> Any:
+    try:
+        if typ == "bool":
+            low = raw.lower()
+            if low not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError
+            return low in ("true", "1", "yes")
+        if typ == "int":
+            return int(raw.replace("_", ""))
+        if typ == "float":
+            return float(raw)
+        if typ.startswith("dict"):
+            value = json.loads(raw)
+            if not isinstance(value, dict):
+                raise ValueError
+            return value
+        return raw
+    except ValueError:
+        raise ConfigError(f"{key}={raw!r} is not a valid {typ.split('[')[0]}") from None
+
+
+def _choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ConfigError(f"unknown {name} {value!r}; allowed: {', '.join(allowed)}")

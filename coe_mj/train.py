@@ -1,0 +1,232 @@
+"""The one training loop every agent shares: explore, collect, update, evaluate, log, checkpoint.
+
+The protocol of paper §6.2: ``exploration_steps`` env steps with the untrained policy fill the replay
+buffer; then each epoch collects ``steps_per_epoch`` env steps with the exploring policy while
+``updates_per_epoch`` gradient updates are spread evenly over them. The paper's metric is the success
+rate of the epoch's episodes; a run is *solved* at the first epoch in which every episode succeeded.
+
+Choices the paper leaves open, made explicit:
+
+* ``num_envs`` episodes run side by side; every epoch (and the exploration phase) starts fresh
+  episodes seeded from ``(seed, epoch)``. Episodes still running when an epoch's steps are done are
+  cut: their transitions stay in the buffer, and they count in no epoch's success rate. Because an
+  epoch's start depends only on ``(seed, epoch)``, a checkpoint needs no env state.
+* Besides the epoch's own episodes, each epoch is evaluated on a fixed set of ``eval_episodes``
+  start-goal pairs (the same for every run and algorithm) with the deterministic policy.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from agents import make_agent
+from agents.replay import ReplayBuffer
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
+from coe_mj.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
+from coe_mj.config import TrainConfig
+from coe_mj.errors import ConfigError
+from envs.adapter import make_adapter
+
+EVAL_SEED = 1_000_003
+
+
+def epoch_seed(seed: int, epoch: int) -> int:
+    return int(np.random.SeedSequence([seed, epoch]).generate_state(1)[0])
+
+
+@dataclass
+class Progress:
+    """What a checkpoint stores besides the agent and the buffer."""
+
+    epoch: int = -1
+    env_steps: int = 0
+    updates: int = 0
+    next_episode: int = 0
+    update_budget: float = 0.0
+    metrics: list[dict[str, Any]] = field(default_factory=list)
+
+
+class Trainer:
+    """Runs one configuration in ``run_dir``; :meth:`run` trains up to ``cfg.epochs``."""
+
+    def __init__(self, cfg: TrainConfig, run_dir: Path, progress_bar: bool = False):
+        self.cfg = cfg.validate()
+        self.run_dir = Path(run_dir)
+        self.progress_bar = progress_bar
+        torch.manual_seed(cfg.seed)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.adapter = make_adapter(cfg.env, cfg.env_kwargs)
+        self.agent = make_agent(cfg, self.adapter)
+        a = self.adapter
+        self.buffer = ReplayBuffer(cfg.replay_capacity, a.state_dim, a.action_dim, a.goal_dim)
+        self.envs = a.make_batch(cfg.num_envs)
+        self.eval_envs = a.make_batch(cfg.eval_episodes)
+        self.state = Progress()
+        self._bar = None
+
+    # ---- checkpoints ------------------------------------------------------------------------------
+    def save(self) -> None:
+        save_checkpoint(self.run_dir, {
+            "config": self.cfg.to_dict(), "progress": self.state.__dict__, "agent": self.agent.state_dict(),
+            "replay": self.buffer.state_dict(), "rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+        })
+
+    def restore(self) -> None:
+        ckpt = load_checkpoint(self.run_dir)
+        self.state = Progress(**ckpt["progress"])
+        self.agent.load_state_dict(ckpt["agent"])
+        self.buffer.load_state_dict(ckpt["replay"])
+        self.rng.bit_generator.state = ckpt["rng"]
+        torch.set_rng_state(ckpt["torch_rng"])
+
+    # ---- the loop ---------------------------------------------------------------------------------
+    def run(self, stop_after: int | None = None) -> dict[str, Any]:
+        """Train to ``cfg.epochs`` (or only ``stop_after`` more epochs, for tests of resuming)."""
+        from tqdm import tqdm
+
+        cfg = self.cfg
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(self.run_dir / "config.json", {"config": cfg.to_dict(), **provenance()})
+        total = cfg.exploration_steps + cfg.epochs * cfg.steps_per_epoch
+        self._bar = tqdm(total=total, initial=min(self.state.env_steps, total), unit="step",
+                         desc=f"{cfg.algo} {cfg.env.split('/')[-1]}", disable=not self.progress_bar,
+                         dynamic_ncols=True)
+        try:
+            if self.state.epoch < 0:
+                self.collect(cfg.exploration_steps, epoch=0, learn=False)
+                self.state.epoch = 0
+                self.save()
+            done = 0
+            while self.state.epoch < cfg.epochs and (stop_after is None or done < stop_after):
+                if cfg.stop_when_solved and any(m["solved"] for m in self.state.metrics):
+                    break
+                self.train_epoch(self.state.epoch + 1)
+                done += 1
+        finally:
+            self._bar.close()
+        return self.finish()
+
+    def train_epoch(self, epoch: int) -> dict[str, Any]:
+        t0 = time.perf_counter()
+        steps0, updates0 = self.state.env_steps, self.state.updates
+        stats = self.collect(self.cfg.steps_per_epoch, epoch=epoch, learn=True)
+        eval_rate = self.evaluate()
+        wall = time.perf_counter() - t0
+        row = {
+            "epoch": epoch, "env_steps": self.state.env_steps, "updates": self.state.updates,
+            "episodes": stats["episodes"], "success_rate": stats["success_rate"],
+            "eval_success_rate": eval_rate, "solved": stats["episodes"] > 0 and stats["success_rate"] == 1.0,
+            **stats["losses"], "wall_seconds": wall,
+            "steps_per_second": (self.state.env_steps - steps0) / wall,
+            "updates_per_second": (self.state.updates - updates0) / wall,
+        }
+        self.state.metrics.append(row)
+        self.state.epoch = epoch
+        lines = "".join(json.dumps(m) + "\n" for m in self.state.metrics)
+        atomic_write_bytes(self.run_dir / "metrics.jsonl", lines.encode())
+        self.save()
+        return row
+
+    def collect(self, n_steps: int, epoch: int, learn: bool) -> dict[str, Any]:
+        """``n_steps`` env steps from fresh episodes seeded by ``(seed, epoch)``, updating as we go."""
+        cfg, a, st = self.cfg, self.adapter, self.state
+        obs = self.envs.reset(seed=epoch_seed(cfg.seed, epoch))
+        n = cfg.num_envs
+        episode = st.next_episode + np.arange(n)
+        st.next_episode += n
+        t = np.zeros(n, dtype=np.int64)
+        per_step = cfg.updates_per_epoch * n / cfg.steps_per_epoch if learn else 0.0
+        successes, episodes = 0, 0
+        losses: dict[str, list[float]] = {}
+        for _ in range(n_steps // n):
+            s, g = a.state(obs), a.goal(obs)
+            action = self.agent.act(s, g, cfg.exploration_noise, self.rng)
+            obs, _, term, trunc, info = self.envs.step(action)
+            final = info["final_observation"]
+            self.buffer.add(s, action, a.state(final), g, a.achieved(final), term, episode, t)
+            t += 1
+            done = term | trunc
+            successes += int(term.sum())
+            episodes += int(done.sum())
+            k = int(done.sum())
+            if k:
+                episode[done] = st.next_episode + np.arange(k)
+                st.next_episode += k
+                t[done] = 0
+            st.env_steps += n
+            st.update_budget += per_step
+            while st.update_budget >= 1.0:
+                st.update_budget -= 1.0
+                for key, v in self.update().items():
+                    losses.setdefault(key, []).append(v)
+            self._bar.update(n)
+            if episodes:
+                self._bar.set_postfix(success=f"{successes / episodes:.2f}", refresh=False)
+        return {"episodes": episodes, "success_rate": successes / episodes if episodes else 0.0,
+                "losses": {k: float(np.mean(v)) for k, v in losses.items()}}
+
+    def sample(self) -> dict[str, torch.Tensor]:
+        return self.buffer.sample(self.cfg.batch_size, self.rng, self.agent.device)
+
+    def update(self) -> dict[str, float]:
+        if self.state.updates == 0:
+            self.agent.prepare(self.sample)
+        self.state.updates += 1
+        return self.agent.update(self.sample())
+
+    def evaluate(self) -> float:
+        """Success rate of the deterministic policy on the fixed evaluation pairs (first episode each)."""
+        a = self.adapter
+        obs = self.eval_envs.reset(seed=EVAL_SEED)
+        live = np.ones(self.cfg.eval_episodes, dtype=bool)
+        success = np.zeros(self.cfg.eval_episodes, dtype=bool)
+        for _ in range(a.max_episode_steps):
+            obs, _, term, trunc, _ = self.eval_envs.step(self.agent.act(a.state(obs), a.goal(obs)))
+            success |= live & term
+            live &= ~(term | trunc)
+            if not live.any():
+                break
+        return float(success.mean())
+
+    def finish(self) -> dict[str, Any]:
+        m = self.state.metrics
+        solved = next((r["epoch"] for r in m if r["solved"]), None)
+        summary = {
+            "algo": self.cfg.algo, "env": self.cfg.env, "preset": self.cfg.preset, "seed": self.cfg.seed,
+            "epochs_run": self.state.epoch, "solved_epoch": solved,
+            "final_success_rate": m[-1]["success_rate"] if m else None,
+            "final_eval_success_rate": m[-1]["eval_success_rate"] if m else None,
+            "env_steps": self.state.env_steps, "updates": self.state.updates,
+            "wall_seconds": float(sum(r["wall_seconds"] for r in m)),
+        }
+        atomic_write_json(self.run_dir / "summary.json", summary)
+        if m:
+            from coe_mj.plots import plot_learning_curve
+
+            plot_learning_curve(m, self.run_dir / "learning_curve.png",
+                                title=f"{self.cfg.algo} on {self.cfg.env} (seed {self.cfg.seed})")
+        return summary
+
+
+def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, progress_bar: bool = False,
+          stop_after: int | None = None) -> dict[str, Any]:
+    """Train ``cfg`` into ``run_dir``; ``resume=True`` continues from its checkpoint."""
+    run_dir = Path(run_dir)
+    has_ckpt = (run_dir / CHECKPOINT).is_file()
+    if resume and not has_ckpt:
+        raise ConfigError(f"cannot resume: no {CHECKPOINT} in {str(run_dir)!r}")
+    if not resume and has_ckpt:
+        raise ConfigError(f"{str(run_dir)!r} already holds a run; resume it with --resume {run_dir} "
+                          f"or choose another --out")
+    trainer = Trainer(cfg, run_dir, progress_bar=progress_bar)
+    if resume:
+        trainer.restore()
+    return trainer.run(stop_after=stop_after)

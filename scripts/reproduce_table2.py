@@ -1,0 +1,130 @@
+#!/usr/bin/env python
+"""Reproduce Table 2 and Figure 1 of the paper: epochs until every episode of an epoch succeeds, for
+DDPG and COE-DDPG over N seeds, run one after another in this one process.
+
+    .venv/bin/python scripts/reproduce_table2.py --seeds 8 --preset fast --out results/table2_fast
+    .venv/bin/python scripts/reproduce_table2.py --seeds 2 --preset smoke --max-epochs 3 --out /tmp/t2
+
+Each run stops at its first solved epoch (``stop_when_solved``) or after ``--max-epochs``; an unsolved
+run counts as ``max_epochs + 1`` in the statistics (censored) and is reported as unsolved. Runs whose
+``summary.json`` exists are not run again, so an interrupted reproduction continues where it stopped.
+Writes ``OUT/table2.json`` (per-seed raw numbers, summary, p-value, command, git revision, machine),
+``OUT/table2.md`` and ``OUT/figure1.png``; each run's own folder is ``OUT/runs/VARIANT-seedS``.
+
+Variants: ``ddpg``, ``coe-ddpg`` (the paper's Generator objective) and ``coe-ddpg-consistent``
+(``generator_objective=consistent``), chosen with ``--variants``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
+from coe_mj.config import apply_overrides, preset_config  # noqa: E402
+from coe_mj.plots import plot_solved_histogram  # noqa: E402
+from coe_mj.train import train  # noqa: E402
+
+VARIANTS = {
+    "ddpg": ("ddpg", []),
+    "coe-ddpg": ("coe-ddpg", []),
+    "coe-ddpg-consistent": ("coe-ddpg", ["generator_objective=consistent"]),
+}
+
+
+def run_all(args: argparse.Namespace) -> dict[str, list[dict[str, Any]]]:
+    results: dict[str, list[dict[str, Any]]] = {v: [] for v in args.variants}
+    for seed in range(args.first_seed, args.first_seed + args.seeds):
+        for variant in args.variants:
+            algo, extra = VARIANTS[variant]
+            run_dir = args.out / "runs" / f"{variant}-seed{seed}"
+            summary_file = run_dir / "summary.json"
+            if not summary_file.is_file():
+                cfg = preset_config(args.preset, env=args.env, algo=algo, seed=seed, epochs=args.max_epochs,
+                                    stop_when_solved=True)
+                cfg = apply_overrides(cfg, extra + args.set).validate()
+                resume = (run_dir / "checkpoint.pt").is_file()
+                train(cfg, run_dir, resume=resume, progress_bar=sys.stderr.isatty())
+            s = json.loads(summary_file.read_text())
+            results[variant].append({"seed": seed, "solved_epoch": s["solved_epoch"],
+                                     "epochs_run": s["epochs_run"], "env_steps": s["env_steps"],
+                                     "updates": s["updates"], "wall_seconds": s["wall_seconds"]})
+            print(f"{variant:<20} seed {seed}: solved epoch {s['solved_epoch']} "
+                  f"({s['wall_seconds']:.0f} s)", flush=True)
+    return results
+
+
+def summarise(results: dict[str, list[dict[str, Any]]], max_epochs: int) -> dict[str, Any]:
+    from scipy.stats import mannwhitneyu
+
+    censored = {v: np.array([r["solved_epoch"] or max_epochs + 1 for r in rows], dtype=float)
+                for v, rows in results.items()}
+    table = {v: {"mean": float(x.mean()), "min": float(x.min()), "max": float(x.max()),
+                 "solved_runs": int(sum(r["solved_epoch"] is not None for r in results[v])),
+                 "runs": len(x)} for v, x in censored.items()}
+    out: dict[str, Any] = {"table": table, "unsolved_counted_as": max_epochs + 1, "comparisons": {}}
+    if "ddpg" in censored:
+        base = table["ddpg"]
+        for v in censored:
+            if v == "ddpg":
+                continue
+            gain = {k: (base[k] - table[v][k]) / base[k] for k in ("mean", "min", "max")}
+            p = mannwhitneyu(censored[v], censored["ddpg"], alternative="less").pvalue
+            out["comparisons"][v] = {"relative_gain": gain, "mann_whitney_u_one_sided_p": float(p)}
+    return out
+
+
+def markdown(summary: dict[str, Any], command: str) -> str:
+    lines = ["| | Mean | Min | Max | solved runs |", "| --- | ---: | ---: | ---: | ---: |"]
+    for v, t in summary["table"].items():
+        lines.append(f"| {v} | {t['mean']:.3f} | {t['min']:g} | {t['max']:g} | "
+                     f"{t['solved_runs']}/{t['runs']} |")
+    for v, c in summary["comparisons"].items():
+        g = c["relative_gain"]
+        lines.append(f"| relative gain of {v} | {100 * g['mean']:.1f}% | {100 * g['min']:.1f}% | "
+                     f"{100 * g['max']:.1f}% | p = {c['mann_whitney_u_one_sided_p']:.3g} |")
+    lines += ["", f"Unsolved runs count as {summary['unsolved_counted_as']} epochs. p: one-sided "
+              f"Mann-Whitney U (the variant needs fewer epochs than DDPG).", "", f"Made by `{command}`."]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env", default="coe_mj/ContinuousGrid-v0")
+    ap.add_argument("--preset", default="fast", choices=("smoke", "fast", "paper"))
+    ap.add_argument("--seeds", type=int, default=8, help="seeds per variant (the paper: 32)")
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--max-epochs", type=int, default=30, help="give up on a run after this many epochs")
+    ap.add_argument("--variants", default="ddpg,coe-ddpg", help=f"comma-separated from {', '.join(VARIANTS)}")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="config override for every run")
+    ap.add_argument("--out", type=Path, default=Path("results/table2_fast"))
+    args = ap.parse_args()
+    args.variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    bad = [v for v in args.variants if v not in VARIANTS]
+    if bad or args.seeds < 1 or args.max_epochs < 1:
+        print(f"reproduce_table2: error: bad --variants {bad} / --seeds {args.seeds} / --max-epochs "
+              f"{args.max_epochs}; variants: {', '.join(VARIANTS)}", file=sys.stderr)
+        return 2
+    results = run_all(args)
+    summary = summarise(results, args.max_epochs)
+    prov = provenance()
+    atomic_write_json(args.out / "table2.json", {
+        "env": args.env, "preset": args.preset, "max_epochs": args.max_epochs, "overrides": args.set,
+        "per_seed": results, **summary, **prov})
+    atomic_write_bytes(args.out / "table2.md", markdown(summary, prov["command"]).encode())
+    plot_solved_histogram({v: [r["solved_epoch"] for r in rows] for v, rows in results.items()},
+                          args.out / "figure1.png", f"{args.env}, preset {args.preset}", args.max_epochs)
+    print(markdown(summary, prov["command"]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

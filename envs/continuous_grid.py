@@ -18,43 +18,23 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import seeding
-from gymnasium_robotics.core import GoalEnv
 
 from envs.drawing import TopDownCanvas, draw_task
 from envs.goal_task import (
+    NOISE_CHUNK,
+    GoalTaskEnv,
     GoalTaskSpec,
-    point_from_options,
+    Streams,
+    batch_streams,
     sample_task,
     sparse_reward,
-    unknown_options,
 )
-
-NOISE_CHUNK = 64
 
 
 def grid_step(position: np.ndarray, action: np.ndarray, noise: np.ndarray, spec: GoalTaskSpec) -> np.ndarray:
     """The transition of paper §6.2, for one position or a batch (…, 2)."""
     m, h = spec.max_action, spec.half_size
     return np.clip(position + np.clip(action, -m, m) + noise, -h, h)
-
-
-class _Streams:
-    """The task and noise generators of one episode stream, made from a seeded generator."""
-
-    def __init__(self, rng: np.random.Generator, noise_std: float):
-        self.task = rng
-        self.noise_rng = np.random.default_rng(rng.integers(2**63))
-        self.noise_std = noise_std
-        self._chunk = np.empty((0, 2))
-        self._i = 0
-
-    def noise(self) -> np.ndarray:
-        if self._i >= len(self._chunk):
-            self._chunk = self.noise_rng.normal(0.0, self.noise_std, size=(NOISE_CHUNK, 2))
-            self._i = 0
-        self._i += 1
-        return self._chunk[self._i - 1]
 
 
 def goal_spaces(low: np.ndarray, high: np.ndarray, goal_low: np.ndarray,
@@ -66,7 +46,7 @@ def goal_spaces(low: np.ndarray, high: np.ndarray, goal_low: np.ndarray,
     })
 
 
-class ContinuousGridEnv(GoalEnv):
+class ContinuousGridEnv(GoalTaskEnv):
     """``coe_mj/ContinuousGrid-v0``: a point in ``[-20, 20]²`` moved by noisy actions (paper §6.2).
 
     Args:
@@ -90,7 +70,7 @@ class ContinuousGridEnv(GoalEnv):
         h = np.full(2, half_size)
         self.observation_space = goal_spaces(-h, h, -h, h)
         self.action_space = spaces.Box(-max_action, max_action, shape=(2,), dtype=np.float32)
-        self._streams: _Streams | None = None
+        self._streams: Streams | None = None
         self.position = np.zeros(2)
         self.goal = np.zeros(2)
         self.subgoal: np.ndarray | None = None
@@ -98,17 +78,7 @@ class ContinuousGridEnv(GoalEnv):
         self._canvas = TopDownCanvas(render_size, half_size) if render_mode else None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        if seed is not None or self._streams is None:
-            self._streams = _Streams(self.np_random, self.spec_task.noise_std)
-        unknown_options(options)
-        start, goal = point_from_options(options, "start", self.spec_task), point_from_options(
-            options, "goal", self.spec_task)
-        if start is None or goal is None:
-            s, g = sample_task(self._streams.task, self.spec_task)
-            start = s if start is None else start
-            goal = g if goal is None else goal
-        self.position, self.goal = start.copy(), goal.copy()
+        self.position, self.goal = self.reset_task(seed, options)
         self.subgoal = None
         if self.render_mode:
             self._trail = [self.position.copy()]
@@ -125,16 +95,6 @@ class ContinuousGridEnv(GoalEnv):
         reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
         terminated = self.compute_terminated(obs["achieved_goal"], obs["desired_goal"], info)
         return obs, reward, terminated, False, info
-
-    def compute_reward(self, achieved_goal, desired_goal, info):
-        """Sparse 0/1 reward, vectorised over leading dimensions (as PointMaze's)."""
-        return sparse_reward(achieved_goal, desired_goal, self.spec_task.goal_radius)
-
-    def compute_terminated(self, achieved_goal, desired_goal, info):
-        return bool(self.compute_reward(achieved_goal, desired_goal, info))
-
-    def compute_truncated(self, achieved_goal, desired_goal, info):
-        return False  # the TimeLimit wrapper of the registration truncates
 
     def set_subgoal(self, subgoal) -> None:
         """Draw ``subgoal`` (an (x, y) point, or None) in the next rendered frames."""
@@ -171,16 +131,12 @@ class ContinuousGridBatch:
         self.position = np.zeros((self.num_envs, 2))
         self.goal = np.zeros((self.num_envs, 2))
         self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
-        self._streams: list[_Streams] = []
+        self._streams: list[Streams] = []
         self._noise = np.empty((self.num_envs, NOISE_CHUNK, 2))
         self._k = NOISE_CHUNK
 
     def reset(self, seed: int | Sequence[int] | None = None) -> dict[str, np.ndarray]:
-        seeds = (list(seed) if isinstance(seed, Sequence) else
-                 [None if seed is None else seed + i for i in range(self.num_envs)])
-        if len(seeds) != self.num_envs:
-            raise ValueError(f"got {len(seeds)} seeds for {self.num_envs} envs")
-        self._streams = [_Streams(seeding.np_random(s)[0], self.spec.noise_std) for s in seeds]
+        self._streams = batch_streams(seed, self.num_envs, self.spec.noise_std)
         self._k = NOISE_CHUNK
         for i in range(self.num_envs):
             self._new_episode(i)
@@ -193,7 +149,7 @@ class ContinuousGridBatch:
     def _next_noise(self) -> np.ndarray:
         if self._k >= NOISE_CHUNK:
             for i, st in enumerate(self._streams):
-                self._noise[i] = st.noise_rng.normal(0.0, self.spec.noise_std, size=(NOISE_CHUNK, 2))
+                self._noise[i] = st.noise_chunk()
             self._k = 0
         self._k += 1
         return self._noise[:, self._k - 1]

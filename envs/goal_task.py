@@ -9,12 +9,17 @@ start and goal uniform over the square. Both ``coe_mj/ContinuousGrid-v0`` (numpy
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
+from gymnasium.utils import seeding
 
 from coe_mj.errors import ConfigError
+
+NOISE_CHUNK = 64
 
 
 @dataclass(frozen=True)
@@ -84,3 +89,76 @@ def unknown_options(options: dict[str, Any] | None, allowed: tuple[str, ...] = (
     extra = sorted(set(options or {}) - set(allowed))
     if extra:
         raise ConfigError(f"unknown reset option(s) {extra}; allowed: {', '.join(allowed)}")
+
+
+class Streams:
+    """The task and noise generators of one episode stream, made from a seeded generator.
+
+    Noise is drawn ``NOISE_CHUNK`` steps at a time; a batch draws its slots' chunks from the same
+    generators, so slot ``i`` of a batch seeded ``s`` matches a single env seeded ``s + i``.
+    """
+
+    def __init__(self, rng: np.random.Generator, noise_std: float):
+        self.task = rng
+        self.noise_rng = np.random.default_rng(rng.integers(2**63))
+        self.noise_std = noise_std
+        self._chunk = np.empty((0, 2))
+        self._i = 0
+
+    def noise(self) -> np.ndarray:
+        if self._i >= len(self._chunk):
+            self._chunk = self.noise_chunk()
+            self._i = 0
+        self._i += 1
+        return self._chunk[self._i - 1]
+
+    def noise_chunk(self) -> np.ndarray:
+        return self.noise_rng.normal(0.0, self.noise_std, size=(NOISE_CHUNK, 2))
+
+
+def batch_streams(seed: int | Sequence[int] | None, num_envs: int, noise_std: float) -> list[Streams]:
+    """One :class:`Streams` per slot: slot ``i`` seeded ``seed + i`` (or ``seed[i]``), as
+    ``gymnasium.Env.reset(seed=...)`` seeds a single env."""
+    seeds = (list(seed) if isinstance(seed, Sequence) else
+             [None if seed is None else seed + i for i in range(num_envs)])
+    if len(seeds) != num_envs:
+        raise ValueError(f"got {len(seeds)} seeds for {num_envs} envs")
+    return [Streams(seeding.np_random(s)[0], noise_std) for s in seeds]
+
+
+class GoalTaskEnv(gym.Env):
+    """What both coe-mj goal envs share: the sparse reward, termination on success, the task reset.
+
+    It has the interface of gymnasium-robotics' ``GoalEnv`` (the dict observation ``observation`` /
+    ``achieved_goal`` / ``desired_goal``, vectorised ``compute_reward``, ``compute_terminated``,
+    ``compute_truncated``) without importing gymnasium-robotics, whose import prints a notice about
+    its Adroit envs; PointMaze imports it where it is used.
+    """
+
+    spec_task: GoalTaskSpec
+    _streams: Streams | None = None
+
+    def reset_task(self, seed: int | None, options: dict[str, Any] | None) -> tuple[np.ndarray, np.ndarray]:
+        """Seed (when asked) and return the episode's start and goal: from ``options`` where given,
+        otherwise drawn by :func:`sample_task`."""
+        gym.Env.reset(self, seed=seed)
+        if seed is not None or self._streams is None:
+            self._streams = Streams(self.np_random, self.spec_task.noise_std)
+        unknown_options(options)
+        start = point_from_options(options, "start", self.spec_task)
+        goal = point_from_options(options, "goal", self.spec_task)
+        if start is None or goal is None:
+            s, g = sample_task(self._streams.task, self.spec_task)
+            start = s if start is None else start
+            goal = g if goal is None else goal
+        return start.copy(), goal.copy()
+
+    def compute_reward(self, achieved_goal, desired_goal, info):
+        """Sparse 0/1 reward, vectorised over leading dimensions (as PointMaze's)."""
+        return sparse_reward(achieved_goal, desired_goal, self.spec_task.goal_radius)
+
+    def compute_terminated(self, achieved_goal, desired_goal, info):
+        return bool(self.compute_reward(achieved_goal, desired_goal, info))
+
+    def compute_truncated(self, achieved_goal, desired_goal, info):
+        return False  # the TimeLimit wrapper of the registration truncates

@@ -29,16 +29,15 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from gymnasium import spaces  # noqa: E402
-from gymnasium.utils import seeding  # noqa: E402
-from gymnasium_robotics.core import GoalEnv  # noqa: E402
 
-from envs.continuous_grid import _Streams, goal_spaces  # noqa: E402
+from envs.continuous_grid import goal_spaces  # noqa: E402
 from envs.goal_task import (  # noqa: E402
+    GoalTaskEnv,
     GoalTaskSpec,
-    point_from_options,
+    Streams,
+    batch_streams,
     sample_task,
     sparse_reward,
-    unknown_options,
 )
 
 TIMESTEP = 0.02
@@ -104,7 +103,7 @@ def position_bounds(half: float) -> np.ndarray:
     return np.full(2, half + 0.5)
 
 
-class PointMassGridEnv(GoalEnv):
+class PointMassGridEnv(GoalTaskEnv):
     """The MuJoCo point-mass gridworld (see the module docstring for the physics).
 
     Args:
@@ -133,27 +132,17 @@ class PointMassGridEnv(GoalEnv):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.goal = np.zeros(2)
         self.subgoal: np.ndarray | None = None
-        self._streams: _Streams | None = None
+        self._streams: Streams | None = None
         self._ctrl = np.zeros(2)
         self._radius2 = goal_radius**2
         self._width, self._height = width, height
         self._renderer: mujoco.Renderer | None = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        if seed is not None or self._streams is None:
-            self._streams = _Streams(self.np_random, self.spec_task.noise_std)
-        unknown_options(options)
-        start = point_from_options(options, "start", self.spec_task)
-        goal = point_from_options(options, "goal", self.spec_task)
-        if start is None or goal is None:
-            s, g = sample_task(self._streams.task, self.spec_task)
-            start = s if start is None else start
-            goal = g if goal is None else goal
+        start, self.goal = self.reset_task(seed, options)
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:2] = start
-        self.goal = goal.copy()
-        self.data.mocap_pos[self._goal_mocap, :2] = goal
+        self.data.mocap_pos[self._goal_mocap, :2] = self.goal
         self.set_subgoal(None)
         obs = self._obs()
         success = self._success(obs)
@@ -170,16 +159,6 @@ class PointMassGridEnv(GoalEnv):
         obs = {"observation": np.concatenate([pos, self.data.qvel[:2]]), "achieved_goal": pos,
                "desired_goal": self.goal.copy()}
         return obs, float(success), success, False, {"success": success, "is_success": success}
-
-    def compute_reward(self, achieved_goal, desired_goal, info):
-        """Sparse 0/1 reward, vectorised over leading dimensions."""
-        return sparse_reward(achieved_goal, desired_goal, self.spec_task.goal_radius)
-
-    def compute_terminated(self, achieved_goal, desired_goal, info):
-        return bool(self.compute_reward(achieved_goal, desired_goal, info))
-
-    def compute_truncated(self, achieved_goal, desired_goal, info):
-        return False  # the TimeLimit wrapper of the registration truncates
 
     def set_subgoal(self, subgoal) -> None:
         """Place the subgoal marker at ``subgoal`` (x, y), or hide it with None."""
@@ -238,7 +217,7 @@ class PointMassGridBatch:
         self.state = np.tile(self._reset_state, (self.num_envs, 1))
         self.goal = np.zeros((self.num_envs, 2))
         self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
-        self._streams: list[_Streams] = []
+        self._streams: list[Streams] = []
         self._control = np.zeros((self.num_envs, FRAME_SKIP, self.model.nu))
         # preallocated rollout arguments (skip_checks=True wants one model per batch row)
         self._models = [self.model] * self.num_envs
@@ -246,11 +225,7 @@ class PointMassGridBatch:
         self._sensors = np.empty((self.num_envs, FRAME_SKIP, 0))
 
     def reset(self, seed: int | list[int] | None = None) -> dict[str, np.ndarray]:
-        seeds = list(seed) if isinstance(seed, (list, tuple)) else [
-            None if seed is None else seed + i for i in range(self.num_envs)]
-        if len(seeds) != self.num_envs:
-            raise ValueError(f"got {len(seeds)} seeds for {self.num_envs} envs")
-        self._streams = [_Streams(seeding.np_random(s)[0], self.spec.noise_std) for s in seeds]
+        self._streams = batch_streams(seed, self.num_envs, self.spec.noise_std)
         for i in range(self.num_envs):
             self._new_episode(i)
         return self.observation()

@@ -1,17 +1,22 @@
-"""Deep goal-conditioned agents: DDPG and COE-DDPG (paper §5, appendix A, Algorithm 3).
+"""Deep goal-conditioned agents: DDPG, DQN and their COE forms (paper §5, appendix A, Algorithms 2-3).
 
-* :mod:`agents.networks` — actor μ(s, g), critic Q(s, a, g), Generator G(s, a, g)
+* :mod:`agents.networks` — actor μ(s, g), critic Q(s, a, g), Q-network Q(s, ·, g), Generator G(s, a, g)
 * :mod:`agents.targets`  — the Bellman and COE targets, the one place each equation lives
-* :mod:`agents.replay`   — the preallocated replay buffer
-* :mod:`agents.ddpg`     — DDPG, and :mod:`agents.coe_ddpg` — COE-DDPG on top of it
+* :mod:`agents.base`     — the update every agent shares; :mod:`agents.ddpg`, :mod:`agents.dqn`
+* :mod:`agents.coe`      — the COE parts (Generator, grounding, Bellman init): COE-DDPG and COE-DQN
+* :mod:`agents.replay`, :mod:`agents.her` — the replay buffer and hindsight relabelling
 """
 
 from __future__ import annotations
 
+CONTINUOUS_ALGOS = ("ddpg", "coe-ddpg")
+DISCRETE_ALGOS = ("dqn", "coe-dqn")
+
 
 def make_agent(cfg, adapter):
     """The agent named by ``cfg.algo``."""
-    from agents.coe_ddpg import COEDDPG
+    from agents.coe import COEDDPG, COEDQN
     from agents.ddpg import DDPG
+    from agents.dqn import DQN
 
-    return {"ddpg": DDPG, "coe-ddpg": COEDDPG}[cfg.algo](cfg, adapter)
+    return {"ddpg": DDPG, "coe-ddpg": COEDDPG, "dqn": DQN, "coe-dqn": COEDQN}[cfg.algo](cfg, adapter)

@@ -69,6 +69,17 @@ class Critic(nn.Module):
         return torch.sigmoid(self.net(torch.cat([s, a, g], dim=-1))).squeeze(-1)
 
 
+class QNetwork(nn.Module):
+    """Q(s, ·, g) ∈ (0, 1)^n for n discrete actions (DQN, paper appendix A)."""
+
+    def __init__(self, scales: InputScales, n_actions: int, hidden: int, layers: int):
+        super().__init__()
+        self.net = mlp(scales.dims("s", "g"), hidden, layers, n_actions, scales.norm("s", "g"))
+
+    def forward(self, s: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        return torch.sigmoid(self.net(torch.cat([s, g], dim=-1)))
+
+
 class Generator(nn.Module):
     """G(s, a, g) → a subgoal in the goal box (§5.2)."""
 
@@ -87,8 +98,11 @@ class InputScales:
     def __init__(self, adapter):
         goal_c = (adapter.goal_high + adapter.goal_low) / 2
         goal_s = (adapter.goal_high - adapter.goal_low) / 2
-        act_c = (adapter.action_high + adapter.action_low) / 2
-        act_s = (adapter.action_high - adapter.action_low) / 2
+        if adapter.n_actions:  # discrete actions enter as one-hot vectors
+            act_c, act_s = np.zeros(adapter.n_actions), np.ones(adapter.n_actions)
+        else:
+            act_c = (adapter.action_high + adapter.action_low) / 2
+            act_s = (adapter.action_high - adapter.action_low) / 2
         vel = np.full(adapter.velocity_dims, adapter.velocity_scale)
         self.parts = {
             "s": (np.concatenate([goal_c, np.zeros_like(vel)]), np.concatenate([goal_s, vel])),

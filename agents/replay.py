@@ -7,6 +7,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from agents.her import EpisodeIndex
+
 
 class ReplayBuffer:
     """Transitions ``(s, a, s', g, achieved goal of s', terminal)`` in preallocated float32 arrays.
@@ -17,7 +19,8 @@ class ReplayBuffer:
 
     FIELDS = ("state", "action", "next_state", "goal", "next_achieved")
 
-    def __init__(self, capacity: int, state_dim: int, action_dim: int, goal_dim: int):
+    def __init__(self, capacity: int, state_dim: int, action_dim: int, goal_dim: int,
+                 track_episodes: bool = False):
         self.capacity = int(capacity)
         dims = {"state": state_dim, "action": action_dim, "next_state": state_dim, "goal": goal_dim,
                 "next_achieved": goal_dim}
@@ -27,6 +30,8 @@ class ReplayBuffer:
         self.step = np.zeros(self.capacity, dtype=np.int64)
         self.ptr = 0
         self.size = 0
+        # per-episode indices, for hindsight relabelling (agents.her)
+        self.episodes = EpisodeIndex() if track_episodes else None
 
     def __len__(self) -> int:
         return self.size
@@ -35,6 +40,12 @@ class ReplayBuffer:
         """Add a batch of ``n`` transitions (leading dimension n)."""
         n = len(terminal)
         idx = (self.ptr + np.arange(n)) % self.capacity
+        if self.episodes is not None:
+            eps = np.broadcast_to(np.asarray(episode), (n,))
+            for i, e in zip(idx, eps, strict=True):
+                if self.size == self.capacity or i < self.size:
+                    self.episodes.overwrite(int(self.episode[i]))
+                self.episodes.add(int(e), int(i))
         for k, v in zip(self.FIELDS, (state, action, next_state, goal, next_achieved), strict=True):
             self.data[k][idx] = v
         self.terminal[idx] = terminal
@@ -45,7 +56,9 @@ class ReplayBuffer:
 
     def sample(self, batch_size: int, rng: np.random.Generator,
                device: torch.device) -> dict[str, torch.Tensor]:
-        idx = rng.integers(0, self.size, size=batch_size)
+        return self.batch(rng.integers(0, self.size, size=batch_size), device)
+
+    def batch(self, idx: np.ndarray, device: torch.device) -> dict[str, torch.Tensor]:
         out = {k: torch.from_numpy(self.data[k][idx]).to(device) for k in self.FIELDS}
         out["terminal"] = torch.from_numpy(self.terminal[idx]).to(device)
         return out
@@ -61,3 +74,8 @@ class ReplayBuffer:
         for k in self.data:
             self.data[k][:n] = d[k]
         self.terminal[:n], self.episode[:n], self.step[:n] = d["terminal"], d["episode"], d["step"]
+        if self.episodes is not None:  # rebuild in insertion order: oldest first
+            self.episodes = EpisodeIndex()
+            order = np.arange(n) if n < self.capacity else (self.ptr + np.arange(n)) % self.capacity
+            for i in order:
+                self.episodes.add(int(self.episode[i]), int(i))

@@ -140,6 +140,7 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default=None, help="cpu, cuda or auto (default cpu)")
     p.add_argument("--out", type=Path, help="run folder (default runs/ALGO-ENV-seedS)")
+    p.add_argument("--her", default=None, help="hindsight relabelling: none, future, final, episode")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any config field, e.g. --set batch_size=128 (repeatable)")
     p.add_argument("--resume", type=Path, metavar="DIR",
@@ -165,6 +166,8 @@ def cmd_train(args: argparse.Namespace) -> int:
             cfg = dataclasses.replace(cfg, epochs=args.epochs)
         if args.device is not None:
             cfg = dataclasses.replace(cfg, device=args.device)
+        if args.her is not None:
+            cfg = dataclasses.replace(cfg, her=args.her)
         cfg = apply_overrides(cfg, args.set).validate()
         run_dir = args.out or Path("runs") / f"{cfg.algo}-{cfg.env.split('/')[-1]}-seed{cfg.seed}"
     s = train(cfg, run_dir, resume=args.resume is not None, progress_bar=sys.stderr.isatty())
@@ -172,6 +175,43 @@ def cmd_train(args: argparse.Namespace) -> int:
     print(f"{cfg.algo} on {cfg.env}, seed {cfg.seed}: {solved}; last epoch success "
           f"{s['final_success_rate']:.2f}, eval {s['final_eval_success_rate']:.2f}; "
           f"{s['env_steps']} env steps, {s['updates']} updates, {s['wall_seconds']:.0f} s -> {run_dir}")
+    return 0
+
+
+def _add_demo(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="the main job: brief COE-DDPG and DDPG runs, curves and a video",
+                       description="Train COE-DDPG and DDPG briefly (fast preset) on the numpy continuous "
+                                   "gridworld, write their learning curves and a rollout video of COE-DDPG "
+                                   "with its generated subgoals.")
+    p.add_argument("--env", default="coe_mj/ContinuousGrid-v0")
+    p.add_argument("--epochs", type=int, default=4, help="epochs per algorithm (default 4)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=Path("runs/demo"))
+    p.set_defaults(func=cmd_demo)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from coe_mj.config import preset_config
+    from coe_mj.train import train
+    from coe_mj.video import record_video
+
+    if args.epochs < 1:
+        raise ConfigError(f"--epochs must be >= 1, got {args.epochs}")
+    tty = sys.stderr.isatty()
+    lines = []
+    for algo in ("coe-ddpg", "ddpg"):
+        run_dir = args.out / algo
+        cfg = preset_config("fast", env=args.env, algo=algo, seed=args.seed, epochs=args.epochs).validate()
+        resume = (run_dir / "checkpoint.pt").is_file()
+        s = train(cfg, run_dir, resume=resume, progress_bar=tty)
+        solved = f"solved at epoch {s['solved_epoch']}" if s["solved_epoch"] else "not solved yet"
+        lines.append(f"{algo:>8}: {solved}; last epoch success {s['final_success_rate']:.2f}, fixed eval "
+                     f"{s['final_eval_success_rate']:.2f} -> {run_dir / 'learning_curve.png'}")
+    video = record_video(args.env, str(args.out / "coe-ddpg"), 3, args.out / "coe-ddpg.mp4", seed=args.seed,
+                         progress=tty)
+    print("\n".join(lines))
+    print(f"   video: {video['out']} ({video['successes']}/{video['episodes']} episodes reached the goal; "
+          f"orange dot: the Generator's subgoal G(s, a, g))")
     return 0
 
 
@@ -185,6 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_tabular(sub)
     _add_train(sub)
     _add_video(sub)
+    _add_demo(sub)
     return parser
 
 

@@ -10,9 +10,10 @@ import json
 from dataclasses import dataclass, field
 from typing import Any
 
+from agents.her import STRATEGIES as HER_STRATEGIES
 from coe_mj.errors import ConfigError
 
-ALGOS = ("ddpg", "coe-ddpg")
+ALGOS = ("ddpg", "coe-ddpg", "dqn", "coe-dqn")
 PRESETS = ("smoke", "fast", "paper")
 GENERATOR_OBJECTIVES = ("paper", "consistent")
 GROUNDING_MODES = ("separate", "joint")
@@ -28,7 +29,7 @@ class TrainConfig:
     """Task overrides for the coe-mj grids (``half_size``, ``noise_std``, ``goal_radius``,
     ``max_episode_steps``), e.g. a small square for quick checks."""
     algo: str = "coe-ddpg"
-    """``ddpg`` or ``coe-ddpg``."""
+    """``ddpg``, ``coe-ddpg`` (continuous actions) or ``dqn``, ``coe-dqn`` (the ``…Discrete-v0`` envs)."""
     preset: str = "fast"
     """The preset the other fields started from: ``smoke``, ``fast`` or ``paper``."""
     seed: int = 0
@@ -56,7 +57,8 @@ class TrainConfig:
     gamma: float = 0.98
     """Discount; values are γ^(steps to the goal) (open)."""
     exploration_noise: float = 0.2
-    """Std of the Gaussian noise added to the actor's action while collecting (open)."""
+    """Std of the Gaussian noise added to the actor's action while collecting; for DQN agents the ε
+    of ε-greedy exploration (open)."""
     exploration_steps: int = 50_000
     """Env steps collected with the untrained policy before the first epoch (paper: 50,000)."""
     replay_capacity: int = 50_000
@@ -70,13 +72,18 @@ class TrainConfig:
     eval_episodes: int = 50
     """Size of the fixed evaluation set of start-goal pairs (the same for every run)."""
     generator_init_steps: int = 500
-    """COE-DDPG: steps fitting G(s, a, g) ≈ achieved goal of s' before the first COE update (§5.4)."""
+    """COE agents: steps fitting G(s, a, g) ≈ achieved goal of s' before the first COE update (§5.4)."""
     generator_objective: str = "paper"
-    """COE-DDPG: ``paper`` maximises Q_t(s', a, m)·Q_t(m, μ_t(m, g), g) as §5.2/Algorithm 3 write it;
+    """COE agents: ``paper`` maximises Q_t(s', a, m)·V_t(m, g) as §5.2 and Algorithms 2-3 write it;
     ``consistent`` uses Q_t(s, a, m), the first factor of the critic's target."""
     grounding: str = "separate"
-    """COE-DDPG: ``separate`` takes the grounding step Q(s, a, s') → γ as its own Adam step after the
+    """COE agents: ``separate`` takes the grounding step Q(s, a, s') → γ as its own Adam step after the
     critic step (Algorithm 3, line 20); ``joint`` adds both losses into one step (cheaper)."""
+    her: str = "none"
+    """Hindsight relabelling of sampled goals: ``none``, ``future``, ``final`` or ``episode``
+    (:mod:`agents.her`)."""
+    her_k: int = 4
+    """HER: relabelled goals per original one; a fraction k / (k + 1) of each batch is relabelled."""
     stop_when_solved: bool = False
     """End the run at the first solved epoch (every episode of the epoch succeeded): the paper's
     metric needs nothing after it. Reproductions set it; plain training runs all epochs."""
@@ -92,6 +99,9 @@ class TrainConfig:
         _choice("preset", self.preset, PRESETS)
         _choice("generator_objective", self.generator_objective, GENERATOR_OBJECTIVES)
         _choice("grounding", self.grounding, GROUNDING_MODES)
+        _choice("her", self.her, HER_STRATEGIES)
+        if self.her_k < 0:
+            raise ConfigError(f"her_k must be >= 0, got {self.her_k}")
         for name in ("epochs", "hidden", "actor_layers", "critic_layers", "generator_layers", "batch_size",
                      "replay_capacity", "steps_per_epoch", "num_envs", "eval_episodes"):
             if getattr(self, name) < 1:
@@ -117,6 +127,13 @@ class TrainConfig:
         if self.exploration_steps % self.num_envs:
             raise ConfigError(f"exploration_steps ({self.exploration_steps}) must be a multiple of num_envs "
                               f"({self.num_envs})")
+        from agents import DISCRETE_ALGOS
+        from envs import DISCRETE_IDS
+
+        if (self.algo in DISCRETE_ALGOS) != (self.env in DISCRETE_IDS):
+            kind = "a discrete-action env (…Discrete-v0)" if self.algo in DISCRETE_ALGOS else \
+                "a continuous-action env"
+            raise ConfigError(f"algo {self.algo!r} needs {kind}, got env {self.env!r}")
         if self.exploration_steps < self.batch_size:
             raise ConfigError(f"exploration_steps ({self.exploration_steps}) must be at least batch_size "
                               f"({self.batch_size}) so the first update has a batch")
@@ -150,10 +167,29 @@ _PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
+#: Per env family, on top of the preset: PointMaze episodes are 300-800 steps, its goals come from a
+#: few cells and successes by chance are rare, so HER is on and γ is closer to 1.
+_FAMILY: dict[str, dict[str, dict[str, Any]]] = {
+    "pointmaze": {
+        "paper": dict(her="future", gamma=0.99),
+        "fast": dict(her="future", gamma=0.99, exploration_steps=6_000, steps_per_epoch=6_000,
+                     updates_per_epoch=1_500, eval_episodes=20),
+        "smoke": dict(her="future", gamma=0.99, exploration_steps=600, steps_per_epoch=600,
+                      updates_per_epoch=100, eval_episodes=5),
+    },
+}
+
+
+def env_family(env: str) -> str:
+    return "pointmaze" if env.startswith("PointMaze_") else "grid"
+
+
 def preset_config(preset: str, **fields: Any) -> TrainConfig:
-    """The config of ``preset`` with ``fields`` on top."""
+    """The config of ``preset`` (with the overrides of the env's family) with ``fields`` on top."""
     _choice("preset", preset, PRESETS)
-    return TrainConfig(**{**_PRESETS[preset], "preset": preset, **fields})
+    env = fields.get("env", TrainConfig.env)
+    family = _FAMILY.get(env_family(env), {}).get(preset, {})
+    return TrainConfig(**{**_PRESETS[preset], **family, "preset": preset, **fields})
 
 
 def apply_overrides(cfg: TrainConfig, items: list[str]) -> TrainConfig:

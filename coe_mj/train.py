@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from agents import make_agent
+from agents.her import apply_relabel, relabel
 from agents.replay import ReplayBuffer
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
 from coe_mj.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
@@ -35,6 +36,22 @@ from coe_mj.errors import ConfigError
 from envs.adapter import make_adapter
 
 EVAL_SEED = 1_000_003
+
+
+def evaluate_fixed_set(adapter, batch, act) -> float:
+    """Success rate of ``act(states, goals) -> actions`` on the fixed evaluation set: slot ``i`` of
+    ``batch`` reset with seed ``EVAL_SEED + i``, the first episode of each slot. Any policy (ours or a
+    baseline's) is scored on the same start-goal pairs and noise."""
+    obs = batch.reset(seed=EVAL_SEED)
+    n = batch.num_envs
+    live, success = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
+    for _ in range(adapter.max_episode_steps):
+        obs, _, term, trunc, _ = batch.step(act(adapter.state(obs), adapter.goal(obs)))
+        success |= live & term
+        live &= ~(term | trunc)
+        if not live.any():
+            break
+    return float(success.mean())
 
 
 def epoch_seed(seed: int, epoch: int) -> int:
@@ -65,7 +82,8 @@ class Trainer:
         self.adapter = make_adapter(cfg.env, cfg.env_kwargs)
         self.agent = make_agent(cfg, self.adapter)
         a = self.adapter
-        self.buffer = ReplayBuffer(cfg.replay_capacity, a.state_dim, a.action_dim, a.goal_dim)
+        self.buffer = ReplayBuffer(cfg.replay_capacity, a.state_dim, a.action_dim, a.goal_dim,
+                                   track_episodes=cfg.her != "none")
         self.envs = a.make_batch(cfg.num_envs)
         self.eval_envs = a.make_batch(cfg.eval_episodes)
         self.state = Progress()
@@ -174,7 +192,12 @@ class Trainer:
                 "losses": {k: float(np.mean(v)) for k, v in losses.items()}}
 
     def sample(self) -> dict[str, torch.Tensor]:
-        return self.buffer.sample(self.cfg.batch_size, self.rng, self.agent.device)
+        b = self.buffer
+        if self.cfg.her == "none":
+            return b.sample(self.cfg.batch_size, self.rng, self.agent.device)
+        idx = self.rng.integers(0, len(b), size=self.cfg.batch_size)
+        chosen, mask = relabel(idx, b, b.episodes, self.cfg.her, self.cfg.her_k, self.rng)
+        return apply_relabel(b.batch(idx, self.agent.device), b, chosen, mask, self.adapter.success)
 
     def update(self) -> dict[str, float]:
         if self.state.updates == 0:
@@ -183,18 +206,8 @@ class Trainer:
         return self.agent.update(self.sample())
 
     def evaluate(self) -> float:
-        """Success rate of the deterministic policy on the fixed evaluation pairs (first episode each)."""
-        a = self.adapter
-        obs = self.eval_envs.reset(seed=EVAL_SEED)
-        live = np.ones(self.cfg.eval_episodes, dtype=bool)
-        success = np.zeros(self.cfg.eval_episodes, dtype=bool)
-        for _ in range(a.max_episode_steps):
-            obs, _, term, trunc, _ = self.eval_envs.step(self.agent.act(a.state(obs), a.goal(obs)))
-            success |= live & term
-            live &= ~(term | trunc)
-            if not live.any():
-                break
-        return float(success.mean())
+        """Success rate of the deterministic policy on the fixed evaluation pairs."""
+        return evaluate_fixed_set(self.adapter, self.eval_envs, self.agent.act)
 
     def finish(self) -> dict[str, Any]:
         m = self.state.metrics

@@ -5,7 +5,8 @@ the goal and the achieved goal; it turns a goal into a state (position = goal, v
 a generated subgoal can be evaluated as a state (paper §5.2); it knows the goal-space bounds (for the
 Generator's tanh scaling) and the success radius; it builds the env and a batch of them.
 
-Supported ids: ``coe_mj/ContinuousGrid-v0``, ``coe_mj/PointMassGrid-v0`` and gymnasium-robotics
+Supported ids: ``coe_mj/ContinuousGrid-v0``, ``coe_mj/PointMassGrid-v0``, their ``…Discrete-v0``
+variants (nine moves; actions are indices, ``n_actions = 9``) and gymnasium-robotics
 ``PointMaze_UMaze-v3``, ``PointMaze_Medium-v3``, ``PointMaze_Large-v3``.
 
 PointMaze pitfalls this adapter handles:
@@ -24,6 +25,7 @@ PointMaze pitfalls this adapter handles:
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -36,7 +38,7 @@ from coe_mj.errors import ConfigError
 from envs.goal_task import GoalTaskSpec
 
 POINTMAZE_IDS = ("PointMaze_UMaze-v3", "PointMaze_Medium-v3", "PointMaze_Large-v3")
-SUPPORTED_IDS = (*envs.ENV_IDS, *POINTMAZE_IDS)
+SUPPORTED_IDS = (*envs.ENV_IDS, *envs.DISCRETE_IDS, *POINTMAZE_IDS)
 POINTMAZE_RADIUS = 0.45
 
 
@@ -54,6 +56,7 @@ class StateGoalAdapter:
         inclusive: success is ``distance <= radius`` (PointMaze) rather than ``< radius``.
         max_episode_steps: the time limit of the registration.
         velocity_scale: typical speed, used to scale velocity inputs of networks.
+        n_actions: the number of discrete actions, or 0 for a continuous action box.
     """
 
     env_id: str
@@ -69,6 +72,7 @@ class StateGoalAdapter:
     inclusive: bool
     max_episode_steps: int
     velocity_scale: float = 1.0
+    n_actions: int = 0
     make_kwargs: dict[str, Any] = field(default_factory=dict)
     _batch_factory: Callable[[int], Any] | None = None
 
@@ -188,6 +192,16 @@ def _stack(obs: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 GRID_TASK_KEYS = ("half_size", "noise_std", "goal_radius", "max_episode_steps")
 
 
+def _discrete_adapter(env_id: str, task: dict[str, Any]) -> StateGoalAdapter:
+    from envs.discrete import MOVES, DiscreteBatch
+
+    base = _grid_adapter(env_id.replace("Discrete", ""), task)
+    factory = base._batch_factory
+    return dataclasses.replace(base, env_id=env_id, action_dim=1, n_actions=len(MOVES),
+                               action_low=np.zeros(1), action_high=np.full(1, len(MOVES) - 1.0),
+                               _batch_factory=lambda n: DiscreteBatch(factory(n)))
+
+
 def _grid_adapter(env_id: str, task: dict[str, Any]) -> StateGoalAdapter:
     bad = sorted(set(task) - set(GRID_TASK_KEYS))
     if bad:
@@ -242,6 +256,8 @@ def make_adapter(env_id: str, env_kwargs: dict[str, Any] | None = None) -> State
     task of the coe-mj grids (:data:`GRID_TASK_KEYS`)."""
     if env_id in envs.ENV_IDS:
         return _grid_adapter(env_id, dict(env_kwargs or {}))
+    if env_id in envs.DISCRETE_IDS:
+        return _discrete_adapter(env_id, dict(env_kwargs or {}))
     if env_id in POINTMAZE_IDS:
         if env_kwargs:
             raise ConfigError(f"env_kwargs are not supported for {env_id}, got {env_kwargs}")

@@ -87,7 +87,7 @@ def test_generator_objective_switch_changes_the_first_state():
             to_m, from_m = coe.compose(first, b["action"], m, b["goal"])
         values[objective] = (to_m * from_m).mean().item()
         state = {k: v.clone() for k, v in coe.generator.state_dict().items()}
-        _, value = coe.generator_step(b)
+        value = coe.extra_steps(b)["subgoal_value"]
         assert value == pytest.approx(values[objective], rel=1e-5)
         coe.generator.load_state_dict(state)
     assert values["paper"] != values["consistent"]
@@ -143,9 +143,13 @@ def metrics(run_dir):
     return [{k: r[k] for k in DETERMINISTIC if k in r} for r in rows]
 
 
-@pytest.mark.parametrize("algo", ["ddpg", "coe-ddpg"])
+ENV_OF = {"ddpg": "coe_mj/ContinuousGrid-v0", "coe-ddpg": "coe_mj/ContinuousGrid-v0",
+          "dqn": "coe_mj/ContinuousGridDiscrete-v0", "coe-dqn": "coe_mj/ContinuousGridDiscrete-v0"}
+
+
+@pytest.mark.parametrize("algo", list(ENV_OF))
 def test_two_runs_with_the_same_seed_give_identical_metrics(tmp_path, algo):
-    cfg = preset_config("smoke", algo=algo, epochs=2, **QUICK)
+    cfg = preset_config("smoke", algo=algo, env=ENV_OF[algo], epochs=2, **QUICK)
     train(cfg, tmp_path / "a")
     train(cfg, tmp_path / "b")
     assert metrics(tmp_path / "a") == metrics(tmp_path / "b")
@@ -153,9 +157,9 @@ def test_two_runs_with_the_same_seed_give_identical_metrics(tmp_path, algo):
     assert metrics(tmp_path / "a") != metrics(tmp_path / "c")
 
 
-@pytest.mark.parametrize("algo", ["ddpg", "coe-ddpg"])
+@pytest.mark.parametrize("algo", list(ENV_OF))
 def test_resume_ends_with_the_metrics_of_an_uninterrupted_run(tmp_path, algo):
-    cfg = preset_config("smoke", algo=algo, epochs=3, **QUICK)
+    cfg = preset_config("smoke", algo=algo, env=ENV_OF[algo], epochs=3, **QUICK)
     train(cfg, tmp_path / "full")
     train(cfg, tmp_path / "cut", stop_after=1)
     assert len(metrics(tmp_path / "cut")) == 1
@@ -202,7 +206,7 @@ def run_cli(*args):
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--algo", "sac"], "unknown algo 'sac'; allowed: ddpg, coe-ddpg"),
+    (["--algo", "sac"], "unknown algo 'sac'; allowed: ddpg, coe-ddpg, dqn, coe-dqn"),
     (["--env", "Nope-v1"], "unknown env 'Nope-v1'"),
     (["--preset", "huge"], "unknown preset 'huge'; allowed: smoke, fast, paper"),
     (["--set", "gamma=1.0"], "gamma must be in (0, 1), got 1.0"),
@@ -246,3 +250,12 @@ def test_video_from_a_checkpoint_draws_the_generator_subgoal(tmp_path):
     assert s["frames"] >= 2
     with pytest.raises(ConfigError, match="trained on"):
         policy_from_checkpoint(tmp_path / "r", make_adapter("coe_mj/PointMassGrid-v0"))
+
+
+@pytest.mark.parametrize("env", ["coe_mj/PointMassGrid-v0", "PointMaze_UMaze-v3"])
+def test_training_runs_on_the_physics_envs(tmp_path, env):
+    cfg = preset_config("smoke", algo="coe-ddpg", env=env, epochs=1, updates_per_epoch=50)
+    s = train(cfg, tmp_path)
+    assert s["epochs_run"] == 1 and s["updates"] == 50
+    if env.startswith("PointMaze"):
+        assert cfg.her == "future" and cfg.gamma == 0.99

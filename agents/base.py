@@ -1,0 +1,113 @@
+"""What every value-based goal agent shares: the update's shape, target networks, checkpoints.
+
+An agent provides ``q(s, a, g)`` (the online critic for the taken action), ``q_t`` (the target
+critic), ``v_t(s, g)`` (the target value of acting well from ``s``: ``Q_t(s, μ_t(s, g), g)`` for
+DDPG, ``max_a Q_t(s, a, g)`` for DQN) and a ``policy_step``. One update (Algorithms 2 and 3) is:
+target, critic step(s), policy step, extra steps (the COE Generator), target-network update.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from agents.targets import bellman_target
+from coe_mj.tabular import resolve_device
+
+
+def target_copy(net: nn.Module) -> nn.Module:
+    t = copy.deepcopy(net)
+    for p in t.parameters():
+        p.requires_grad_(False)
+    return t
+
+
+@torch.no_grad()
+def polyak(target: nn.Module, source: nn.Module, tau: float) -> None:
+    """θ_t ← (1 − τ) θ_t + τ θ."""
+    torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
+
+
+@contextmanager
+def frozen(net: nn.Module) -> Iterator[None]:
+    """Gradients flow through ``net`` to its inputs but not into its parameters."""
+    params = list(net.parameters())
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in params:
+            p.requires_grad_(True)
+
+
+def adam(net: nn.Module, lr: float) -> torch.optim.Optimizer:
+    return torch.optim.Adam(net.parameters(), lr=lr)
+
+
+def step(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    opt.step()
+
+
+class GoalAgent:
+    """The shared shape of DDPG and DQN (and, through :class:`agents.coe.COEMixin`, their COE forms)."""
+
+    name = "agent"
+
+    def __init__(self, cfg, adapter):
+        self.cfg = cfg
+        self.adapter = adapter
+        self.device = resolve_device(cfg.device)
+        self.gamma = float(cfg.gamma)
+
+    # to provide: q, q_t, v_t, features, act, policy_step, target_pairs, modules
+    def tensors(self, *arrays) -> list[torch.Tensor]:
+        """float32 tensors on the agent's device."""
+        return [torch.as_tensor(x, dtype=torch.float32, device=self.device) for x in arrays]
+
+    def prepare(self, sample) -> dict[str, float]:
+        """Called once before the first update with a batch sampler."""
+        return {}
+
+    @torch.no_grad()
+    def subgoal(self, state, action, goal):
+        """The subgoal this agent composes through (None without a Generator)."""
+        return None
+
+    def critic_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        with torch.no_grad():
+            return bellman_target(b["terminal"], self.v_t(b["next_state"], b["goal"]), self.gamma)
+
+    def critic_step(self, b: dict[str, torch.Tensor], y: torch.Tensor) -> dict[str, float]:
+        loss = F.mse_loss(self.q(b["state"], b["action"], b["goal"]), y)
+        step(self.critic_opt, loss)
+        return {"critic_loss": loss.item()}
+
+    def extra_steps(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
+        return {}
+
+    def update(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
+        losses = self.critic_step(b, self.critic_target(b))
+        losses.update(self.policy_step(b))
+        losses.update(self.extra_steps(b))
+        self.update_targets()
+        return losses
+
+    def update_targets(self) -> None:
+        for target, net in self.target_pairs():
+            polyak(target, net, self.cfg.tau)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {k: m.state_dict() for k, m in self.modules().items()}
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        for k, m in self.modules().items():
+            m.load_state_dict(d[k])

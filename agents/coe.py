@@ -1,0 +1,155 @@
+"""COE-DDPG and COE-DQN: paper appendix A (Algorithms 2 and 3) with §5.2–5.4.
+
+:class:`COEMixin` adds to a Bellman agent (:class:`agents.ddpg.DDPG` or :class:`agents.dqn.DQN`):
+
+* the compositional target (Algorithm 3 line 16, Algorithm 2 line 16):
+  ``y = Q_t(s, a, m) · V_t(m, g)`` with ``V_t(m, g) = Q_t(m, μ_t(m, g), g)`` (DDPG) or
+  ``max_a' Q_t(m, a', g)`` (DQN), the subgoal ``m = G_t(s, a, g)`` from the *target* Generator,
+  evaluated as a state through the adapter's ``goal_to_state`` (position = m, velocity = 0) —
+  :func:`agents.targets.coe_target` (a transition that reaches ``g`` keeps the value ``γ``);
+* the Generator ``G(s, a, g)`` (§5.2), trained by gradient ascent on
+  ``(1 − d) · Q_t(x, a, m) · V_t(m, g)``, ``m = G(s, a, g)`` (Algorithm 3 line 19, Algorithm 2 line 18),
+  where the paper writes ``x = s'``; ``generator_objective="consistent"`` uses ``x = s``, the first
+  factor of the critic's target. Algorithm 2 writes ``G(s, a)``; §5.2 defines ``G(s, a, g)``, used here;
+* the grounding update ``Q(s, a, g = achieved goal of s') → γ`` (line 20 / 19, §5.3), as its own Adam
+  step (``grounding="separate"``) or added to the critic's loss (``"joint"``);
+* Bellman Generator initialisation (§5.4): before the first COE update, ``generator_init_steps``
+  steps fit ``G(s, a, g) ≈`` achieved goal of ``s'``, so that the first COE targets are Bellman's.
+
+Discrete actions enter the Generator as one-hot vectors.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from agents.base import adam, polyak, step, target_copy
+from agents.ddpg import DDPG
+from agents.dqn import DQN
+from agents.networks import Generator, InputScales
+from agents.targets import coe_target
+
+
+class COEMixin:
+    """The COE parts of Algorithms 2 and 3, on top of a Bellman agent's q, q_t, v_t and features."""
+
+    def _init_generator(self, cfg, adapter) -> None:
+        self.generator = Generator(InputScales(adapter), adapter.goal_low, adapter.goal_high, cfg.hidden,
+                                   cfg.generator_layers).to(self.device)
+        self.generator_t = target_copy(self.generator)
+        self.generator_opt = adam(self.generator, cfg.lr_generator)
+        self.generator_ready = False
+
+    # ---- the composition ---------------------------------------------------------------------------
+    def compose(self, first_state: torch.Tensor, a: torch.Tensor, m: torch.Tensor,
+                g: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The two factors ``(Q_t(first_state, a, m), V_t(m, g))``."""
+        ms = self.adapter.goal_to_state(m)
+        return self.q_t(first_state, a, m), self.v_t(ms, g)
+
+    def critic_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        with torch.no_grad():
+            m = self.generator_t(b["state"], self.features(b["action"]), b["goal"])
+            to_m, from_m = self.compose(b["state"], b["action"], m, b["goal"])
+            return coe_target(b["terminal"], to_m, from_m, self.gamma)
+
+    # ---- learning ----------------------------------------------------------------------------------
+    def prepare(self, sample) -> dict[str, float]:
+        """Bellman Generator initialisation (§5.4): fit G(s, a, g) ≈ achieved goal of s'."""
+        if self.generator_ready:
+            return {}
+        losses = []
+        for _ in range(self.cfg.generator_init_steps):
+            b = sample()
+            m = self.generator(b["state"], self.features(b["action"]), b["goal"])
+            loss = F.mse_loss(m, b["next_achieved"])
+            step(self.generator_opt, loss)
+            losses.append(loss.item())
+        self.generator_t.load_state_dict(self.generator.state_dict())
+        self.generator_ready = True
+        return {"generator_init_loss_first": losses[0] if losses else float("nan"),
+                "generator_init_loss_last": losses[-1] if losses else float("nan")}
+
+    def critic_step(self, b: dict[str, torch.Tensor], y: torch.Tensor) -> dict[str, float]:
+        if self.cfg.grounding == "joint":
+            q = self.q(torch.cat([b["state"], b["state"]]), torch.cat([b["action"], b["action"]]),
+                       torch.cat([b["goal"], b["next_achieved"]]))
+            n = len(y)
+            critic_loss = F.mse_loss(q[:n], y)
+            grounding_loss = F.mse_loss(q[n:], torch.full_like(y, self.gamma))
+            step(self.critic_opt, critic_loss + grounding_loss)
+        else:
+            critic_loss = F.mse_loss(self.q(b["state"], b["action"], b["goal"]), y)
+            step(self.critic_opt, critic_loss)
+            grounding_loss = self.grounding_step(b)
+        return {"critic_loss": critic_loss.item(), "grounding_loss": grounding_loss.item()}
+
+    def grounding_step(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Q(s, a, achieved goal of s') → γ (§5.3)."""
+        q = self.q(b["state"], b["action"], b["next_achieved"])
+        loss = F.mse_loss(q, torch.full_like(q, self.gamma))
+        step(self.critic_opt, loss)
+        return loss
+
+    def extra_steps(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
+        """The Generator's ascent on (1 − d)·Q_t(x, a, m)·V_t(m, g), m = G(s, a, g)."""
+        first = b["next_state"] if self.cfg.generator_objective == "paper" else b["state"]
+        m = self.generator(b["state"], self.features(b["action"]), b["goal"])
+        to_m, from_m = self.compose(first, b["action"], m, b["goal"])  # target nets: no parameter grads
+        value = (~b["terminal"]).float() * to_m * from_m
+        loss = -value.mean()
+        step(self.generator_opt, loss)
+        return {"generator_loss": loss.item(), "subgoal_value": value.mean().item()}
+
+    def update_targets(self) -> None:
+        super().update_targets()
+        polyak(self.generator_t, self.generator, self.cfg.tau)
+
+    @torch.no_grad()
+    def subgoal(self, state: np.ndarray, action: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """G(s, a, g): the subgoal the critic's target composes through."""
+        s, a, g = self.tensors(state, action, goal)
+        return self.generator(s, self.features(a), g).cpu().numpy()
+
+    # ---- checkpoints -------------------------------------------------------------------------------
+    def modules(self) -> dict[str, Any]:
+        return {**super().modules(), "generator": self.generator, "generator_t": self.generator_t,
+                "generator_opt": self.generator_opt}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {**super().state_dict(), "generator_ready": self.generator_ready}
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        super().load_state_dict(d)
+        self.generator_ready = bool(d["generator_ready"])
+
+
+class COEDDPG(COEMixin, DDPG):
+    """COE-DDPG (Algorithm 3)."""
+
+    name = "coe-ddpg"
+
+    def __init__(self, cfg, adapter):
+        super().__init__(cfg, adapter)
+        self._init_generator(cfg, adapter)
+
+    def compose(self, first_state, a, m, g):
+        """Both factors in one pass of the target critic over the stacked inputs."""
+        ms = self.adapter.goal_to_state(m)
+        am = self.actor_t(ms, g)
+        q = self.critic_t(torch.cat([first_state, ms]), torch.cat([a, am]), torch.cat([m, g]))
+        return q[: len(m)], q[len(m):]
+
+
+class COEDQN(COEMixin, DQN):
+    """COE-DQN (Algorithm 2)."""
+
+    name = "coe-dqn"
+
+    def __init__(self, cfg, adapter):
+        super().__init__(cfg, adapter)
+        self._init_generator(cfg, adapter)

@@ -1,0 +1,96 @@
+"""Hindsight relabelling: rewards from compute_reward, 'future' stays in the episode and ahead of the
+transition, a tiny HER run learns; and stable-baselines3's HerReplayBuffer takes our envs unchanged."""
+
+import numpy as np
+import pytest
+from tqdm import tqdm
+
+from agents.her import relabel
+from coe_mj.config import preset_config
+from coe_mj.train import Trainer
+
+QUICK = {"updates_per_epoch": 100, "steps_per_epoch": 500}
+
+
+def filled(tmp_path, her, steps=3000, **kw):
+    cfg = preset_config("smoke", her=her, **{**QUICK, **kw})
+    tr = Trainer(cfg, tmp_path)
+    tr._bar = tqdm(disable=True)
+    tr.collect(steps, epoch=0, learn=False)
+    return tr
+
+
+@pytest.mark.parametrize("env", ["coe_mj/ContinuousGrid-v0", "coe_mj/PointMassGrid-v0"])
+def test_relabelled_rewards_equal_compute_reward(tmp_path, env):
+    tr = filled(tmp_path, "future", env=env, env_kwargs={"half_size": 3.0})
+    env_obj = tr.adapter.make_env().unwrapped
+    relabelled_successes = 0
+    for _ in range(20):
+        b = tr.sample()
+        reward = env_obj.compute_reward(b["next_achieved"].numpy(), b["goal"].numpy(), {})
+        assert np.array_equal(b["terminal"].numpy(), reward > 0)
+        relabelled_successes += int(b["terminal"].sum())
+    assert relabelled_successes > 0  # 'future' includes the transition's own next state
+
+
+@pytest.mark.parametrize("strategy", ["future", "final", "episode"])
+def test_relabelling_stays_in_the_episode(tmp_path, strategy):
+    # capacity below the steps collected: the ring has overwritten the oldest episodes
+    tr = filled(tmp_path, strategy, steps=3000, replay_capacity=1200, batch_size=128)
+    b = tr.buffer
+    rng = np.random.default_rng(0)
+    idx = rng.integers(0, len(b), size=4000)
+    chosen, mask = relabel(idx, b, b.episodes, strategy, 4, rng)
+    assert 0.75 < mask.mean() < 0.85  # k / (k + 1) = 0.8
+    i, j = idx[mask], chosen[mask]
+    assert np.array_equal(b.episode[i], b.episode[j])
+    if strategy == "future":
+        assert np.all(b.step[j] >= b.step[i])
+    if strategy == "final":
+        last = {e: max(q, key=lambda x: b.step[x]) for e, q in b.episodes.indices.items()}
+        assert all(jj == last[b.episode[ii]] for ii, jj in zip(i, j, strict=True))
+    if strategy == "episode":
+        assert np.any(b.step[j] < b.step[i])
+
+
+def test_episode_index_survives_a_checkpoint(tmp_path):
+    tr = filled(tmp_path, "future", steps=3000, replay_capacity=1200, batch_size=128)
+    state = tr.buffer.state_dict()
+    tr2 = Trainer(tr.cfg, tmp_path / "2")
+    tr2.buffer.load_state_dict(state)
+    assert {e: list(q) for e, q in tr2.buffer.episodes.indices.items()} == \
+        {e: list(q) for e, q in tr.buffer.episodes.indices.items()}
+
+
+@pytest.mark.parametrize("algo, extra", [
+    ("ddpg", {}),
+    # COE-DDPG+HER did not learn within this budget with k = 4 (eval 0.02 -> 0.12, either Generator
+    # objective); with k = 1 it reaches 1.0. Recorded in the README.
+    ("coe-ddpg", {"her_k": 1, "generator_objective": "consistent"}),
+])
+def test_a_tiny_her_run_learns_on_an_easy_grid(tmp_path, algo, extra):
+    cfg = preset_config("smoke", algo=algo, her="future", env_kwargs={"half_size": 4.0}, eval_episodes=50,
+                        **extra)
+    tr = Trainer(cfg, tmp_path)
+    before = tr.evaluate()
+    tr.run()
+    best = max(m["eval_success_rate"] for m in tr.state.metrics)
+    assert best >= before + 0.25, (before, [m["eval_success_rate"] for m in tr.state.metrics])
+
+
+@pytest.mark.parametrize("env_id", ["coe_mj/ContinuousGrid-v0", "coe_mj/PointMassGrid-v0"])
+def test_sb3_her_replay_buffer_takes_our_envs_unchanged(env_id):
+    sb3 = pytest.importorskip("stable_baselines3")
+    import gymnasium as gym
+
+    import envs  # noqa: F401
+
+    env = gym.make(env_id)
+    model = sb3.DDPG("MultiInputPolicy", env, replay_buffer_class=sb3.HerReplayBuffer,
+                     replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+                     learning_starts=100, batch_size=32, policy_kwargs={"net_arch": [16]}, seed=0)
+    model.learn(total_timesteps=300)
+    batch = model.replay_buffer.sample(64)
+    reward = env.unwrapped.compute_reward(batch.next_observations["achieved_goal"].numpy(),
+                                          batch.observations["desired_goal"].numpy(), {})
+    np.testing.assert_array_equal(batch.rewards.numpy().reshape(-1), reward)

@@ -8,11 +8,16 @@ DDPG and COE-DDPG over N seeds, run one after another in this one process.
 Each run stops at its first solved epoch (``stop_when_solved``) or after ``--max-epochs``; an unsolved
 run counts as ``max_epochs + 1`` in the statistics (censored) and is reported as unsolved. Runs whose
 ``summary.json`` exists are not run again, so an interrupted reproduction continues where it stopped.
-Writes ``OUT/table2.json`` (per-seed raw numbers, summary, p-value, command, git revision, machine),
-``OUT/table2.md`` and ``OUT/figure1.png``; each run's own folder is ``OUT/runs/VARIANT-seedS``.
+Writes ``OUT/NAME.json`` (per-seed raw numbers, summary, p-values, command, git revision, machine),
+``OUT/NAME.md`` and ``OUT/NAME_figure1.png`` (``--name``, default ``table2``); each run's own folder
+is ``OUT/runs/VARIANT-seedS``.
 
-Variants: ``ddpg``, ``coe-ddpg`` (the paper's Generator objective) and ``coe-ddpg-consistent``
-(``generator_objective=consistent``), chosen with ``--variants``.
+Variants (``--variants``): ``ddpg``, ``coe-ddpg`` (the paper's Generator objective),
+``coe-ddpg-consistent`` (``generator_objective=consistent``), and on a ``…Discrete-v0`` env ``dqn``,
+``coe-dqn``, ``coe-dqn-consistent``. Each COE variant is compared with its Bellman counterpart.
+
+    .venv/bin/python scripts/reproduce_table2.py --env coe_mj/ContinuousGridDiscrete-v0 --seeds 5 \
+        --variants dqn,coe-dqn --name table2_dqn --out results/table2_dqn_fast
 """
 
 from __future__ import annotations
@@ -36,7 +41,11 @@ VARIANTS = {
     "ddpg": ("ddpg", []),
     "coe-ddpg": ("coe-ddpg", []),
     "coe-ddpg-consistent": ("coe-ddpg", ["generator_objective=consistent"]),
+    "dqn": ("dqn", []),
+    "coe-dqn": ("coe-dqn", []),
+    "coe-dqn-consistent": ("coe-dqn", ["generator_objective=consistent"]),
 }
+BASELINES = ("ddpg", "dqn")  # the Bellman counterpart each COE variant is compared with
 
 
 def run_all(args: argparse.Namespace) -> dict[str, list[dict[str, Any]]]:
@@ -70,14 +79,15 @@ def summarise(results: dict[str, list[dict[str, Any]]], max_epochs: int) -> dict
                  "solved_runs": int(sum(r["solved_epoch"] is not None for r in results[v])),
                  "runs": len(x)} for v, x in censored.items()}
     out: dict[str, Any] = {"table": table, "unsolved_counted_as": max_epochs + 1, "comparisons": {}}
-    if "ddpg" in censored:
-        base = table["ddpg"]
-        for v in censored:
-            if v == "ddpg":
-                continue
-            gain = {k: (base[k] - table[v][k]) / base[k] for k in ("mean", "min", "max")}
-            p = mannwhitneyu(censored[v], censored["ddpg"], alternative="less").pvalue
-            out["comparisons"][v] = {"relative_gain": gain, "mann_whitney_u_one_sided_p": float(p)}
+    for v in censored:
+        base_name = next((b for b in BASELINES if b in censored and v.startswith("coe-" + b)), None)
+        if base_name is None:
+            continue
+        base = table[base_name]
+        gain = {k: (base[k] - table[v][k]) / base[k] for k in ("mean", "min", "max")}
+        p = mannwhitneyu(censored[v], censored[base_name], alternative="less").pvalue
+        out["comparisons"][v] = {"baseline": base_name, "relative_gain": gain,
+                                 "mann_whitney_u_one_sided_p": float(p)}
     return out
 
 
@@ -88,10 +98,12 @@ def markdown(summary: dict[str, Any], command: str) -> str:
                      f"{t['solved_runs']}/{t['runs']} |")
     for v, c in summary["comparisons"].items():
         g = c["relative_gain"]
-        lines.append(f"| relative gain of {v} | {100 * g['mean']:.1f}% | {100 * g['min']:.1f}% | "
-                     f"{100 * g['max']:.1f}% | p = {c['mann_whitney_u_one_sided_p']:.3g} |")
+        lines.append(f"| relative gain of {v} over {c['baseline']} | {100 * g['mean']:.1f}% | "
+                     f"{100 * g['min']:.1f}% | {100 * g['max']:.1f}% | "
+                     f"p = {c['mann_whitney_u_one_sided_p']:.3g} |")
     lines += ["", f"Unsolved runs count as {summary['unsolved_counted_as']} epochs. p: one-sided "
-              f"Mann-Whitney U (the variant needs fewer epochs than DDPG).", "", f"Made by `{command}`."]
+              f"Mann-Whitney U (the COE variant needs fewer epochs than its Bellman counterpart).", "",
+              f"Made by `{command}`."]
     return "\n".join(lines) + "\n"
 
 
@@ -106,6 +118,7 @@ def main() -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for every run")
     ap.add_argument("--out", type=Path, default=Path("results/table2_fast"))
+    ap.add_argument("--name", default="table2", help="stem of the output files (default table2)")
     args = ap.parse_args()
     args.variants = [v.strip() for v in args.variants.split(",") if v.strip()]
     bad = [v for v in args.variants if v not in VARIANTS]
@@ -116,12 +129,13 @@ def main() -> int:
     results = run_all(args)
     summary = summarise(results, args.max_epochs)
     prov = provenance()
-    atomic_write_json(args.out / "table2.json", {
+    atomic_write_json(args.out / f"{args.name}.json", {
         "env": args.env, "preset": args.preset, "max_epochs": args.max_epochs, "overrides": args.set,
         "per_seed": results, **summary, **prov})
-    atomic_write_bytes(args.out / "table2.md", markdown(summary, prov["command"]).encode())
+    atomic_write_bytes(args.out / f"{args.name}.md", markdown(summary, prov["command"]).encode())
     plot_solved_histogram({v: [r["solved_epoch"] for r in rows] for v, rows in results.items()},
-                          args.out / "figure1.png", f"{args.env}, preset {args.preset}", args.max_epochs)
+                          args.out / f"{args.name}_figure1.png", f"{args.env}, preset {args.preset}",
+                          args.max_epochs)
     print(markdown(summary, prov["command"]))
     return 0
 

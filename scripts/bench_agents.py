@@ -1,0 +1,97 @@
+#!/usr/bin/env python
+"""Updates per second of DDPG and COE-DDPG at the paper's sizes (hidden 512; actor and Generator 3
+hidden layers, critic 4) and batch, against stable-baselines3's DDPG with the same networks and batch,
+all measured in this one process on the same filled replay buffer size.
+
+    .venv/bin/python scripts/bench_agents.py                    # writes results/bench_agents.json
+    .venv/bin/python scripts/bench_agents.py --updates 100 --json /tmp/b.json
+
+stable-baselines3 is optional (``pip install -e '.[sb3]'``); without it that row is skipped.
+Targets: our DDPG update at least 1.5x SB3's; a COE-DDPG update at most 2.5x the cost of ours.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
+from coe_mj.config import preset_config  # noqa: E402
+from coe_mj.train import Trainer  # noqa: E402
+
+
+def ours(algo: str, updates: int, batch: int, extra: dict) -> float:
+    cfg = preset_config("paper", algo=algo, batch_size=batch, exploration_steps=5_000, **extra)
+    tr = Trainer(cfg, Path(tempfile.mkdtemp()))
+    from tqdm import tqdm
+
+    tr._bar = tqdm(disable=True)
+    tr.collect(cfg.exploration_steps, epoch=0, learn=False)
+    tr.agent.prepare(tr.sample)
+    for _ in range(10):  # warm-up
+        tr.agent.update(tr.sample())
+    t0 = time.perf_counter()
+    for _ in range(updates):
+        tr.agent.update(tr.sample())
+    return updates / (time.perf_counter() - t0)
+
+
+def sb3_ddpg(updates: int, batch: int) -> float | None:
+    try:
+        from stable_baselines3 import DDPG
+    except ImportError:
+        return None
+    import gymnasium as gym
+
+    import envs  # noqa: F401
+
+    cfg = preset_config("paper")
+    env = gym.make("coe_mj/ContinuousGrid-v0")
+    model = DDPG("MultiInputPolicy", env, batch_size=batch, learning_rate=cfg.lr_actor, tau=cfg.tau,
+                 gamma=cfg.gamma, learning_starts=5_000, train_freq=1, gradient_steps=0, device="cpu",
+                 policy_kwargs={"net_arch": {"pi": [cfg.hidden] * cfg.actor_layers,
+                                             "qf": [cfg.hidden] * cfg.critic_layers}}, seed=0)
+    model.learn(total_timesteps=5_000)  # fills the buffer; gradient_steps=0 trains nothing
+    model.train(gradient_steps=10, batch_size=batch)  # warm-up
+    t0 = time.perf_counter()
+    model.train(gradient_steps=updates, batch_size=batch)
+    return updates / (time.perf_counter() - t0)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--updates", type=int, default=300, help="timed updates per agent (default 300)")
+    ap.add_argument("--batch", type=int, default=preset_config("paper").batch_size,
+                    help="batch size (default: the paper preset's)")
+    ap.add_argument("--json", type=Path, default=Path("results/bench_agents.json"))
+    args = ap.parse_args()
+    rows = {}
+    rows["sb3_ddpg"] = sb3_ddpg(args.updates, args.batch)
+    rows["ddpg"] = ours("ddpg", args.updates, args.batch, {})
+    rows["coe_ddpg"] = ours("coe-ddpg", args.updates, args.batch, {})
+    rows["coe_ddpg_joint_grounding"] = ours("coe-ddpg", args.updates, args.batch, {"grounding": "joint"})
+    for k, v in rows.items():
+        shown = "skipped (stable-baselines3 not installed)" if v is None else f"{v:8.1f} updates/s"
+        print(f"{k:<26} {shown}")
+    ratios = {
+        "ddpg_vs_sb3": None if rows["sb3_ddpg"] is None else rows["ddpg"] / rows["sb3_ddpg"],
+        "coe_update_cost_vs_ddpg": rows["ddpg"] / rows["coe_ddpg"],
+        "coe_joint_update_cost_vs_ddpg": rows["ddpg"] / rows["coe_ddpg_joint_grounding"],
+    }
+    for k, v in ratios.items():
+        print(f"{k:<26} " + ("—" if v is None else f"{v:8.2f}x"))
+    atomic_write_json(args.json, {"updates_per_second": rows, "ratios": ratios, "batch": args.batch,
+                                  "torch_threads": torch.get_num_threads(), **provenance()})
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

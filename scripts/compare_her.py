@@ -1,0 +1,153 @@
+#!/usr/bin/env python
+"""Compare DDPG+HER and COE-DDPG+HER with stable-baselines3's TD3 and SAC (each with HerReplayBuffer)
+on one env and env-step budget, N seeds, one run after another in this process.
+
+    .venv/bin/python scripts/compare_her.py --env PointMaze_UMaze-v3 --seeds 3 --steps 60000 \\
+        --out results/her_umaze
+    .venv/bin/python scripts/compare_her.py --env coe_mj/ContinuousGrid-v0 --seeds 1 --steps 2000 \\
+        --eval-every 1000 --preset smoke --out /tmp/her
+
+Every run is scored every ``--eval-every`` env steps on the same fixed evaluation set of start-goal
+pairs (``coe_mj.train.evaluate_fixed_set``: slot i reset with seed EVAL_SEED + i), with the
+deterministic policy. Our agents use the env family's preset with ``her=future`` (k = 4); SB3's get
+the same hidden sizes, batch size, γ, τ, learning rate, exploration steps and HER settings.
+Writes ``OUT/her.json`` (curves per run, final success, env steps to 50% and 90%), ``OUT/her.md`` and
+``OUT/her_curves.png`` (mean and min-max over seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
+from coe_mj.config import apply_overrides, preset_config  # noqa: E402
+from coe_mj.train import Trainer, evaluate_fixed_set  # noqa: E402
+from envs.adapter import make_adapter  # noqa: E402
+
+OURS = {"ddpg+her": "ddpg", "coe-ddpg+her": "coe-ddpg"}
+SB3 = ("sb3-td3+her", "sb3-sac+her")
+
+
+def run_ours(variant: str, args, seed: int, run_dir: Path) -> list[tuple[int, float]]:
+    cfg = preset_config(args.preset, env=args.env, algo=OURS[variant], seed=seed, her="future")
+    epochs = max(1, (args.steps - cfg.exploration_steps) // args.eval_every)
+    cfg = apply_overrides(cfg, [f"steps_per_epoch={args.eval_every}", f"epochs={epochs}",
+                                *args.set]).validate()
+    tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
+    tr.run()
+    return [(m["env_steps"], m["eval_success_rate"]) for m in tr.state.metrics]
+
+
+def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
+    from stable_baselines3 import SAC, TD3, HerReplayBuffer
+
+    cfg = preset_config(args.preset, env=args.env, seed=seed, her="future")
+    adapter = make_adapter(args.env)
+    env = adapter.make_env()
+    cls = TD3 if variant == "sb3-td3+her" else SAC
+    model = cls("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
+                replay_buffer_kwargs={"n_sampled_goal": cfg.her_k, "goal_selection_strategy": "future"},
+                learning_rate=cfg.lr_critic, batch_size=cfg.batch_size, gamma=cfg.gamma, tau=cfg.tau,
+                learning_starts=cfg.exploration_steps, seed=seed, device="cpu",
+                policy_kwargs={"net_arch": [cfg.hidden] * cfg.critic_layers})
+    eval_batch = adapter.make_batch(cfg.eval_episodes)
+    g = adapter.goal_dim
+
+    def act(states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        obs = {"observation": states, "achieved_goal": states[:, :g], "desired_goal": goals}
+        return model.predict(obs, deterministic=True)[0]
+
+    curve, done = [], 0
+    first = cfg.exploration_steps + args.eval_every
+    while done < args.steps:
+        chunk = first if done == 0 else args.eval_every
+        model.learn(total_timesteps=chunk, reset_num_timesteps=done == 0, progress_bar=False)
+        done += chunk
+        curve.append((done, evaluate_fixed_set(adapter, eval_batch, act)))
+        print(f"  {variant} seed {seed}: {done} steps, eval {curve[-1][1]:.2f}", flush=True)
+    return curve
+
+
+def steps_to(curve: list[tuple[int, float]], level: float) -> int | None:
+    return next((s for s, r in curve if r >= level), None)
+
+
+def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=90)
+    for name, runs in curves.items():
+        if not runs:
+            continue
+        n = min(len(r) for r in runs)
+        x = np.array([s for s, _ in runs[0][:n]])
+        y = np.array([[v for _, v in r[:n]] for r in runs])
+        ax.plot(x, y.mean(0), label=f"{name} (n={len(runs)})")
+        ax.fill_between(x, y.min(0), y.max(0), alpha=0.2)
+    ax.set(xlabel="env steps", ylabel="success on the fixed evaluation set", ylim=(-0.03, 1.03), title=title)
+    ax.legend(fontsize=8)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    atomic_write_bytes(path, buf.getvalue())
+    plt.close(fig)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env", default="PointMaze_UMaze-v3")
+    ap.add_argument("--preset", default="fast", choices=("smoke", "fast", "paper"))
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=60_000, help="env-step budget per run")
+    ap.add_argument("--eval-every", type=int, default=6_000, help="env steps between evaluations")
+    ap.add_argument("--variants", default=",".join([*OURS, *SB3]))
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="config override for our agents")
+    ap.add_argument("--out", type=Path, default=Path("results/her_umaze"))
+    args = ap.parse_args()
+    variants = [v for v in args.variants.split(",") if v]
+    bad = [v for v in variants if v not in (*OURS, *SB3)]
+    if bad or args.seeds < 1 or args.steps < 1 or args.eval_every < 1:
+        print(f"compare_her: error: bad --variants {bad} or non-positive --seeds/--steps/--eval-every; "
+              f"variants: {', '.join([*OURS, *SB3])}", file=sys.stderr)
+        return 2
+    curves: dict[str, list[list[tuple[int, float]]]] = {v: [] for v in variants}
+    for seed in range(args.seeds):
+        for v in variants:
+            run_dir = args.out / "runs" / f"{v}-seed{seed}"
+            curve = run_ours(v, args, seed, run_dir) if v in OURS else run_sb3(v, args, seed)
+            curves[v].append(curve)
+    rows: dict[str, Any] = {}
+    for v, runs in curves.items():
+        rows[v] = {"final_success_mean": float(np.mean([r[-1][1] for r in runs])),
+                   "final_success_per_seed": [r[-1][1] for r in runs],
+                   "steps_to_50": [steps_to(r, 0.5) for r in runs],
+                   "steps_to_90": [steps_to(r, 0.9) for r in runs]}
+    prov = provenance()
+    atomic_write_json(args.out / "her.json", {"env": args.env, "steps": args.steps,
+                                              "eval_every": args.eval_every, "curves": curves,
+                                              "summary": rows, **prov})
+    md = ["| variant | final success (mean) | per seed | env steps to 50% | env steps to 90% |",
+          "| --- | ---: | --- | --- | --- |"]
+    for v, r in rows.items():
+        md.append(f"| {v} | {r['final_success_mean']:.2f} | {r['final_success_per_seed']} | "
+                  f"{r['steps_to_50']} | {r['steps_to_90']} |")
+    md += ["", f"Made by `{prov['command']}`."]
+    atomic_write_bytes(args.out / "her.md", ("\n".join(md) + "\n").encode())
+    plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps")
+    print("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -121,6 +121,7 @@ def main() -> int:
         print(f"compare_her: error: bad --variants {bad} or non-positive --seeds/--steps/--eval-every; "
               f"variants: {', '.join([*OURS, *SB3])}", file=sys.stderr)
         return 2
+    prov = provenance()  # at the start: the code that runs is the code loaded now
     curves: dict[str, list[list[tuple[int, float]]]] = {v: [] for v in variants}
     for seed in range(args.seeds):
         for v in variants:
@@ -133,7 +134,6 @@ def main() -> int:
                    "final_success_per_seed": [r[-1][1] for r in runs],
                    "steps_to_50": [steps_to(r, 0.5) for r in runs],
                    "steps_to_90": [steps_to(r, 0.9) for r in runs]}
-    prov = provenance()
     atomic_write_json(args.out / "her.json", {"env": args.env, "steps": args.steps,
                                               "eval_every": args.eval_every, "curves": curves,
                                               "summary": rows, **prov})

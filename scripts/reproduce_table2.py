@@ -62,9 +62,15 @@ def run_all(args: argparse.Namespace) -> dict[str, list[dict[str, Any]]]:
                 resume = (run_dir / "checkpoint.pt").is_file()
                 train(cfg, run_dir, resume=resume, progress_bar=sys.stderr.isatty())
             s = json.loads(summary_file.read_text())
+            rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+            made_at = json.loads((run_dir / "config.json").read_text()).get("git_revision")
             results[variant].append({"seed": seed, "solved_epoch": s["solved_epoch"],
                                      "epochs_run": s["epochs_run"], "env_steps": s["env_steps"],
-                                     "updates": s["updates"], "wall_seconds": s["wall_seconds"]})
+                                     "updates": s["updates"], "wall_seconds": s["wall_seconds"],
+                                     "final_success_rate": s["final_success_rate"],
+                                     "best_success_rate": max(r["success_rate"] for r in rows),
+                                     "final_eval_success_rate": s["final_eval_success_rate"],
+                                     "run_git_revision": made_at})
             print(f"{variant:<20} seed {seed}: solved epoch {s['solved_epoch']} "
                   f"({s['wall_seconds']:.0f} s)", flush=True)
     return results
@@ -77,7 +83,10 @@ def summarise(results: dict[str, list[dict[str, Any]]], max_epochs: int) -> dict
                 for v, rows in results.items()}
     table = {v: {"mean": float(x.mean()), "min": float(x.min()), "max": float(x.max()),
                  "solved_runs": int(sum(r["solved_epoch"] is not None for r in results[v])),
-                 "runs": len(x)} for v, x in censored.items()}
+                 "runs": len(x),
+                 "mean_final_success": float(np.mean([r["final_success_rate"] for r in results[v]])),
+                 "mean_best_success": float(np.mean([r["best_success_rate"] for r in results[v]]))}
+             for v, x in censored.items()}
     out: dict[str, Any] = {"table": table, "unsolved_counted_as": max_epochs + 1, "comparisons": {}}
     for v in censored:
         base_name = next((b for b in BASELINES if b in censored and v.startswith("coe-" + b)), None)
@@ -92,16 +101,20 @@ def summarise(results: dict[str, list[dict[str, Any]]], max_epochs: int) -> dict
 
 
 def markdown(summary: dict[str, Any], command: str) -> str:
-    lines = ["| | Mean | Min | Max | solved runs |", "| --- | ---: | ---: | ---: | ---: |"]
+    lines = ["| | Mean | Min | Max | solved runs | last-epoch success | best-epoch success |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for v, t in summary["table"].items():
         lines.append(f"| {v} | {t['mean']:.3f} | {t['min']:g} | {t['max']:g} | "
-                     f"{t['solved_runs']}/{t['runs']} |")
+                     f"{t['solved_runs']}/{t['runs']} | {t['mean_final_success']:.3f} | "
+                     f"{t['mean_best_success']:.3f} |")
     for v, c in summary["comparisons"].items():
         g = c["relative_gain"]
         lines.append(f"| relative gain of {v} over {c['baseline']} | {100 * g['mean']:.1f}% | "
                      f"{100 * g['min']:.1f}% | {100 * g['max']:.1f}% | "
-                     f"p = {c['mann_whitney_u_one_sided_p']:.3g} |")
-    lines += ["", f"Unsolved runs count as {summary['unsolved_counted_as']} epochs. p: one-sided "
+                     f"p = {c['mann_whitney_u_one_sided_p']:.3g} | | |")
+    lines += ["", "Success columns: the epoch's own episodes, mean over seeds (a run stops at its "
+              "first solved epoch).",
+              f"Unsolved runs count as {summary['unsolved_counted_as']} epochs. p: one-sided "
               f"Mann-Whitney U (the COE variant needs fewer epochs than its Bellman counterpart).", "",
               f"Made by `{command}`."]
     return "\n".join(lines) + "\n"
@@ -126,9 +139,9 @@ def main() -> int:
         print(f"reproduce_table2: error: bad --variants {bad} / --seeds {args.seeds} / --max-epochs "
               f"{args.max_epochs}; variants: {', '.join(VARIANTS)}", file=sys.stderr)
         return 2
+    prov = provenance()  # at the start: the code that runs is the code loaded now
     results = run_all(args)
     summary = summarise(results, args.max_epochs)
-    prov = provenance()
     atomic_write_json(args.out / f"{args.name}.json", {
         "env": args.env, "preset": args.preset, "max_epochs": args.max_epochs, "overrides": args.set,
         "per_seed": results, **summary, **prov})

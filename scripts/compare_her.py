@@ -36,9 +36,15 @@ OURS = {"ddpg+her": "ddpg", "coe-ddpg+her": "coe-ddpg"}
 SB3 = ("sb3-td3+her", "sb3-sac+her")
 
 
+def n_evals(cfg, args) -> int:
+    """Evaluations after exploration + k·eval_every env steps, k = 1..n, within the budget (both kinds
+    of agent are scored at exactly these env steps)."""
+    return max(1, (args.steps - cfg.exploration_steps) // args.eval_every)
+
+
 def run_ours(variant: str, args, seed: int, run_dir: Path) -> list[tuple[int, float]]:
     cfg = preset_config(args.preset, env=args.env, algo=OURS[variant], seed=seed, her="future")
-    epochs = max(1, (args.steps - cfg.exploration_steps) // args.eval_every)
+    epochs = n_evals(cfg, args)
     cfg = apply_overrides(cfg, [f"steps_per_epoch={args.eval_every}", f"epochs={epochs}",
                                 *args.set]).validate()
     tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
@@ -66,10 +72,9 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
         return model.predict(obs, deterministic=True)[0]
 
     curve, done = [], 0
-    first = cfg.exploration_steps + args.eval_every
-    while done < args.steps:
-        chunk = first if done == 0 else args.eval_every
-        model.learn(total_timesteps=chunk, reset_num_timesteps=done == 0, progress_bar=False)
+    for k in range(n_evals(cfg, args)):
+        chunk = cfg.exploration_steps + args.eval_every if k == 0 else args.eval_every
+        model.learn(total_timesteps=chunk, reset_num_timesteps=k == 0, progress_bar=False)
         done += chunk
         curve.append((done, evaluate_fixed_set(adapter, eval_batch, act)))
         print(f"  {variant} seed {seed}: {done} steps, eval {curve[-1][1]:.2f}", flush=True)

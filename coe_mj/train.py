@@ -172,9 +172,9 @@ class Trainer:
             self.buffer.add(s, action, a.state(final), g, a.achieved(final), term, episode, t)
             t += 1
             done = term | trunc
-            successes += int(term.sum())
-            episodes += int(done.sum())
             k = int(done.sum())
+            successes += int(term.sum())
+            episodes += k
             if k:
                 episode[done] = st.next_episode + np.arange(k)
                 st.next_episode += k

@@ -153,11 +153,8 @@ class PointMassGridEnv(GoalTaskEnv):
         np.multiply(a + self._streams.noise(), SPEED, out=self._ctrl)
         self.data.ctrl[:] = self._ctrl
         mujoco.mj_step(self.model, self.data, nstep=FRAME_SKIP)
-        pos = self.data.qpos[:2].copy()
-        dx, dy = pos[0] - self.goal[0], pos[1] - self.goal[1]
-        success = bool(dx * dx + dy * dy < self._radius2)
-        obs = {"observation": np.concatenate([pos, self.data.qvel[:2]]), "achieved_goal": pos,
-               "desired_goal": self.goal.copy()}
+        obs = self._obs()
+        success = self._success(obs)
         return obs, float(success), success, False, {"success": success, "is_success": success}
 
     def set_subgoal(self, subgoal) -> None:
@@ -184,7 +181,9 @@ class PointMassGridEnv(GoalTaskEnv):
             self._renderer = None
 
     def _success(self, obs) -> bool:
-        return bool(sparse_reward(obs["achieved_goal"], obs["desired_goal"], self.spec_task.goal_radius))
+        """Distance to the goal below the radius (squared, on scalars: this is on the step's hot path)."""
+        dx, dy = obs["achieved_goal"] - self.goal
+        return bool(dx * dx + dy * dy < self._radius2)
 
     def _obs(self) -> dict[str, np.ndarray]:
         pos = self.data.qpos[:2].copy()

@@ -173,7 +173,7 @@ _FAMILY: dict[str, dict[str, dict[str, Any]]] = {
     "pointmaze": {
         "paper": dict(her="future", gamma=0.99),
         "fast": dict(her="future", gamma=0.99, exploration_steps=6_000, steps_per_epoch=6_000,
-                     updates_per_epoch=1_500, eval_episodes=20),
+                     updates_per_epoch=1_500, eval_episodes=50),
         "smoke": dict(her="future", gamma=0.99, exploration_steps=600, steps_per_epoch=600,
                       updates_per_epoch=100, eval_episodes=5),
     },

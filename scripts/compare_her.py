@@ -10,7 +10,10 @@ on one env and env-step budget, N seeds, one run after another in this process.
 Every run is scored every ``--eval-every`` env steps on the same fixed evaluation set of start-goal
 pairs (``coe_mj.train.evaluate_fixed_set``: slot i reset with seed EVAL_SEED + i), with the
 deterministic policy. Our agents use the env family's preset with ``her=future`` (k = 4); SB3's get
-the same hidden sizes, batch size, γ, τ, learning rate, exploration steps and HER settings.
+the same hidden sizes, batch size, γ, τ, learning rate, exploration steps and HER settings, and the same
+number of gradient updates per env step (``--updates-per-step``, default the preset's
+updates_per_epoch / steps_per_epoch: 0.25 for PointMaze ``fast``, i.e. SB3 ``train_freq=4``; SB3's own
+default is 1).
 Writes ``OUT/her.json`` (curves per run, final success, env steps to 50% and 90%), ``OUT/her.md`` and
 ``OUT/her_curves.png`` (mean and min-max over seeds).
 """
@@ -19,6 +22,8 @@ from __future__ import annotations
 
 import argparse
 import io
+import json
+import shutil
 import sys
 from pathlib import Path
 from typing import Any
@@ -42,11 +47,27 @@ def n_evals(cfg, args) -> int:
     return max(1, (args.steps - cfg.exploration_steps) // args.eval_every)
 
 
+def updates_per_step(args) -> float:
+    """Gradient updates per env step for every agent: ``--updates-per-step`` or the preset's ratio."""
+    if args.updates_per_step is not None:
+        return args.updates_per_step
+    cfg = preset_config(args.preset, env=args.env)
+    return cfg.updates_per_epoch / cfg.steps_per_epoch
+
+
+def sb3_schedule(ratio: float) -> dict[str, int]:
+    """SB3's ``train_freq``/``gradient_steps`` for ``ratio`` updates per env step (rounded)."""
+    if ratio <= 1:
+        return {"train_freq": max(1, round(1 / ratio)), "gradient_steps": 1}
+    return {"train_freq": 1, "gradient_steps": round(ratio)}
+
+
 def run_ours(variant: str, args, seed: int, run_dir: Path) -> list[tuple[int, float]]:
     cfg = preset_config(args.preset, env=args.env, algo=OURS[variant], seed=seed, her="future")
     epochs = n_evals(cfg, args)
+    updates = max(1, round(args.eval_every * updates_per_step(args)))
     cfg = apply_overrides(cfg, [f"steps_per_epoch={args.eval_every}", f"epochs={epochs}",
-                                *args.set]).validate()
+                                f"updates_per_epoch={updates}", *args.set]).validate()
     tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
     tr.run()
     return [(m["env_steps"], m["eval_success_rate"]) for m in tr.state.metrics]
@@ -63,6 +84,7 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
                 replay_buffer_kwargs={"n_sampled_goal": cfg.her_k, "goal_selection_strategy": "future"},
                 learning_rate=cfg.lr_critic, batch_size=cfg.batch_size, gamma=cfg.gamma, tau=cfg.tau,
                 learning_starts=cfg.exploration_steps, seed=seed, device="cpu",
+                **sb3_schedule(updates_per_step(args)),
                 policy_kwargs={"net_arch": [cfg.hidden] * cfg.critic_layers})
     eval_batch = adapter.make_batch(cfg.eval_episodes)
     g = adapter.goal_dim
@@ -78,6 +100,27 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
         done += chunk
         curve.append((done, evaluate_fixed_set(adapter, eval_batch, act)))
         print(f"  {variant} seed {seed}: {done} steps, eval {curve[-1][1]:.2f}", flush=True)
+    return curve
+
+
+def finished_curve(run_dir: Path, settings: dict[str, Any]) -> list[tuple[int, float]] | None:
+    """The curve of a run finished earlier with the same settings (so an interrupted comparison resumes
+    run by run), else None."""
+    path = run_dir / "curve.json"
+    if not path.exists():
+        return None
+    saved = json.loads(path.read_text())
+    if saved["settings"] != settings:
+        return None
+    print(f"  {run_dir.name}: finished earlier, reusing {path}", flush=True)
+    return [tuple(p) for p in saved["curve"]]
+
+
+def run_one(v: str, args, seed: int, run_dir: Path, settings: dict[str, Any]) -> list[tuple[int, float]]:
+    if run_dir.exists() and v in OURS:
+        shutil.rmtree(run_dir)  # a run interrupted mid-way restarts from scratch: its settings may differ
+    curve = run_ours(v, args, seed, run_dir) if v in OURS else run_sb3(v, args, seed)
+    atomic_write_json(run_dir / "curve.json", {"settings": settings, "curve": curve, **provenance()})
     return curve
 
 
@@ -115,6 +158,8 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--steps", type=int, default=60_000, help="env-step budget per run")
     ap.add_argument("--eval-every", type=int, default=6_000, help="env steps between evaluations")
+    ap.add_argument("--updates-per-step", type=float, default=None,
+                    help="gradient updates per env step for every agent (default: the preset's ratio)")
     ap.add_argument("--variants", default=",".join([*OURS, *SB3]))
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for our agents")
@@ -122,17 +167,20 @@ def main() -> int:
     args = ap.parse_args()
     variants = [v for v in args.variants.split(",") if v]
     bad = [v for v in variants if v not in (*OURS, *SB3)]
-    if bad or args.seeds < 1 or args.steps < 1 or args.eval_every < 1:
-        print(f"compare_her: error: bad --variants {bad} or non-positive --seeds/--steps/--eval-every; "
+    if bad or args.seeds < 1 or args.steps < 1 or args.eval_every < 1 or (
+            args.updates_per_step is not None and args.updates_per_step <= 0):
+        print(f"compare_her: error: bad --variants {bad} or non-positive "
+              f"--seeds/--steps/--eval-every/--updates-per-step; "
               f"variants: {', '.join([*OURS, *SB3])}", file=sys.stderr)
         return 2
     prov = provenance()  # at the start: the code that runs is the code loaded now
     curves: dict[str, list[list[tuple[int, float]]]] = {v: [] for v in variants}
+    settings = {"env": args.env, "preset": args.preset, "steps": args.steps, "eval_every": args.eval_every,
+                "updates_per_step": updates_per_step(args), "set": args.set}
     for seed in range(args.seeds):
         for v in variants:
             run_dir = args.out / "runs" / f"{v}-seed{seed}"
-            curve = run_ours(v, args, seed, run_dir) if v in OURS else run_sb3(v, args, seed)
-            curves[v].append(curve)
+            curves[v].append(finished_curve(run_dir, settings) or run_one(v, args, seed, run_dir, settings))
     rows: dict[str, Any] = {}
     for v, runs in curves.items():
         rows[v] = {"final_success_mean": float(np.mean([r[-1][1] for r in runs])),
@@ -140,7 +188,10 @@ def main() -> int:
                    "steps_to_50": [steps_to(r, 0.5) for r in runs],
                    "steps_to_90": [steps_to(r, 0.9) for r in runs]}
     atomic_write_json(args.out / "her.json", {"env": args.env, "steps": args.steps,
-                                              "eval_every": args.eval_every, "curves": curves,
+                                              "eval_every": args.eval_every,
+                                              "updates_per_step": updates_per_step(args),
+                                              "sb3_schedule": sb3_schedule(updates_per_step(args)),
+                                              "curves": curves,
                                               "summary": rows, **prov})
     md = ["| variant | final success (mean) | per seed | env steps to 50% | env steps to 90% |",
           "| --- | ---: | --- | --- | --- |"]

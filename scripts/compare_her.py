@@ -10,12 +10,14 @@ on one env and env-step budget, N seeds, one run after another in this process.
 Every run is scored every ``--eval-every`` env steps on the same fixed evaluation set of start-goal
 pairs (``coe_mj.train.evaluate_fixed_set``: slot i reset with seed EVAL_SEED + i), with the
 deterministic policy. Our agents use the env family's preset with ``her=future`` (k = 4); SB3's get
-the same hidden sizes, batch size, γ, τ, learning rate, exploration steps and HER settings, and the same
+the same layer sizes, batch size, γ, τ, learning rate, replay capacity, exploration steps and HER
+settings (TD3: Gaussian action noise with our exploration σ), and the same
 number of gradient updates per env step (``--updates-per-step``, default the preset's
 updates_per_epoch / steps_per_epoch: 0.25 for PointMaze ``fast``, i.e. SB3 ``train_freq=4``; SB3's own
 default is 1).
 Writes ``OUT/her.json`` (curves per run, final success, env steps to 50% and 90%), ``OUT/her.md`` and
-``OUT/her_curves.png`` (mean and min-max over seeds).
+``OUT/her_curves.png`` (mean and min-max over seeds), and an mp4 of the best COE-DDPG+HER run (highest
+final success) with its Generator subgoals drawn, on the first episodes of the evaluation set.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import io
 import json
 import shutil
 import sys
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
 from coe_mj.config import apply_overrides, preset_config  # noqa: E402
-from coe_mj.train import Trainer, evaluate_fixed_set  # noqa: E402
+from coe_mj.train import EVAL_SEED, Trainer, evaluate_fixed_set  # noqa: E402
 from envs.adapter import make_adapter  # noqa: E402
 
 OURS = {"ddpg+her": "ddpg", "coe-ddpg+her": "coe-ddpg"}
@@ -56,10 +59,12 @@ def updates_per_step(args) -> float:
 
 
 def sb3_schedule(ratio: float) -> dict[str, int]:
-    """SB3's ``train_freq``/``gradient_steps`` for ``ratio`` updates per env step (rounded)."""
-    if ratio <= 1:
-        return {"train_freq": max(1, round(1 / ratio)), "gradient_steps": 1}
-    return {"train_freq": 1, "gradient_steps": round(ratio)}
+    """SB3's ``train_freq``/``gradient_steps`` for ``ratio`` updates per env step: ``gradient_steps``
+    updates every ``train_freq`` steps, the nearest fraction with a denominator up to 64."""
+    frac = Fraction(ratio).limit_denominator(64)
+    if frac <= 0:
+        raise ValueError(f"updates per step must be positive, got {ratio}")
+    return {"train_freq": frac.denominator, "gradient_steps": frac.numerator}
 
 
 def run_ours(variant: str, args, seed: int, run_dir: Path) -> list[tuple[int, float]]:
@@ -73,19 +78,38 @@ def run_ours(variant: str, args, seed: int, run_dir: Path) -> list[tuple[int, fl
     return [(m["env_steps"], m["eval_success_rate"]) for m in tr.state.metrics]
 
 
+def sb3_options(args, variant: str) -> dict[str, Any]:
+    """The settings an SB3 agent gets beyond the shared ones (JSON-able, recorded with each run): our
+    update schedule, replay capacity and layer sizes, and for TD3 Gaussian action noise with our
+    exploration σ (SB3's TD3 explores with no noise by default; SAC explores through its entropy)."""
+    cfg = preset_config(args.preset, env=args.env)
+    opts: dict[str, Any] = {**sb3_schedule(updates_per_step(args)), "buffer_size": cfg.replay_capacity,
+                            "net_arch": {"pi": [cfg.hidden] * cfg.actor_layers,
+                                         "qf": [cfg.hidden] * cfg.critic_layers}}
+    if variant == "sb3-td3+her":
+        opts["action_noise_std"] = cfg.exploration_noise
+    return opts
+
+
 def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
     from stable_baselines3 import SAC, TD3, HerReplayBuffer
+    from stable_baselines3.common.noise import NormalActionNoise
 
     cfg = preset_config(args.preset, env=args.env, seed=seed, her="future")
     adapter = make_adapter(args.env)
     env = adapter.make_env()
+    opts = sb3_options(args, variant)
     cls = TD3 if variant == "sb3-td3+her" else SAC
+    extra = {}
+    if "action_noise_std" in opts:
+        n = env.action_space.shape[0]
+        extra["action_noise"] = NormalActionNoise(np.zeros(n), np.full(n, opts["action_noise_std"]))
     model = cls("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
                 replay_buffer_kwargs={"n_sampled_goal": cfg.her_k, "goal_selection_strategy": "future"},
                 learning_rate=cfg.lr_critic, batch_size=cfg.batch_size, gamma=cfg.gamma, tau=cfg.tau,
                 learning_starts=cfg.exploration_steps, seed=seed, device="cpu",
-                **sb3_schedule(updates_per_step(args)),
-                policy_kwargs={"net_arch": [cfg.hidden] * cfg.critic_layers})
+                train_freq=opts["train_freq"], gradient_steps=opts["gradient_steps"],
+                buffer_size=opts["buffer_size"], policy_kwargs={"net_arch": opts["net_arch"]}, **extra)
     eval_batch = adapter.make_batch(cfg.eval_episodes)
     g = adapter.goal_dim
 
@@ -124,6 +148,33 @@ def run_one(v: str, args, seed: int, run_dir: Path, settings: dict[str, Any]) ->
     return curve
 
 
+def summarise(runs: list[list[tuple[int, float]]]) -> dict[str, Any]:
+    return {"final_success_mean": float(np.mean([r[-1][1] for r in runs])),
+            "final_success_per_seed": [r[-1][1] for r in runs],
+            "mean_over_evals": float(np.mean([np.mean([v for _, v in r]) for r in runs])),
+            "steps_to_50": [steps_to(r, 0.5) for r in runs],
+            "steps_to_90": [steps_to(r, 0.9) for r in runs]}
+
+
+def best_seed(runs: list[list[tuple[int, float]]]) -> int:
+    """The seed with the highest final success; ties go to the higher mean over evaluations."""
+    return max(range(len(runs)), key=lambda i: (runs[i][-1][1], np.mean([v for _, v in runs[i]])))
+
+
+def best_video(curves: dict[str, list[list[tuple[int, float]]]], args) -> dict[str, Any] | None:
+    """An mp4 of the best COE-DDPG+HER run's final policy, its Generator subgoals drawn."""
+    from coe_mj.video import record_video
+
+    variant = "coe-ddpg+her" if curves.get("coe-ddpg+her") else next((v for v in OURS if curves.get(v)), None)
+    if variant is None:
+        return None
+    seed = best_seed(curves[variant])
+    out = args.out / f"{variant.replace('-', '_').replace('+', '_')}_best.mp4"
+    summary = record_video(args.env, str(args.out / "runs" / f"{variant}-seed{seed}"), args.video_episodes,
+                           out, seed=EVAL_SEED, progress=sys.stderr.isatty())
+    return {**summary, "variant": variant, "seed": seed}
+
+
 def steps_to(curve: list[tuple[int, float]], level: float) -> int | None:
     return next((s for s, r in curve if r >= level), None)
 
@@ -151,7 +202,7 @@ def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: st
     plt.close(fig)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env", default="PointMaze_UMaze-v3")
     ap.add_argument("--preset", default="fast", choices=("smoke", "fast", "paper"))
@@ -163,11 +214,13 @@ def main() -> int:
     ap.add_argument("--variants", default=",".join([*OURS, *SB3]))
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for our agents")
+    ap.add_argument("--video-episodes", type=int, default=3,
+                    help="episodes in the video of the best COE-DDPG+HER run (0: no video)")
     ap.add_argument("--out", type=Path, default=Path("results/her_umaze"))
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     variants = [v for v in args.variants.split(",") if v]
     bad = [v for v in variants if v not in (*OURS, *SB3)]
-    if bad or args.seeds < 1 or args.steps < 1 or args.eval_every < 1 or (
+    if bad or args.seeds < 1 or args.steps < 1 or args.eval_every < 1 or args.video_episodes < 0 or (
             args.updates_per_step is not None and args.updates_per_step <= 0):
         print(f"compare_her: error: bad --variants {bad} or non-positive "
               f"--seeds/--steps/--eval-every/--updates-per-step; "
@@ -180,24 +233,25 @@ def main() -> int:
     for seed in range(args.seeds):
         for v in variants:
             run_dir = args.out / "runs" / f"{v}-seed{seed}"
-            curves[v].append(finished_curve(run_dir, settings) or run_one(v, args, seed, run_dir, settings))
-    rows: dict[str, Any] = {}
-    for v, runs in curves.items():
-        rows[v] = {"final_success_mean": float(np.mean([r[-1][1] for r in runs])),
-                   "final_success_per_seed": [r[-1][1] for r in runs],
-                   "steps_to_50": [steps_to(r, 0.5) for r in runs],
-                   "steps_to_90": [steps_to(r, 0.9) for r in runs]}
+            run_settings = {**settings, "sb3": sb3_options(args, v)} if v in SB3 else settings
+            curves[v].append(finished_curve(run_dir, run_settings)
+                             or run_one(v, args, seed, run_dir, run_settings))
+    rows = {v: summarise(runs) for v, runs in curves.items()}
+    video = best_video(curves, args) if args.video_episodes > 0 else None
     atomic_write_json(args.out / "her.json", {"env": args.env, "steps": args.steps,
                                               "eval_every": args.eval_every,
                                               "updates_per_step": updates_per_step(args),
                                               "sb3_schedule": sb3_schedule(updates_per_step(args)),
-                                              "curves": curves,
-                                              "summary": rows, **prov})
-    md = ["| variant | final success (mean) | per seed | env steps to 50% | env steps to 90% |",
-          "| --- | ---: | --- | --- | --- |"]
+                                              "curves": curves, "summary": rows, "video": video, **prov})
+    md = ["| variant | final success (mean) | per seed | mean over evaluations | env steps to 50% "
+          "| env steps to 90% |",
+          "| --- | ---: | --- | ---: | --- | --- |"]
     for v, r in rows.items():
         md.append(f"| {v} | {r['final_success_mean']:.2f} | {r['final_success_per_seed']} | "
-                  f"{r['steps_to_50']} | {r['steps_to_90']} |")
+                  f"{r['mean_over_evals']:.2f} | {r['steps_to_50']} | {r['steps_to_90']} |")
+    if video:
+        md += ["", f"Video: `{Path(video['out']).name}`, {video['variant']} seed {video['seed']} "
+                   f"(the best run), {video['successes']}/{video['episodes']} episodes reached the goal."]
     md += ["", f"Made by `{prov['command']}`."]
     atomic_write_bytes(args.out / "her.md", ("\n".join(md) + "\n").encode())
     plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps")

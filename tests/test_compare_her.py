@@ -1,0 +1,63 @@
+"""scripts/compare_her.py end to end on a tiny grid budget: aligned evaluation points, outputs, the SB3
+update schedule, and an interrupted comparison resuming run by run."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "compare_her.py"
+
+
+@pytest.fixture(scope="module")
+def compare_her():
+    spec = importlib.util.spec_from_file_location("compare_her", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("ratio, schedule", [(0.25, (4, 1)), (0.6, (5, 3)), (1.0, (1, 1)), (2.0, (1, 2))])
+def test_sb3_makes_the_same_updates_per_env_step(compare_her, ratio, schedule):
+    s = compare_her.sb3_schedule(ratio)
+    assert (s["train_freq"], s["gradient_steps"]) == schedule
+    assert s["gradient_steps"] / s["train_freq"] == pytest.approx(ratio)
+
+
+def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her, tmp_path):
+    out = tmp_path / "her"
+    argv = ["--env", "coe_mj/ContinuousGrid-v0", "--preset", "smoke", "--seeds", "1", "--steps", "1500",
+            "--eval-every", "500", "--variants", "ddpg+her,sb3-td3+her", "--video-episodes", "1",
+            "--out", str(out)]
+    assert compare_her.main(argv) == 0
+    data = json.loads((out / "her.json").read_text())
+    # smoke: 500 exploration steps, then evaluations every 500 env steps, the same points for both
+    for v in ("ddpg+her", "sb3-td3+her"):
+        (curve,) = data["curves"][v]
+        assert [s for s, _ in curve] == [1000, 1500]
+        assert all(0.0 <= r <= 1.0 for _, r in curve)
+        assert data["summary"][v]["final_success_per_seed"] == [curve[-1][1]]
+    # smoke's 600 updates per 1,000 steps: ours 300 per 500-step epoch, SB3 3 every 5 steps
+    assert data["sb3_schedule"] == {"train_freq": 5, "gradient_steps": 3}
+    td3 = json.loads((out / "runs" / "sb3-td3+her-seed0" / "curve.json").read_text())["settings"]["sb3"]
+    assert td3["action_noise_std"] == 0.2 and td3["buffer_size"] == 10_000
+    metrics = [json.loads(line) for line in (out / "runs" / "ddpg+her-seed0" / "metrics.jsonl").open()]
+    assert [m["updates"] for m in metrics] == [300, 600]
+    assert data["video"]["variant"] == "ddpg+her" and (out / "ddpg_her_best.mp4").stat().st_size > 0
+    assert (out / "her_curves.png").stat().st_size > 0
+    assert "| ddpg+her |" in (out / "her.md").read_text()
+
+    # a second call with the same settings reuses every finished run; other settings run again
+    stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/curve.json")}
+    assert len(stamps) == 2
+    assert compare_her.main(argv) == 0
+    assert {p: p.stat().st_mtime_ns for p in out.glob("runs/*/curve.json")} == stamps
+    assert json.loads((out / "her.json").read_text())["curves"] == data["curves"]
+
+
+def test_bad_arguments_exit_2(compare_her, tmp_path, capsys):
+    assert compare_her.main(["--variants", "ddpg+her,nope", "--out", str(tmp_path)]) == 2
+    assert compare_her.main(["--updates-per-step", "0", "--out", str(tmp_path)]) == 2
+    assert "nope" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())

@@ -2,7 +2,7 @@
 """Compare DDPG+HER and COE-DDPG+HER with stable-baselines3's TD3 and SAC (each with HerReplayBuffer)
 on one env and env-step budget, N seeds, one run after another in this process.
 
-    .venv/bin/python scripts/compare_her.py --env PointMaze_UMaze-v3 --seeds 3 --steps 60000 \\
+    .venv/bin/python scripts/compare_her.py --env PointMaze_UMaze-v3 --seeds 3 --steps 120000 \\
         --out results/her_umaze
     .venv/bin/python scripts/compare_her.py --env coe_mj/ContinuousGrid-v0 --seeds 1 --steps 2000 \\
         --eval-every 1000 --preset smoke --out /tmp/her
@@ -40,7 +40,12 @@ from coe_mj.config import apply_overrides, preset_config  # noqa: E402
 from coe_mj.train import EVAL_SEED, Trainer, evaluate_fixed_set  # noqa: E402
 from envs.adapter import make_adapter  # noqa: E402
 
-OURS = {"ddpg+her": "ddpg", "coe-ddpg+her": "coe-ddpg"}
+#: our variants: the algorithm and config overrides on top of the preset (``--set`` applies to all)
+OURS: dict[str, tuple[str, list[str]]] = {
+    "ddpg+her": ("ddpg", []),
+    "coe-ddpg+her": ("coe-ddpg", []),  # the paper's Generator objective (the default)
+    "coe-ddpg-consistent+her": ("coe-ddpg", ["generator_objective=consistent"]),
+}
 SB3 = ("sb3-td3+her", "sb3-sac+her")
 
 
@@ -68,11 +73,12 @@ def sb3_schedule(ratio: float) -> dict[str, int]:
 
 
 def run_ours(variant: str, args, seed: int, run_dir: Path) -> list[tuple[int, float]]:
-    cfg = preset_config(args.preset, env=args.env, algo=OURS[variant], seed=seed, her="future")
+    algo, overrides = OURS[variant]
+    cfg = preset_config(args.preset, env=args.env, algo=algo, seed=seed, her="future")
     epochs = n_evals(cfg, args)
     updates = max(1, round(args.eval_every * updates_per_step(args)))
     cfg = apply_overrides(cfg, [f"steps_per_epoch={args.eval_every}", f"epochs={epochs}",
-                                f"updates_per_epoch={updates}", *args.set]).validate()
+                                f"updates_per_epoch={updates}", *overrides, *args.set]).validate()
     tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
     tr.run()
     return [(m["env_steps"], m["eval_success_rate"]) for m in tr.state.metrics]
@@ -156,20 +162,28 @@ def summarise(runs: list[list[tuple[int, float]]]) -> dict[str, Any]:
             "steps_to_90": [steps_to(r, 0.9) for r in runs]}
 
 
+def rank(curve: list[tuple[int, float]]) -> tuple[float, float]:
+    """How runs are ranked for the video: final success, then the mean over evaluations."""
+    return curve[-1][1], float(np.mean([v for _, v in curve]))
+
+
 def best_seed(runs: list[list[tuple[int, float]]]) -> int:
-    """The seed with the highest final success; ties go to the higher mean over evaluations."""
-    return max(range(len(runs)), key=lambda i: (runs[i][-1][1], np.mean([v for _, v in runs[i]])))
+    return max(range(len(runs)), key=lambda i: rank(runs[i]))
 
 
 def best_video(curves: dict[str, list[list[tuple[int, float]]]], args) -> dict[str, Any] | None:
-    """An mp4 of the best COE-DDPG+HER run's final policy, its Generator subgoals drawn."""
+    """An mp4 of the best COE-DDPG+HER run's final policy (over the COE variants compared), its
+    Generator subgoals drawn; DDPG+HER's best when no COE variant ran."""
     from coe_mj.video import record_video
 
-    variant = "coe-ddpg+her" if curves.get("coe-ddpg+her") else next((v for v in OURS if curves.get(v)), None)
-    if variant is None:
+    ran = [v for v in OURS if curves.get(v)]
+    coe = [v for v in ran if OURS[v][0] == "coe-ddpg"]
+    pool = coe or ran
+    if not pool:
         return None
-    seed = best_seed(curves[variant])
-    out = args.out / f"{variant.replace('-', '_').replace('+', '_')}_best.mp4"
+    variant, seed = max(((v, best_seed(curves[v])) for v in pool),
+                        key=lambda vs: rank(curves[vs[0]][vs[1]]))
+    out = args.out / ("coe_ddpg_her_best.mp4" if coe else "ddpg_her_best.mp4")
     summary = record_video(args.env, str(args.out / "runs" / f"{variant}-seed{seed}"), args.video_episodes,
                            out, seed=EVAL_SEED, progress=sys.stderr.isatty())
     return {**summary, "variant": variant, "seed": seed}
@@ -207,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--env", default="PointMaze_UMaze-v3")
     ap.add_argument("--preset", default="fast", choices=("smoke", "fast", "paper"))
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--steps", type=int, default=60_000, help="env-step budget per run")
+    ap.add_argument("--steps", type=int, default=120_000, help="env-step budget per run")
     ap.add_argument("--eval-every", type=int, default=6_000, help="env steps between evaluations")
     ap.add_argument("--updates-per-step", type=float, default=None,
                     help="gradient updates per env step for every agent (default: the preset's ratio)")
@@ -233,7 +247,10 @@ def main(argv: list[str] | None = None) -> int:
     for seed in range(args.seeds):
         for v in variants:
             run_dir = args.out / "runs" / f"{v}-seed{seed}"
-            run_settings = {**settings, "sb3": sb3_options(args, v)} if v in SB3 else settings
+            if v in SB3:
+                run_settings = {**settings, "sb3": sb3_options(args, v)}
+            else:
+                run_settings = {**settings, "overrides": OURS[v][1]} if OURS[v][1] else settings
             curves[v].append(finished_curve(run_dir, run_settings)
                              or run_one(v, args, seed, run_dir, run_settings))
     rows = {v: summarise(runs) for v, runs in curves.items()}

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coe_mj.artifacts import publish
 from coe_mj.errors import ConfigError
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -69,7 +70,7 @@ def record_video(env_id: str, policy_spec: str, episodes: int, out: str | Path, 
                     successes += int(bool(term))
                 bar.update(1)
             bar.close()
-        os.replace(tmp, out)
+        publish(tmp, out)
     finally:
         env.close()
         if os.path.exists(tmp):

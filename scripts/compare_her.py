@@ -16,7 +16,8 @@ number of gradient updates per env step (``--updates-per-step``, default the pre
 updates_per_epoch / steps_per_epoch: 0.25 for PointMaze ``fast``, i.e. SB3 ``train_freq=4``; SB3's own
 default is 1).
 Writes ``OUT/her.json`` (curves per run, final success, env steps to 50% and 90%), ``OUT/her.md`` and
-``OUT/her_curves.png`` (mean and min-max over seeds), and an mp4 of the best COE-DDPG+HER run (highest
+``OUT/her_curves.png`` (mean and min-max over seeds, with the success of a policy that pushes straight at
+the goal as a no-learning reference), and an mp4 of the best COE-DDPG+HER run (highest
 final success) with its Generator subgoals drawn, on the first episodes of the evaluation set.
 """
 
@@ -27,6 +28,7 @@ import io
 import json
 import shutil
 import sys
+import time
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -133,33 +135,35 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
     return curve
 
 
-def finished_curve(run_dir: Path, settings: dict[str, Any]) -> list[tuple[int, float]] | None:
-    """The curve of a run finished earlier with the same settings (so an interrupted comparison resumes
-    run by run), else None."""
+def run_or_reuse(v: str, args, seed: int, settings: dict[str, Any]) -> dict[str, Any]:
+    """Run variant ``v`` for ``seed`` and save its record (curve, settings, wall time, git revision) as
+    ``OUT/runs/V-seedS/curve.json``; a record saved earlier with the same settings is reused instead, so
+    an interrupted comparison resumes run by run."""
+    run_dir = args.out / "runs" / f"{v}-seed{seed}"
     path = run_dir / "curve.json"
-    if not path.exists():
-        return None
-    saved = json.loads(path.read_text())
-    if saved["settings"] != settings:
-        return None
-    print(f"  {run_dir.name}: finished earlier, reusing {path}", flush=True)
-    return [tuple(p) for p in saved["curve"]]
-
-
-def run_one(v: str, args, seed: int, run_dir: Path, settings: dict[str, Any]) -> list[tuple[int, float]]:
+    if path.exists():
+        saved = json.loads(path.read_text())
+        if saved["settings"] == settings:
+            print(f"  {run_dir.name}: finished earlier, reusing {path}", flush=True)
+            return saved
     if run_dir.exists() and v in OURS:
         shutil.rmtree(run_dir)  # a run interrupted mid-way restarts from scratch: its settings may differ
+    start = time.perf_counter()
     curve = run_ours(v, args, seed, run_dir) if v in OURS else run_sb3(v, args, seed)
-    atomic_write_json(run_dir / "curve.json", {"settings": settings, "curve": curve, **provenance()})
-    return curve
+    record = {"settings": settings, "curve": curve, "wall_seconds": time.perf_counter() - start,
+              **provenance()}
+    atomic_write_json(path, record)
+    return record
 
 
-def summarise(runs: list[list[tuple[int, float]]]) -> dict[str, Any]:
-    return {"final_success_mean": float(np.mean([r[-1][1] for r in runs])),
-            "final_success_per_seed": [r[-1][1] for r in runs],
-            "mean_over_evals": float(np.mean([np.mean([v for _, v in r]) for r in runs])),
-            "steps_to_50": [steps_to(r, 0.5) for r in runs],
-            "steps_to_90": [steps_to(r, 0.9) for r in runs]}
+def summarise(curves: list[list[tuple[int, float]]], runs: list[dict[str, Any]]) -> dict[str, Any]:
+    walls = [r["wall_seconds"] for r in runs]
+    return {"final_success_mean": float(np.mean([c[-1][1] for c in curves])),
+            "final_success_per_seed": [c[-1][1] for c in curves],
+            "mean_over_evals": float(np.mean([np.mean([v for _, v in c]) for c in curves])),
+            "steps_to_50": [steps_to(c, 0.5) for c in curves],
+            "steps_to_90": [steps_to(c, 0.9) for c in curves],
+            "wall_seconds_mean": None if None in walls else float(np.mean(walls))}
 
 
 def rank(curve: list[tuple[int, float]]) -> tuple[float, float]:
@@ -193,7 +197,19 @@ def steps_to(curve: list[tuple[int, float]], level: float) -> int | None:
     return next((s for s, r in curve if r >= level), None)
 
 
-def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: str) -> None:
+def straight_line_success(args) -> float:
+    """A reference that learns nothing: push straight at the goal, ``clip(g - achieved, -1, 1)``
+    (the first ``goal_dim`` state entries are the achieved goal), on the same evaluation set. On a
+    maze it fails exactly where a wall is in the way."""
+    cfg = preset_config(args.preset, env=args.env)
+    adapter = make_adapter(args.env)
+    g = adapter.goal_dim
+    return evaluate_fixed_set(adapter, adapter.make_batch(cfg.eval_episodes),
+                              lambda states, goals: np.clip(goals - states[:, :g], -1.0, 1.0))
+
+
+def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: str,
+         reference: float | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -208,6 +224,8 @@ def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: st
         y = np.array([[v for _, v in r[:n]] for r in runs])
         ax.plot(x, y.mean(0), label=f"{name} (n={len(runs)})")
         ax.fill_between(x, y.min(0), y.max(0), alpha=0.2)
+    if reference is not None:
+        ax.axhline(reference, color="0.4", ls="--", lw=1, label="straight at the goal (no learning)")
     ax.set(xlabel="env steps", ylabel="success on the fixed evaluation set", ylim=(-0.03, 1.03), title=title)
     ax.legend(fontsize=8)
     buf = io.BytesIO()
@@ -242,36 +260,44 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     prov = provenance()  # at the start: the code that runs is the code loaded now
     curves: dict[str, list[list[tuple[int, float]]]] = {v: [] for v in variants}
+    runs: dict[str, list[dict[str, Any]]] = {v: [] for v in variants}  # which code made each run
     settings = {"env": args.env, "preset": args.preset, "steps": args.steps, "eval_every": args.eval_every,
                 "updates_per_step": updates_per_step(args), "set": args.set}
     for seed in range(args.seeds):
         for v in variants:
-            run_dir = args.out / "runs" / f"{v}-seed{seed}"
             if v in SB3:
                 run_settings = {**settings, "sb3": sb3_options(args, v)}
             else:
                 run_settings = {**settings, "overrides": OURS[v][1]} if OURS[v][1] else settings
-            curves[v].append(finished_curve(run_dir, run_settings)
-                             or run_one(v, args, seed, run_dir, run_settings))
-    rows = {v: summarise(runs) for v, runs in curves.items()}
+            record = run_or_reuse(v, args, seed, run_settings)
+            curves[v].append([tuple(p) for p in record["curve"]])
+            runs[v].append({"seed": seed, "git_revision": record["git_revision"],
+                            "wall_seconds": record.get("wall_seconds")})
+    rows = {v: summarise(curves[v], runs[v]) for v in variants}
     video = best_video(curves, args) if args.video_episodes > 0 else None
+    straight = straight_line_success(args)
     atomic_write_json(args.out / "her.json", {"env": args.env, "steps": args.steps,
                                               "eval_every": args.eval_every,
                                               "updates_per_step": updates_per_step(args),
                                               "sb3_schedule": sb3_schedule(updates_per_step(args)),
-                                              "curves": curves, "summary": rows, "video": video, **prov})
+                                              "curves": curves, "runs": runs, "summary": rows,
+                                              "straight_line_success": straight,
+                                              "video": video, **prov})
     md = ["| variant | final success (mean) | per seed | mean over evaluations | env steps to 50% "
-          "| env steps to 90% |",
-          "| --- | ---: | --- | ---: | --- | --- |"]
+          "| env steps to 90% | minutes per run |",
+          "| --- | ---: | --- | ---: | --- | --- | ---: |"]
     for v, r in rows.items():
+        wall = "—" if r["wall_seconds_mean"] is None else f"{r['wall_seconds_mean'] / 60:.1f}"
         md.append(f"| {v} | {r['final_success_mean']:.2f} | {r['final_success_per_seed']} | "
-                  f"{r['mean_over_evals']:.2f} | {r['steps_to_50']} | {r['steps_to_90']} |")
+                  f"{r['mean_over_evals']:.2f} | {r['steps_to_50']} | {r['steps_to_90']} | {wall} |")
+    md += ["", f"Reference, no learning: pushing straight at the goal succeeds on {straight:.2f} of the same "
+               f"evaluation set."]
     if video:
         md += ["", f"Video: `{Path(video['out']).name}`, {video['variant']} seed {video['seed']} "
                    f"(the best run), {video['successes']}/{video['episodes']} episodes reached the goal."]
     md += ["", f"Made by `{prov['command']}`."]
     atomic_write_bytes(args.out / "her.md", ("\n".join(md) + "\n").encode())
-    plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps")
+    plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps", straight)
     print("\n".join(md))
     return 0
 

@@ -38,6 +38,8 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
         assert [s for s, _ in curve] == [1000, 1500]
         assert all(0.0 <= r <= 1.0 for _, r in curve)
         assert data["summary"][v]["final_success_per_seed"] == [curve[-1][1]]
+        assert data["runs"][v][0]["seed"] == 0 and data["runs"][v][0]["wall_seconds"] > 0
+        assert "git_revision" in data["runs"][v][0]
     # smoke's 600 updates per 1,000 steps: ours 300 per 500-step epoch, SB3 3 every 5 steps
     assert data["sb3_schedule"] == {"train_freq": 5, "gradient_steps": 3}
     td3 = json.loads((out / "runs" / "sb3-td3+her-seed0" / "curve.json").read_text())["settings"]["sb3"]
@@ -46,6 +48,7 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
     assert [m["updates"] for m in metrics] == [300, 600]
     assert data["video"]["variant"] == "ddpg+her" and (out / "ddpg_her_best.mp4").stat().st_size > 0
     assert (out / "her_curves.png").stat().st_size > 0
+    assert 0.0 <= data["straight_line_success"] <= 1.0
     assert "| ddpg+her |" in (out / "her.md").read_text()
 
     # a second call with the same settings reuses every finished run; other settings run again

@@ -86,6 +86,11 @@ class StateGoalAdapter:
     def achieved(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         return np.asarray(obs["achieved_goal"], dtype=np.float64)
 
+    def state_to_goal(self, state: np.ndarray) -> np.ndarray:
+        """The goal a state achieves: its position part, the first ``goal_dim`` entries (any leading
+        dims); for an observation's own state this is its ``achieved_goal``."""
+        return state[..., : self.goal_dim]
+
     def goal_to_state(self, goal: np.ndarray) -> np.ndarray:
         """A goal as a state: position = goal, velocity = 0 (numpy or torch, any leading dims)."""
         if self.velocity_dims == 0:

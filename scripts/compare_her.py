@@ -119,10 +119,9 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
                 train_freq=opts["train_freq"], gradient_steps=opts["gradient_steps"],
                 buffer_size=opts["buffer_size"], policy_kwargs={"net_arch": opts["net_arch"]}, **extra)
     eval_batch = adapter.make_batch(cfg.eval_episodes)
-    g = adapter.goal_dim
 
     def act(states: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        obs = {"observation": states, "achieved_goal": states[:, :g], "desired_goal": goals}
+        obs = {"observation": states, "achieved_goal": adapter.state_to_goal(states), "desired_goal": goals}
         return model.predict(obs, deterministic=True)[0]
 
     curve, done = [], 0
@@ -198,14 +197,12 @@ def steps_to(curve: list[tuple[int, float]], level: float) -> int | None:
 
 
 def straight_line_success(args) -> float:
-    """A reference that learns nothing: push straight at the goal, ``clip(g - achieved, -1, 1)``
-    (the first ``goal_dim`` state entries are the achieved goal), on the same evaluation set. On a
-    maze it fails exactly where a wall is in the way."""
+    """A reference that learns nothing: push straight at the goal, ``clip(g - achieved, -1, 1)``, on
+    the same evaluation set. On a maze it fails exactly where a wall is in the way."""
     cfg = preset_config(args.preset, env=args.env)
     adapter = make_adapter(args.env)
-    g = adapter.goal_dim
     return evaluate_fixed_set(adapter, adapter.make_batch(cfg.eval_episodes),
-                              lambda states, goals: np.clip(goals - states[:, :g], -1.0, 1.0))
+                              lambda states, goals: np.clip(goals - adapter.state_to_goal(states), -1.0, 1.0))
 
 
 def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: str,

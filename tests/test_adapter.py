@@ -23,10 +23,13 @@ def test_round_trips(adapter_env):
     assert s.shape == (adapter.state_dim,) and g.shape == ag.shape == (adapter.goal_dim,)
     # the achieved goal is the position part of the state
     np.testing.assert_array_equal(s[: adapter.goal_dim], ag)
+    np.testing.assert_array_equal(adapter.state_to_goal(s), ag)
+    np.testing.assert_array_equal(adapter.state_to_goal(np.stack([s, s])), np.stack([ag, ag]))
     # goal -> state: position = goal, velocity = 0; and back
     gs = adapter.goal_to_state(g)
     assert gs.shape == (adapter.state_dim,)
     np.testing.assert_array_equal(gs[: adapter.goal_dim], g)
+    np.testing.assert_array_equal(adapter.state_to_goal(gs), g)
     assert np.all(gs[adapter.goal_dim:] == 0)
     batch = np.stack([g, ag])
     assert adapter.goal_to_state(batch).shape == (2, adapter.state_dim)

@@ -2,8 +2,8 @@
 """Compare DDPG+HER and COE-DDPG+HER with stable-baselines3's TD3 and SAC (each with HerReplayBuffer)
 on one env and env-step budget, N seeds, one run after another in this process.
 
-    .venv/bin/python scripts/compare_her.py --env PointMaze_UMaze-v3 --seeds 3 --steps 120000 \\
-        --out results/her_umaze
+    .venv/bin/python scripts/compare_her.py --env PointMaze_UMaze-v3 --seeds 5 --steps 120000 \\
+        --eval-every 6000 --out results/her_umaze
     .venv/bin/python scripts/compare_her.py --env coe_mj/ContinuousGrid-v0 --seeds 1 --steps 2000 \\
         --eval-every 1000 --preset smoke --out /tmp/her
 
@@ -57,10 +57,9 @@ def n_evals(cfg, args) -> int:
     return max(1, (args.steps - cfg.exploration_steps) // args.eval_every)
 
 
-def updates_per_step(args) -> float:
-    """Gradient updates per env step for every agent: ``--updates-per-step`` or the preset's ratio."""
-    if args.updates_per_step is not None:
-        return args.updates_per_step
+def preset_updates_per_step(args) -> float:
+    """The preset's gradient updates per env step (updates_per_epoch / steps_per_epoch): the default of
+    ``--updates-per-step``."""
     cfg = preset_config(args.preset, env=args.env)
     return cfg.updates_per_epoch / cfg.steps_per_epoch
 
@@ -78,7 +77,7 @@ def run_ours(variant: str, args, seed: int, run_dir: Path) -> list[tuple[int, fl
     algo, overrides = OURS[variant]
     cfg = preset_config(args.preset, env=args.env, algo=algo, seed=seed, her="future")
     epochs = n_evals(cfg, args)
-    updates = max(1, round(args.eval_every * updates_per_step(args)))
+    updates = max(1, round(args.eval_every * args.updates_per_step))
     cfg = apply_overrides(cfg, [f"steps_per_epoch={args.eval_every}", f"epochs={epochs}",
                                 f"updates_per_epoch={updates}", *overrides, *args.set]).validate()
     tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
@@ -91,7 +90,7 @@ def sb3_options(args, variant: str) -> dict[str, Any]:
     update schedule, replay capacity and layer sizes, and for TD3 Gaussian action noise with our
     exploration σ (SB3's TD3 explores with no noise by default; SAC explores through its entropy)."""
     cfg = preset_config(args.preset, env=args.env)
-    opts: dict[str, Any] = {**sb3_schedule(updates_per_step(args)), "buffer_size": cfg.replay_capacity,
+    opts: dict[str, Any] = {**sb3_schedule(args.updates_per_step), "buffer_size": cfg.replay_capacity,
                             "net_arch": {"pi": [cfg.hidden] * cfg.actor_layers,
                                          "qf": [cfg.hidden] * cfg.critic_layers}}
     if variant == "sb3-td3+her":
@@ -248,18 +247,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("results/her_umaze"))
     args = ap.parse_args(argv)
     variants = [v for v in args.variants.split(",") if v]
-    bad = [v for v in variants if v not in (*OURS, *SB3)]
-    if bad or args.seeds < 1 or args.steps < 1 or args.eval_every < 1 or args.video_episodes < 0 or (
-            args.updates_per_step is not None and args.updates_per_step <= 0):
-        print(f"compare_her: error: bad --variants {bad} or non-positive "
-              f"--seeds/--steps/--eval-every/--updates-per-step; "
-              f"variants: {', '.join([*OURS, *SB3])}", file=sys.stderr)
+    errors = [f"unknown --variants {v!r}; variants: {', '.join([*OURS, *SB3])}"
+              for v in variants if v not in (*OURS, *SB3)]
+    errors += [f"{flag} must be >= {low}, got {value}" for flag, value, low in (
+        ("--seeds", args.seeds, 1), ("--steps", args.steps, 1), ("--eval-every", args.eval_every, 1),
+        ("--video-episodes", args.video_episodes, 0)) if value < low]
+    if args.updates_per_step is not None and args.updates_per_step <= 0:
+        errors.append(f"--updates-per-step must be > 0, got {args.updates_per_step}")
+    if errors:
+        print(f"compare_her: error: {'; '.join(errors)}", file=sys.stderr)
         return 2
+    if args.updates_per_step is None:
+        args.updates_per_step = preset_updates_per_step(args)
     prov = provenance()  # at the start: the code that runs is the code loaded now
     curves: dict[str, list[list[tuple[int, float]]]] = {v: [] for v in variants}
     runs: dict[str, list[dict[str, Any]]] = {v: [] for v in variants}  # which code made each run
     settings = {"env": args.env, "preset": args.preset, "steps": args.steps, "eval_every": args.eval_every,
-                "updates_per_step": updates_per_step(args), "set": args.set}
+                "updates_per_step": args.updates_per_step, "set": args.set}
     for seed in range(args.seeds):
         for v in variants:
             if v in SB3:
@@ -275,8 +279,8 @@ def main(argv: list[str] | None = None) -> int:
     straight = straight_line_success(args)
     atomic_write_json(args.out / "her.json", {"env": args.env, "steps": args.steps,
                                               "eval_every": args.eval_every,
-                                              "updates_per_step": updates_per_step(args),
-                                              "sb3_schedule": sb3_schedule(updates_per_step(args)),
+                                              "updates_per_step": args.updates_per_step,
+                                              "sb3_schedule": sb3_schedule(args.updates_per_step),
                                               "curves": curves, "runs": runs, "summary": rows,
                                               "straight_line_success": straight,
                                               "video": video, **prov})

@@ -62,5 +62,8 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
 def test_bad_arguments_exit_2(compare_her, tmp_path, capsys):
     assert compare_her.main(["--variants", "ddpg+her,nope", "--out", str(tmp_path)]) == 2
     assert compare_her.main(["--updates-per-step", "0", "--out", str(tmp_path)]) == 2
-    assert "nope" in capsys.readouterr().err
+    assert compare_her.main(["--video-episodes", "-1", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "unknown --variants 'nope'" in err
+    assert "--updates-per-step must be > 0, got 0.0" in err and "--video-episodes must be >= 0, got -1" in err
     assert not any(tmp_path.iterdir())

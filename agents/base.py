@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -67,8 +68,9 @@ class GoalAgent:
         self.adapter = adapter
         self.device = resolve_device(cfg.device)
         self.gamma = float(cfg.gamma)
+        self.critic_bound = self.gamma if cfg.critic_bound == "gamma" else 1.0
 
-    # to provide: q, q_t, v_t, features, act, policy_step, target_pairs, modules
+    # to provide: q, q_t, v_t, v, features, act, policy_step, target_pairs, modules
     def tensors(self, *arrays) -> list[torch.Tensor]:
         """float32 tensors on the agent's device."""
         return [torch.as_tensor(x, dtype=torch.float32, device=self.device) for x in arrays]
@@ -76,6 +78,12 @@ class GoalAgent:
     def prepare(self, sample) -> dict[str, float]:
         """Called once before the first update with a batch sampler."""
         return {}
+
+    @torch.no_grad()
+    def value(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """``V(s, g)`` of the online networks, as numpy (value diagnostics)."""
+        s, g = self.tensors(state, goal)
+        return self.v(s, g).cpu().numpy()
 
     @torch.no_grad()
     def subgoal(self, state, action, goal):

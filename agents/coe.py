@@ -12,7 +12,9 @@
   where the paper writes ``x = s'``; ``generator_objective="consistent"`` uses ``x = s``, the first
   factor of the critic's target. Algorithm 2 writes ``G(s, a)``; §5.2 defines ``G(s, a, g)``, used here;
 * the grounding update ``Q(s, a, g = achieved goal of s') → γ`` (line 20 / 19, §5.3), as its own Adam
-  step (``grounding="separate"``) or added to the critic's loss (``"joint"``);
+  step (``grounding="separate"``) or added to the critic's loss (``"joint"``); ``"none"`` leaves it
+  out (an ablation: with HER the relabelled rows whose goal is their own next state already train
+  ``Q(s, a, s') → γ``);
 * Bellman Generator initialisation (§5.4): before the first COE update, ``generator_init_steps``
   steps fit ``G(s, a, g) ≈`` achieved goal of ``s'``, so that the first COE targets are Bellman's.
 
@@ -31,7 +33,7 @@ from agents.base import adam, polyak, step, target_copy
 from agents.ddpg import DDPG
 from agents.dqn import DQN
 from agents.networks import Generator, InputScales
-from agents.targets import coe_target
+from agents.targets import bellman_target, coe_target, combine_targets, expectile_weights
 
 
 class COEMixin:
@@ -52,10 +54,40 @@ class COEMixin:
         return self.q_t(first_state, a, m), self.v_t(ms, g)
 
     def critic_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The paper's target through the target Generator; with ``subgoals``/``composition`` set, the
+        stabilised forms of :func:`agents.targets.combine_targets` (in-sample subgoals from the
+        batch's ``subgoal``/``subgoal_state``, ``max`` with the Bellman target, expectile rows)."""
+        cfg = self.cfg
         with torch.no_grad():
-            m = self.generator_t(b["state"], self.features(b["action"]), b["goal"])
-            to_m, from_m = self.compose(b["state"], b["action"], m, b["goal"])
-            return coe_target(b["terminal"], to_m, from_m, self.gamma)
+            if cfg.subgoals == "generator" and cfg.composition == "replace":
+                m = self.generator_t(b["state"], self.features(b["action"]), b["goal"])
+                to_m, from_m = self.compose(b["state"], b["action"], m, b["goal"])
+                return coe_target(b["terminal"], to_m, from_m, self.gamma)
+            composed = []
+            if cfg.subgoals in ("generator", "mixed"):
+                m = self.generator_t(b["state"], self.features(b["action"]), b["goal"])
+                to_m, from_m = self.compose(b["state"], b["action"], m, b["goal"])
+                composed.append((to_m * from_m, None))
+            if cfg.subgoals in ("in-sample", "mixed"):
+                to_m = self.q_t(b["state"], b["action"], b["subgoal"])
+                value = to_m * self.v_t(b["subgoal_state"], b["goal"])
+                composed.append((value, b["has_subgoal"]))
+            bellman = None
+            if cfg.composition == "max" or cfg.subgoals == "in-sample":
+                bellman = bellman_target(b["terminal"], self.v_t(b["next_state"], b["goal"]), self.gamma)
+            y, composed_rows = combine_targets(b["terminal"], bellman, composed, cfg.composition, self.gamma)
+            if cfg.composition == "expectile":
+                b["expectile_rows"] = composed_rows  # read by critic_loss
+            return y
+
+    def critic_loss(self, q: torch.Tensor, y: torch.Tensor, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        """MSE; under ``composition=expectile`` the rows whose target is composed (the batch's
+        ``expectile_rows``, set by :meth:`critic_target`) are weighted by the expectile loss."""
+        rows = b.get("expectile_rows")
+        if rows is None:
+            return F.mse_loss(q, y)
+        w = torch.where(rows, expectile_weights(q.detach(), y, self.cfg.expectile), torch.ones_like(y))
+        return (w * (q - y) ** 2).mean()
 
     # ---- learning ----------------------------------------------------------------------------------
     def prepare(self, sample) -> dict[str, float]:
@@ -79,12 +111,14 @@ class COEMixin:
             q = self.q(torch.cat([b["state"], b["state"]]), torch.cat([b["action"], b["action"]]),
                        torch.cat([b["goal"], b["next_achieved"]]))
             n = len(y)
-            critic_loss = F.mse_loss(q[:n], y)
+            critic_loss = self.critic_loss(q[:n], y, b)
             grounding_loss = F.mse_loss(q[n:], torch.full_like(y, self.gamma))
             step(self.critic_opt, critic_loss + grounding_loss)
         else:
-            critic_loss = F.mse_loss(self.q(b["state"], b["action"], b["goal"]), y)
+            critic_loss = self.critic_loss(self.q(b["state"], b["action"], b["goal"]), y, b)
             step(self.critic_opt, critic_loss)
+            if self.cfg.grounding == "none":
+                return {"critic_loss": critic_loss.item()}
             grounding_loss = self.grounding_step(b)
         return {"critic_loss": critic_loss.item(), "grounding_loss": grounding_loss.item()}
 

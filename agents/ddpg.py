@@ -26,7 +26,7 @@ class DDPG(GoalAgent):
         scales = InputScales(adapter)
         self.actor = Actor(scales, adapter.action_low, adapter.action_high, cfg.hidden,
                            cfg.actor_layers).to(self.device)
-        self.critic = Critic(scales, cfg.hidden, cfg.critic_layers).to(self.device)
+        self.critic = Critic(scales, cfg.hidden, cfg.critic_layers, self.critic_bound).to(self.device)
         self.actor_t, self.critic_t = target_copy(self.actor), target_copy(self.critic)
         self.actor_opt = adam(self.actor, cfg.lr_actor)
         self.critic_opt = adam(self.critic, cfg.lr_critic)
@@ -50,6 +50,10 @@ class DDPG(GoalAgent):
     def v_t(self, s, g):
         """``Q_t(s, μ_t(s, g), g)``."""
         return self.critic_t(s, self.actor_t(s, g), g)
+
+    def v(self, s, g):
+        """``Q(s, μ(s, g), g)`` with the online networks (value diagnostics)."""
+        return self.critic(s, self.actor(s, g), g)
 
     def features(self, a: torch.Tensor) -> torch.Tensor:
         return a

@@ -30,7 +30,7 @@ class DQN(GoalAgent):
                               f"(use a ...Discrete-v0 env)")
         self.n_actions = adapter.n_actions
         self.critic = QNetwork(InputScales(adapter), self.n_actions, cfg.hidden,
-                               cfg.critic_layers).to(self.device)
+                               cfg.critic_layers, self.critic_bound).to(self.device)
         self.critic_t = target_copy(self.critic)
         self.critic_opt = adam(self.critic, cfg.lr_critic)
 
@@ -57,6 +57,10 @@ class DQN(GoalAgent):
     def v_t(self, s, g):
         """``max_a' Q_t(s, a', g)``."""
         return self.critic_t(s, g).max(dim=1).values
+
+    def v(self, s, g):
+        """``max_a Q(s, a, g)`` with the online network (value diagnostics)."""
+        return self.critic(s, g).max(dim=1).values
 
     def features(self, a: torch.Tensor) -> torch.Tensor:
         return F.one_hot(self._index(a), self.n_actions).float()

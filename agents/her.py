@@ -74,6 +74,25 @@ def relabel(batch_idx: np.ndarray, buffer, index: EpisodeIndex, strategy: str, k
     return chosen, chosen >= 0
 
 
+def in_sample_subgoals(batch_idx: np.ndarray, chosen: np.ndarray, buffer, index: EpisodeIndex,
+                       rng: np.random.Generator) -> np.ndarray:
+    """In-sample subgoals (Transitive RL, Park et al. 2026) for relabelled rows: the transition at
+    buffer index ``i`` (episode step t) whose goal is the achieved goal of index ``j`` (step u > t) of
+    the same episode gets a buffer index ``k`` of that episode with step uniform in ``t … u − 1``; its
+    achieved goal ``m`` lies on a path the agent actually took from ``s`` to the goal, so
+    ``Q(s, a, m)·V(s'_k, g)`` composes two values of that path. ``-1`` for rows with none: goal not
+    relabelled, or relabelled to its own next state (u = t, a terminal row) or to an earlier step."""
+    out = np.full(len(batch_idx), -1, dtype=np.int64)
+    steps = buffer.step
+    for r in np.flatnonzero(chosen >= 0):
+        i, j = int(batch_idx[r]), int(chosen[r])
+        span = int(steps[j] - steps[i])
+        if span > 0:
+            q = index.indices[int(buffer.episode[i])]
+            out[r] = q[int(steps[i] - steps[q[0]]) + int(rng.integers(span))]
+    return out
+
+
 def apply_relabel(batch: dict[str, torch.Tensor], buffer, chosen: np.ndarray, mask: np.ndarray,
                   success) -> dict[str, torch.Tensor]:
     """Replace goals of the masked rows by ``next_achieved[chosen]`` and recompute ``terminal``."""

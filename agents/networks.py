@@ -1,5 +1,11 @@
 """The three dense networks of paper §6.2: actor and Generator end in a tanh scaled to their box,
-the critic in a sigmoid (values are γ^steps, in (0, 1))."""
+the critic in a sigmoid (values are γ^steps, in (0, 1)).
+
+``bound`` scales the critic's sigmoid: 1 is the paper's head; ``γ`` (``critic_bound="gamma"``) is the
+tightest bound that holds for every pair, since reaching a goal takes at least one step and the
+transition that reaches it is worth ``γ`` (§3). Under COE it also removes the composition's
+undiscounted fixed point: with ``Q ≤ γ`` everywhere, ``Q(s, a, m)·V(m, g) ≤ γ·Q(s, a, m)`` even for
+the trivial subgoal ``m = g``, so no subgoal can keep a value up on its own."""
 
 from __future__ import annotations
 
@@ -59,25 +65,27 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """Q(s, a, g) ∈ (0, 1) through a sigmoid."""
+    """Q(s, a, g) ∈ (0, bound) through a scaled sigmoid."""
 
-    def __init__(self, scales: InputScales, hidden: int, layers: int):
+    def __init__(self, scales: InputScales, hidden: int, layers: int, bound: float = 1.0):
         super().__init__()
         self.net = mlp(scales.dims("s", "a", "g"), hidden, layers, 1, scales.norm("s", "a", "g"))
+        self.bound = float(bound)
 
     def forward(self, s: torch.Tensor, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
-        return torch.sigmoid(self.net(torch.cat([s, a, g], dim=-1))).squeeze(-1)
+        return self.bound * torch.sigmoid(self.net(torch.cat([s, a, g], dim=-1))).squeeze(-1)
 
 
 class QNetwork(nn.Module):
-    """Q(s, ·, g) ∈ (0, 1)^n for n discrete actions (DQN, paper appendix A)."""
+    """Q(s, ·, g) ∈ (0, bound)^n for n discrete actions (DQN, paper appendix A)."""
 
-    def __init__(self, scales: InputScales, n_actions: int, hidden: int, layers: int):
+    def __init__(self, scales: InputScales, n_actions: int, hidden: int, layers: int, bound: float = 1.0):
         super().__init__()
         self.net = mlp(scales.dims("s", "g"), hidden, layers, n_actions, scales.norm("s", "g"))
+        self.bound = float(bound)
 
     def forward(self, s: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
-        return torch.sigmoid(self.net(torch.cat([s, g], dim=-1)))
+        return self.bound * torch.sigmoid(self.net(torch.cat([s, g], dim=-1)))
 
 
 class Generator(nn.Module):

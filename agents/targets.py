@@ -21,3 +21,40 @@ def coe_target(terminal: torch.Tensor, to_subgoal: torch.Tensor, from_subgoal: t
     ``m = G_t(s, a, g)``; a transition that reaches ``g`` keeps the exact value ``γ``, as in
     :func:`bellman_target` (the Generator's objective carries the same ``(1 − d)`` mask, §5.2)."""
     return torch.where(terminal, torch.full_like(to_subgoal, gamma), to_subgoal * from_subgoal)
+
+
+def combine_targets(terminal: torch.Tensor, bellman: torch.Tensor | None,
+                    composed: list[tuple[torch.Tensor, torch.Tensor | None]], mode: str,
+                    gamma: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """The COE target from several composed values (the stabilised forms of the issue "value truth").
+
+    ``composed`` holds ``(value, rows)`` pairs, ``value = Q_t(s, a, m)·V_t(m, g)`` for one subgoal
+    source and ``rows`` the mask of rows that have it (None: every row). Returns the target and the
+    mask of rows whose target is composed:
+
+    * ``replace`` (the paper's form): the largest composed value where a row has one, the Bellman
+      target elsewhere (with the Generator alone, ``y = Q_t(s, a, m)·V_t(m, g)`` on every row);
+    * ``max``: ``max(Bellman target, composed values)``;
+    * ``expectile``: as ``replace``; the critic then fits composed rows with the expectile loss.
+
+    A transition that reaches ``g`` keeps ``γ`` in every form (:func:`coe_target`).
+    """
+    best = None
+    has = torch.zeros_like(terminal)
+    for value, rows in composed:
+        v = value if rows is None else torch.where(rows, value, torch.zeros_like(value))
+        best = v if best is None else torch.maximum(best, v)
+        has = has | (torch.ones_like(terminal) if rows is None else rows)
+    if mode == "max":
+        y = bellman if best is None else torch.maximum(bellman, best)
+    elif bellman is None:
+        y = best
+    else:
+        y = torch.where(has, best, bellman)
+    return coe_target(terminal, y, torch.ones_like(y), gamma), has & ~terminal
+
+
+def expectile_weights(q: torch.Tensor, y: torch.Tensor, tau: float) -> torch.Tensor:
+    """``2·|τ − 1(y < q)|``: the expectile loss's weights, scaled so that τ = 0.5 is the plain MSE
+    (IQL, Kostrikov et al. 2022; TRL's soft max over in-sample subgoals)."""
+    return 2.0 * torch.where(y < q, 1.0 - tau, tau)

@@ -39,17 +39,27 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
         raise ConfigError(f"checkpoint {str(file)!r} cannot be read: {e}") from None
 
 
-def policy_from_checkpoint(path: Path, adapter, device: str = "cpu"):
-    """A video policy from a run: deterministic actions, and the Generator's subgoal G(s, μ(s,g), g)."""
+def agent_from_checkpoint(path: Path, adapter=None, device: str = "cpu"):
+    """The trained agent of a run folder (or checkpoint file) and its config; ``adapter`` defaults to
+    the run's env's."""
     from agents import make_agent
     from coe_mj.config import TrainConfig
+    from envs.adapter import make_adapter
 
     ckpt = load_checkpoint(path)
     cfg = TrainConfig.from_dict({**ckpt["config"], "device": device})
-    if cfg.env != adapter.env_id:
+    if adapter is None:
+        adapter = make_adapter(cfg.env, cfg.env_kwargs)
+    elif cfg.env != adapter.env_id:
         raise ConfigError(f"checkpoint was trained on {cfg.env!r}, not {adapter.env_id!r}")
     agent = make_agent(cfg, adapter)
     agent.load_state_dict(ckpt["agent"])
+    return agent, cfg
+
+
+def policy_from_checkpoint(path: Path, adapter, device: str = "cpu"):
+    """A video policy from a run: deterministic actions, and the Generator's subgoal G(s, μ(s,g), g)."""
+    agent, _ = agent_from_checkpoint(path, adapter, device)
 
     def act(obs: dict) -> tuple[np.ndarray, np.ndarray | None]:
         s, g = adapter.state(obs)[None], adapter.goal(obs)[None]

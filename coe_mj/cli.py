@@ -215,6 +215,109 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_values(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("values",
+                       help="value truth: the critic's distance error by true distance (deep Table 1)",
+                       description="For training run folders: the critic's learned distance "
+                                   "log_γ Q(s, π(s,g), g) "
+                                   "against the true number of steps, by distance bucket, on the env's fixed "
+                                   "probe pairs (recorded each epoch in metrics.jsonl, or computed from the "
+                                   "checkpoint for runs without it); across epochs, the first epoch at which "
+                                   "each bucket's mean absolute error falls under --threshold steps.")
+    p.add_argument("runs", nargs="+", type=Path, metavar="RUN", help="training run folder(s)")
+    p.add_argument("--epoch", type=int, default=None, help="the epoch to report (default: the last)")
+    p.add_argument("--threshold", type=float, default=1.0,
+                   help="steps of mean absolute error that count as 'right' for the deep Table 1 (default 1)")
+    p.add_argument("--json", type=Path, help="write the rows (one per run and bucket) as a JSON list here")
+    p.add_argument("--out", type=Path,
+                   help="write pictures here: V(·, g) for fixed goals beside the true steps (from each "
+                        "run's checkpoint) and the value error by bucket over epochs")
+    p.set_defaults(func=cmd_values)
+
+
+def _run_values(run: Path, epoch: int | None) -> tuple[dict, list[dict], list[dict], int]:
+    """A run's config, metrics, the chosen epoch's value rows and that epoch."""
+    import json
+
+    from coe_mj.checkpoint import agent_from_checkpoint, read_config
+
+    cfg = read_config(run)
+    file = run / "metrics.jsonl"
+    if not file.is_file():
+        raise ConfigError(f"{str(run)!r} has no metrics.jsonl: it has no finished epoch yet")
+    try:
+        metrics = [json.loads(line) for line in file.read_text().splitlines() if line.strip()]
+    except json.JSONDecodeError as e:
+        raise ConfigError(f"{str(file)!r} is not valid JSON lines: {e}") from None
+    if not metrics:
+        raise ConfigError(f"{str(file)!r} holds no finished epoch")
+    epochs = [m["epoch"] for m in metrics]
+    chosen = epochs[-1] if epoch is None else epoch
+    if chosen not in epochs:
+        raise ConfigError(f"--epoch {epoch} is not in {str(run)!r}; its epochs are {epochs[0]}..{epochs[-1]}")
+    row = metrics[epochs.index(chosen)]
+    if row.get("values"):
+        return cfg, metrics, row["values"], chosen
+    if chosen != epochs[-1]:
+        raise ConfigError(f"{str(run)!r} recorded no value diagnostics; only its last epoch ({epochs[-1]}) "
+                          f"can be computed, from its checkpoint")
+    from coe_mj.values import ValueProbe
+
+    agent, _ = agent_from_checkpoint(run)
+    return cfg, metrics, ValueProbe.for_adapter(agent.adapter).report(agent, agent.adapter), chosen
+
+
+def cmd_values(args: argparse.Namespace) -> int:
+    from coe_mj.artifacts import atomic_write_json
+    from coe_mj.values import first_epoch_under
+
+    if args.threshold <= 0:
+        raise ConfigError(f"--threshold must be > 0 steps, got {args.threshold}")
+    out_rows, curves, labels, envs = [], {}, [], set()
+    table1: dict[str, list[dict]] = {}
+    for run in args.runs:
+        cfg, metrics, rows, epoch = _run_values(run, args.epoch)
+        envs.add(cfg["env"])
+        label = f"{cfg['algo']} seed {cfg['seed']} ({run.name})"
+        labels.append(label)
+        curves[label] = metrics
+        table1[label] = first_epoch_under(metrics, args.threshold)
+        firsts = {(t["distance_low"], t["distance_high"]): t["first_epoch_under"] for t in table1[label]}
+        print(f"{label}, {cfg['env']}, epoch {epoch}:")
+        print("  distance   pairs  mean error  mean |error|  over bound  first epoch |error| < "
+              f"{args.threshold:g}")
+        for r in rows:
+            first = firsts.get((r["distance_low"], r["distance_high"]))
+            err = "—" if r["mean_error_steps"] is None else f"{r['mean_error_steps']:+.2f}"
+            mae = "—" if r["mean_abs_error_steps"] is None else f"{r['mean_abs_error_steps']:.2f}"
+            ob = "—" if r["over_bound_fraction"] is None else f"{r['over_bound_fraction']:.2f}"
+            span = f"{r['distance_low']:>3}-{r['distance_high'] - 1:<4}"
+            print(f"  {span} {r['pairs']:>6}  {err:>10}  {mae:>12}"
+                  f"  {ob:>10}  {'—' if first is None else first}")
+            out_rows.append({**r, "run": str(run), "algo": cfg["algo"], "seed": cfg["seed"],
+                             "env": cfg["env"],
+                             "epoch": epoch, "first_epoch_under": first, "threshold_steps": args.threshold})
+    if len(envs) > 1:
+        print(f"note: the runs are on different envs ({', '.join(sorted(envs))}); buckets differ")
+    if args.json:
+        atomic_write_json(args.json, out_rows)
+        print(f"wrote {args.json}")
+    if args.out:
+        from coe_mj.checkpoint import agent_from_checkpoint
+        from coe_mj.plots import plot_value_error, plot_value_maps
+        from coe_mj.values import map_goals, value_maps
+
+        args.out.mkdir(parents=True, exist_ok=True)
+        for run, label in zip(args.runs, labels, strict=True):
+            agent, cfg = agent_from_checkpoint(run)
+            maps = value_maps(agent, agent.adapter, map_goals(agent.adapter))
+            plot_value_maps(maps, args.out / f"{run.name}_values.png", f"{label}, {cfg.env}")
+        if any(m.get("values") for ms in curves.values() for m in ms):
+            plot_value_error(curves, args.out / "value_error.png")
+        print(f"wrote pictures to {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="coe-mj", description="coe-mj: goal-reaching RL with the Compositional "
                                                 "Optimality Equation. Each subcommand has its own --help.")
@@ -226,6 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_train(sub)
     _add_video(sub)
     _add_demo(sub)
+    _add_values(sub)
     return parser
 
 

@@ -16,7 +16,10 @@ from coe_mj.errors import ConfigError
 ALGOS = ("ddpg", "coe-ddpg", "dqn", "coe-dqn")
 PRESETS = ("smoke", "fast", "paper")
 GENERATOR_OBJECTIVES = ("paper", "consistent")
-GROUNDING_MODES = ("separate", "joint")
+GROUNDING_MODES = ("separate", "joint", "none")
+CRITIC_BOUNDS = ("one", "gamma")
+SUBGOAL_SOURCES = ("generator", "in-sample", "mixed")
+COMPOSITIONS = ("replace", "max", "expectile")
 
 
 @dataclass
@@ -78,12 +81,33 @@ class TrainConfig:
     ``consistent`` uses Q_t(s, a, m), the first factor of the critic's target."""
     grounding: str = "separate"
     """COE agents: ``separate`` takes the grounding step Q(s, a, s') → γ as its own Adam step after the
-    critic step (Algorithm 3, line 20); ``joint`` adds both losses into one step (cheaper)."""
+    critic step (Algorithm 3, line 20); ``joint`` adds both losses into one step (cheaper); ``none``
+    leaves the grounding update out (an ablation)."""
+    critic_bound: str = "one"
+    """Upper bound of the critic's sigmoid head: ``one`` (paper §6.2, Q ∈ (0, 1)) or ``gamma``
+    (Q ∈ (0, γ): every goal is at least one step away; :mod:`agents.networks`)."""
+    subgoals: str = "generator"
+    """COE agents: where the critic's target takes its subgoal m. ``generator`` — ``m = G_t(s, a, g)``
+    on every row (Algorithms 2-3); ``in-sample`` — for a row whose goal was relabelled to the achieved
+    goal of a later step j of its episode, m = the achieved goal of ``s'_k`` for k uniform in the
+    steps from the transition's up to j − 1 and m's state the stored ``s'_k`` (Transitive RL, Park et
+    al. 2026); rows without one keep the Bellman target (needs ``her`` ≠ ``none``); ``mixed`` — both."""
+    composition: str = "replace"
+    """COE agents: how the composed value enters the target. ``replace`` — it is the target (paper);
+    ``max`` — ``max(Bellman target, composed values)``, never below the Bellman target;
+    ``expectile`` — the composed value is the target, fitted with the expectile loss of level
+    ``expectile`` on composed rows (TRL's soft max over in-sample subgoals)."""
+    expectile: float = 0.7
+    """COE agents with ``composition=expectile``: the expectile level τ in (0.5, 1): under-estimates
+    are weighted τ, over-estimates 1 − τ (a τ of 0.5 would be the plain mean)."""
     her: str = "none"
     """Hindsight relabelling of sampled goals: ``none``, ``future``, ``final`` or ``episode``
     (:mod:`agents.her`)."""
     her_k: int = 4
     """HER: relabelled goals per original one; a fraction k / (k + 1) of each batch is relabelled."""
+    value_diagnostics: bool = True
+    """Record, after every epoch, the critic's value error by true distance on a fixed probe set and
+    the evaluation success by distance (:mod:`coe_mj.values`); costs a few forward passes."""
     stop_when_solved: bool = False
     """End the run at the first solved epoch (every episode of the epoch succeeded): the paper's
     metric needs nothing after it. Reproductions set it; plain training runs all epochs."""
@@ -100,6 +124,15 @@ class TrainConfig:
         _choice("generator_objective", self.generator_objective, GENERATOR_OBJECTIVES)
         _choice("grounding", self.grounding, GROUNDING_MODES)
         _choice("her", self.her, HER_STRATEGIES)
+        _choice("critic_bound", self.critic_bound, CRITIC_BOUNDS)
+        _choice("subgoals", self.subgoals, SUBGOAL_SOURCES)
+        _choice("composition", self.composition, COMPOSITIONS)
+        if not (0.0 < self.expectile < 1.0):
+            raise ConfigError(f"expectile must be in (0, 1), got {self.expectile}")
+        if self.subgoals != "generator" and self.her == "none":
+            raise ConfigError(f"subgoals={self.subgoals!r} takes subgoals between a transition and its "
+                              f"relabelled goal, so it needs hindsight relabelling; set her=future "
+                              f"(got her='none')")
         if self.her_k < 0:
             raise ConfigError(f"her_k must be >= 0, got {self.her_k}")
         for name in ("epochs", "hidden", "actor_layers", "critic_layers", "generator_layers", "batch_size",

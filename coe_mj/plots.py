@@ -6,6 +6,8 @@ import io
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from coe_mj.artifacts import atomic_write_bytes
 
 
@@ -28,7 +30,9 @@ def plot_learning_curve(metrics: list[dict[str, Any]], path: Path, title: str) -
     """Success rates per epoch (the epoch's episodes and the fixed evaluation set) and the losses."""
     plt = _pyplot()
     epochs = [m["epoch"] for m in metrics]
-    fig, (ax, lx) = plt.subplots(1, 2, figsize=(10, 3.8), dpi=90)
+    has_values = bool(metrics[-1].get("values"))
+    fig, axes = plt.subplots(1, 3 if has_values else 2, figsize=(15 if has_values else 10, 3.8), dpi=90)
+    ax, lx = axes[0], axes[1]
     ax.plot(epochs, [m["success_rate"] for m in metrics], "o-", label="epoch episodes (paper's metric)")
     ax.plot(epochs, [m["eval_success_rate"] for m in metrics], "s--", label="fixed evaluation set")
     solved = next((m["epoch"] for m in metrics if m["solved"]), None)
@@ -41,6 +45,54 @@ def plot_learning_curve(metrics: list[dict[str, Any]], path: Path, title: str) -
             lx.semilogy(epochs, [max(m.get(key, float("nan")), 1e-12) for m in metrics], label=key)
     lx.set(xlabel="epoch", title="losses")
     lx.legend(fontsize=8)
+    if has_values:
+        _value_error_axes(axes[2], {"": metrics})
+    _save(fig, path)
+    plt.close(fig)
+
+
+def _value_error_axes(ax, runs: dict[str, list[dict[str, Any]]]) -> None:
+    """Mean |log_γ V − d| per distance bucket against epochs, one line per (run, bucket)."""
+    styles = ["-", "--", ":", "-."]
+    for r, (label, metrics) in enumerate(runs.items()):
+        rows = [m for m in metrics if m.get("values")]
+        for i, b in enumerate(rows[0]["values"] if rows else []):
+            ys = [m["values"][i]["mean_abs_error_steps"] for m in rows]
+            ax.plot([m["epoch"] for m in rows], [float("nan") if y is None else y for y in ys],
+                    styles[r % len(styles)], color=f"C{i}",
+                    label=f"{label + ': ' if label else ''}d {b['distance_low']}-{b['distance_high'] - 1}")
+    ax.axhline(1.0, color="gray", lw=0.8, ls=":")
+    ax.set(xlabel="epoch", ylabel="mean |log_γ V − d| (steps)", title="value error by true distance d")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.legend(fontsize=7, ncol=2)
+
+
+def plot_value_error(runs: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    """The deep Table 1 as curves: value error by distance bucket over epochs, for several runs."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=90)
+    _value_error_axes(ax, runs)
+    _save(fig, path)
+    plt.close(fig)
+
+
+def plot_value_maps(maps: dict[str, Any], path: Path, title: str) -> None:
+    """Per goal: the true steps to it beside the critic's ``log_γ V(·, g)``, on one colour scale."""
+    import matplotlib
+
+    plt = _pyplot()
+    n = len(maps["goals"])
+    fig, axes = plt.subplots(2, n, figsize=(4 * n, 7.4), dpi=90, squeeze=False)
+    vmax = float(np.nanmax(maps["true"])) * 1.5
+    cmap = matplotlib.colormaps["viridis_r"].with_extremes(bad="#333333", over="#ffffff")
+    for j, g in enumerate(maps["goals"]):
+        for i, (key, label) in enumerate((("true", "true d (lower bound)"), ("learned", "log_γ V (critic)"))):
+            ax = axes[i, j]
+            im = ax.imshow(maps[key][j], origin="lower", extent=maps["extent"], cmap=cmap, vmin=0, vmax=vmax)
+            ax.plot(*g, marker="*", color="red", markersize=12)
+            ax.set(title=f"{label}, goal ({g[0]:.1f}, {g[1]:.1f})", xticks=[], yticks=[])
+    fig.colorbar(im, ax=axes, shrink=0.8, label="steps to the goal (white: beyond the scale)")
+    fig.suptitle(title)
     _save(fig, path)
     plt.close(fig)
 

@@ -27,12 +27,13 @@ import numpy as np
 import torch
 
 from agents import make_agent
-from agents.her import apply_relabel, relabel
+from agents.her import apply_relabel, in_sample_subgoals, relabel
 from agents.replay import ReplayBuffer
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
 from coe_mj.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
 from coe_mj.config import TrainConfig
 from coe_mj.errors import ConfigError
+from coe_mj.values import ValueProbe, success_by_distance
 from envs.adapter import make_adapter
 
 EVAL_SEED = 1_000_003
@@ -42,7 +43,13 @@ def evaluate_fixed_set(adapter, batch, act) -> float:
     """Success rate of ``act(states, goals) -> actions`` on the fixed evaluation set: slot ``i`` of
     ``batch`` reset with seed ``EVAL_SEED + i``, the first episode of each slot. Any policy (ours or a
     baseline's) is scored on the same start-goal pairs and noise."""
+    return float(run_fixed_set(adapter, batch, act)[0].mean())
+
+
+def run_fixed_set(adapter, batch, act) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The episodes of :func:`evaluate_fixed_set`: per slot its success, start state and goal."""
     obs = batch.reset(seed=EVAL_SEED)
+    starts, goals = adapter.state(obs), adapter.goal(obs)
     n = batch.num_envs
     live, success = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
     for _ in range(adapter.max_episode_steps):
@@ -51,7 +58,7 @@ def evaluate_fixed_set(adapter, batch, act) -> float:
         live &= ~(term | trunc)
         if not live.any():
             break
-    return float(success.mean())
+    return success, starts, goals
 
 
 def epoch_seed(seed: int, epoch: int) -> int:
@@ -88,6 +95,8 @@ class Trainer:
         self.eval_envs = a.make_batch(cfg.eval_episodes)
         self.state = Progress()
         self._bar = None
+        self.probe = ValueProbe.for_adapter(a) if cfg.value_diagnostics else None
+        self._eval_truth: tuple[np.ndarray, np.ndarray] | None = None
 
     # ---- checkpoints ------------------------------------------------------------------------------
     def save(self) -> None:
@@ -136,13 +145,13 @@ class Trainer:
         t0 = time.perf_counter()
         steps0, updates0 = self.state.env_steps, self.state.updates
         stats = self.collect(self.cfg.steps_per_epoch, epoch=epoch, learn=True)
-        eval_rate = self.evaluate()
+        eval_rate, diagnostics = self.evaluate_detail()
         wall = time.perf_counter() - t0
         row = {
             "epoch": epoch, "env_steps": self.state.env_steps, "updates": self.state.updates,
             "episodes": stats["episodes"], "success_rate": stats["success_rate"],
             "eval_success_rate": eval_rate, "solved": stats["episodes"] > 0 and stats["success_rate"] == 1.0,
-            **stats["losses"], "wall_seconds": wall,
+            **stats["losses"], **diagnostics, "wall_seconds": wall,
             "steps_per_second": (self.state.env_steps - steps0) / wall,
             "updates_per_second": (self.state.updates - updates0) / wall,
         }
@@ -197,7 +206,16 @@ class Trainer:
             return b.sample(self.cfg.batch_size, self.rng, self.agent.device)
         idx = self.rng.integers(0, len(b), size=self.cfg.batch_size)
         chosen, mask = relabel(idx, b, b.episodes, self.cfg.her, self.cfg.her_k, self.rng)
-        return apply_relabel(b.batch(idx, self.agent.device), b, chosen, mask, self.adapter.success)
+        batch = apply_relabel(b.batch(idx, self.agent.device), b, chosen, mask, self.adapter.success)
+        if self.cfg.subgoals != "generator" and self.cfg.algo.startswith("coe-"):
+            k = in_sample_subgoals(idx, chosen, b, b.episodes, self.rng)
+            has = k >= 0
+            kk = np.where(has, k, idx)
+            dev = self.agent.device
+            batch["subgoal"] = torch.from_numpy(b.data["next_achieved"][kk]).to(dev)
+            batch["subgoal_state"] = torch.from_numpy(b.data["next_state"][kk]).to(dev)
+            batch["has_subgoal"] = torch.from_numpy(has & ~batch["terminal"].cpu().numpy()).to(dev)
+        return batch
 
     def update(self) -> dict[str, float]:
         if self.state.updates == 0:
@@ -207,7 +225,25 @@ class Trainer:
 
     def evaluate(self) -> float:
         """Success rate of the deterministic policy on the fixed evaluation pairs."""
-        return evaluate_fixed_set(self.adapter, self.eval_envs, self.agent.act)
+        return self.evaluate_detail()[0]
+
+    def evaluate_detail(self) -> tuple[float, dict[str, Any]]:
+        """:meth:`evaluate`'s success rate and, with
+        ``value_diagnostics``, the value error by distance on the probe set (``values``), the
+        evaluation success by true distance (``eval_success_by_distance``) and, where some pairs must
+        go around a wall, on those pairs (``eval_success_detour``)."""
+        success, starts, goals = run_fixed_set(self.adapter, self.eval_envs, self.agent.act)
+        if self.probe is None:
+            return float(success.mean()), {}
+        if self._eval_truth is None:
+            self._eval_truth = (self.adapter.true_steps(starts, goals), self.adapter.detour(starts, goals))
+        steps, detour = self._eval_truth
+        out = {"values": self.probe.report(self.agent, self.adapter),
+               "eval_success_by_distance": success_by_distance(success, steps, self.probe.edges)}
+        if detour.any():
+            out["eval_success_detour"] = float(success[detour].mean())
+            out["eval_detour_pairs"] = int(detour.sum())
+        return float(success.mean()), out
 
     def finish(self) -> dict[str, Any]:
         m = self.state.metrics

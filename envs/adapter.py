@@ -35,6 +35,7 @@ import numpy as np
 
 import envs  # noqa: F401  (registers the coe-mj ids)
 from coe_mj.errors import ConfigError
+from envs.distances import maze_walls
 from envs.goal_task import GoalTaskSpec
 
 POINTMAZE_IDS = ("PointMaze_UMaze-v3", "PointMaze_Medium-v3", "PointMaze_Large-v3")
@@ -75,6 +76,18 @@ class StateGoalAdapter:
     n_actions: int = 0
     make_kwargs: dict[str, Any] = field(default_factory=dict)
     _batch_factory: Callable[[int], Any] | None = None
+    step_length: float = 1.0
+    """The most the position can move in one env step (noise ignored): the unit of
+    :meth:`true_steps`."""
+    ramp_steps: float = 0.0
+    """Steps a start at rest needs to reach top speed: step ``i`` from rest moves at most
+    ``step_length · min(1, i / ramp_steps)`` (0: top speed at once)."""
+    free_cells: np.ndarray | None = None
+    """PointMaze: centres of the free cells, where starts and goals are drawn."""
+    cell_size: float = 1.0
+    walls: tuple[np.ndarray, np.ndarray] | None = None
+    """PointMaze: the wall blocks as boxes ``(lo, hi)``; None for the open grids."""
+    _geodesic: Any = None
 
     # ---- observations -------------------------------------------------------------------------
     def state(self, obs: dict[str, np.ndarray]) -> np.ndarray:
@@ -112,6 +125,54 @@ class StateGoalAdapter:
     def reward(self, achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
         """The env's sparse reward, vectorised: 1.0 on success, else 0.0."""
         return self.success(achieved, desired).astype(np.float64)
+
+    # ---- ground truth (envs.distances) ---------------------------------------------------------
+    def path_length(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Shortest collision-free path length between positions (``[..., 2]``): the straight line on
+        the open grids, the geodesic through the maze on PointMaze."""
+        if self.walls is None:
+            return np.linalg.norm(np.asarray(goal, np.float64) - np.asarray(position, np.float64), axis=-1)
+        if self._geodesic is None:
+            from envs.distances import MazeGeodesic
+
+            self._geodesic = MazeGeodesic(*self.walls)
+        return self._geodesic(position, goal)
+
+    def true_steps(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """The fewest env steps from ``position`` to within the success radius of ``goal``, the
+        ground truth ``d(s, g)`` of ``V* = γ^d`` (a lower bound; :mod:`envs.distances` says how
+        each family computes it and where it is exact)."""
+        position = np.asarray(position, np.float64)[..., : self.goal_dim]
+        goal = np.asarray(goal, np.float64)
+        if self.walls is None:
+            from envs.distances import box_steps
+
+            return box_steps(goal - position, self.success_radius, self.step_length,
+                             strict=not self.inclusive)
+        left = np.maximum(self.path_length(position, goal) - self.success_radius, 0.0)
+        if self.ramp_steps <= 0:
+            return np.ceil(left / self.step_length - 1e-9).astype(np.int64)
+        n = int(np.ceil(left.max(initial=0.0) / self.step_length + self.ramp_steps)) + 2
+        reach = np.concatenate([[0.0], np.cumsum(self.step_length * np.minimum(1.0, np.arange(1, n + 1)
+                                                                               / self.ramp_steps))])
+        return np.searchsorted(reach, left - 1e-9, side="left").astype(np.int64)
+
+    def detour(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Pairs that must go around a wall: the free path is longer than the straight line by more
+        than half a cell (always False on the open grids)."""
+        position = np.asarray(position, np.float64)[..., : self.goal_dim]
+        straight = np.linalg.norm(np.asarray(goal, np.float64) - position, axis=-1)
+        if self.walls is None:
+            return np.zeros(straight.shape, dtype=bool)
+        return self.path_length(position, goal) > straight + 0.5 * self.cell_size
+
+    def sample_positions(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` positions from the env's own start/goal distribution: uniform over the square on
+        the grids; a free cell's centre plus uniform noise of ±¼ cell on PointMaze (as its reset)."""
+        if self.free_cells is None:
+            return rng.uniform(self.goal_low, self.goal_high, size=(n, self.goal_dim))
+        cells = self.free_cells[rng.integers(len(self.free_cells), size=n)]
+        return cells + rng.uniform(-0.25, 0.25, size=(n, 2)) * self.cell_size
 
     # ---- construction -------------------------------------------------------------------------
     def make_env(self, render_mode: str | None = None, **kwargs: Any) -> gym.Env:
@@ -226,7 +287,8 @@ def _grid_adapter(env_id: str, task: dict[str, Any]) -> StateGoalAdapter:
         env_id=env_id, state_dim=state_dim, goal_dim=2, action_dim=2, velocity_dims=vel,
         goal_low=-h, goal_high=h.copy(), action_low=-np.ones(2), action_high=np.ones(2),
         success_radius=spec.goal_radius, inclusive=False, max_episode_steps=spec.max_episode_steps,
-        velocity_scale=10.0, make_kwargs={**kwargs, "max_episode_steps": spec.max_episode_steps},
+        velocity_scale=10.0, step_length=spec.max_action,
+        make_kwargs={**kwargs, "max_episode_steps": spec.max_episode_steps},
         _batch_factory=factory,
     )
 
@@ -246,6 +308,8 @@ def _pointmaze_adapter(env_id: str) -> StateGoalAdapter:
         low, high = free.min(axis=0) - half_cell, free.max(axis=0) + half_cell
         steps = env.spec.max_episode_steps
         act = env.action_space
+        walls = maze_walls(maze)
+        step_length, ramp = _pointmaze_step_length(env.unwrapped.point_env)
     finally:
         env.close()
     return StateGoalAdapter(
@@ -253,7 +317,23 @@ def _pointmaze_adapter(env_id: str) -> StateGoalAdapter:
         goal_low=low, goal_high=high, action_low=act.low.astype(np.float64),
         action_high=act.high.astype(np.float64), success_radius=POINTMAZE_RADIUS, inclusive=True,
         max_episode_steps=int(steps), velocity_scale=5.0, make_kwargs=kwargs,
+        step_length=step_length, ramp_steps=ramp, free_cells=free, cell_size=float(maze.maze_size_scaling),
+        walls=walls,
     )
+
+
+def _pointmaze_step_length(point_env) -> tuple[float, float]:
+    """The farthest the PointMaze ball moves in one step, and the steps it needs from rest to get
+    there: its velocity is clipped to ±5 per axis before the step, the largest push (action 1 through
+    the motor gear) adds ``Δv = gear / mass · dt`` to it, and MuJoCo's semi-implicit Euler moves the
+    ball by ``dt`` times the new velocity, so step ``i`` from rest moves at most
+    ``√2 · dt · min(5 + Δv, i · Δv)`` (both axes at once give the √2; damping only slows it)."""
+    m = point_env.model
+    dt = m.opt.timestep * point_env.frame_skip
+    mass = float(m.body_mass[1])
+    dv = float(m.actuator_gear[:, 0].max()) / mass * dt
+    vmax = 5.0 + dv
+    return float(np.sqrt(2.0) * vmax * dt), vmax / dv
 
 
 def make_adapter(env_id: str, env_kwargs: dict[str, Any] | None = None) -> StateGoalAdapter:

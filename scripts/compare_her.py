@@ -39,15 +39,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
 from coe_mj.config import apply_overrides, preset_config  # noqa: E402
-from coe_mj.train import EVAL_SEED, Trainer, evaluate_fixed_set  # noqa: E402
+from coe_mj.train import EVAL_SEED, Trainer, evaluate_fixed_set, run_fixed_set  # noqa: E402
+from coe_mj.variants import VARIANTS  # noqa: E402
 from envs.adapter import make_adapter  # noqa: E402
 
-#: our variants: the algorithm and config overrides on top of the preset (``--set`` applies to all)
+#: our variants (:mod:`coe_mj.variants`) with HER: the algorithm and config overrides on top of the
+#: preset (``--set`` applies to all)
 OURS: dict[str, tuple[str, list[str]]] = {
-    "ddpg+her": ("ddpg", []),
-    "coe-ddpg+her": ("coe-ddpg", []),  # the paper's Generator objective (the default)
-    "coe-ddpg-consistent+her": ("coe-ddpg", ["generator_objective=consistent"]),
-}
+    f"{v}+her": VARIANTS[v] for v in ("ddpg", "coe-ddpg", "coe-ddpg-consistent", "coe-ddpg-insample")}
 SB3 = ("sb3-td3+her", "sb3-sac+her")
 
 
@@ -73,7 +72,7 @@ def sb3_schedule(ratio: float) -> dict[str, int]:
     return {"train_freq": frac.denominator, "gradient_steps": frac.numerator}
 
 
-def run_ours(variant: str, args, seed: int, run_dir: Path) -> list[tuple[int, float]]:
+def run_ours(variant: str, args, seed: int, run_dir: Path) -> dict[str, Any]:
     algo, overrides = OURS[variant]
     cfg = preset_config(args.preset, env=args.env, algo=algo, seed=seed, her="future")
     epochs = n_evals(cfg, args)
@@ -82,7 +81,16 @@ def run_ours(variant: str, args, seed: int, run_dir: Path) -> list[tuple[int, fl
                                 f"updates_per_epoch={updates}", *overrides, *args.set]).validate()
     tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
     tr.run()
-    return [(m["env_steps"], m["eval_success_rate"]) for m in tr.state.metrics]
+    m = tr.state.metrics
+    return {"curve": [(r["env_steps"], r["eval_success_rate"]) for r in m],
+            "detour_curve": [(r["env_steps"], r.get("eval_success_detour")) for r in m],
+            "values": [{"env_steps": r["env_steps"], "values": r.get("values")} for r in m]}
+
+
+def detour_rate(adapter, success: np.ndarray, starts: np.ndarray, goals: np.ndarray) -> float | None:
+    """Success on the evaluation pairs that must go around a wall (None on open grids)."""
+    detour = adapter.detour(starts, goals)
+    return float(success[detour].mean()) if detour.any() else None
 
 
 def sb3_options(args, variant: str) -> dict[str, Any]:
@@ -123,14 +131,16 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
         obs = {"observation": states, "achieved_goal": adapter.state_to_goal(states), "desired_goal": goals}
         return model.predict(obs, deterministic=True)[0]
 
-    curve, done = [], 0
+    curve, detour, done = [], [], 0
     for k in range(n_evals(cfg, args)):
         chunk = cfg.exploration_steps + args.eval_every if k == 0 else args.eval_every
         model.learn(total_timesteps=chunk, reset_num_timesteps=k == 0, progress_bar=False)
         done += chunk
-        curve.append((done, evaluate_fixed_set(adapter, eval_batch, act)))
+        success, starts, goals = run_fixed_set(adapter, eval_batch, act)
+        curve.append((done, float(success.mean())))
+        detour.append((done, detour_rate(adapter, success, starts, goals)))
         print(f"  {variant} seed {seed}: {done} steps, eval {curve[-1][1]:.2f}", flush=True)
-    return curve
+    return {"curve": curve, "detour_curve": detour}
 
 
 def run_or_reuse(v: str, args, seed: int, settings: dict[str, Any]) -> dict[str, Any]:
@@ -147,16 +157,20 @@ def run_or_reuse(v: str, args, seed: int, settings: dict[str, Any]) -> dict[str,
     if run_dir.exists() and v in OURS:
         shutil.rmtree(run_dir)  # a run interrupted mid-way restarts from scratch: its settings may differ
     start = time.perf_counter()
-    curve = run_ours(v, args, seed, run_dir) if v in OURS else run_sb3(v, args, seed)
-    record = {"settings": settings, "curve": curve, "wall_seconds": time.perf_counter() - start,
-              **provenance()}
+    result = run_ours(v, args, seed, run_dir) if v in OURS else run_sb3(v, args, seed)
+    record = {"settings": settings, **result, "wall_seconds": time.perf_counter() - start, **provenance()}
     atomic_write_json(path, record)
     return record
 
 
 def summarise(curves: list[list[tuple[int, float]]], runs: list[dict[str, Any]]) -> dict[str, Any]:
     walls = [r["wall_seconds"] for r in runs]
+    detour = [r.get("final_detour_success") for r in runs]
+    known = [d for d in detour if d is not None]
     return {"final_success_mean": float(np.mean([c[-1][1] for c in curves])),
+            "final_detour_success_per_seed": detour,
+            "final_detour_success_mean": float(np.mean(known)) if known else None,
+            "min_after_90": [min_after(c, 0.9) for c in curves],
             "final_success_per_seed": [c[-1][1] for c in curves],
             "mean_over_evals": float(np.mean([np.mean([v for _, v in c]) for c in curves])),
             "steps_to_50": [steps_to(c, 0.5) for c in curves],
@@ -193,6 +207,12 @@ def best_video(curves: dict[str, list[list[tuple[int, float]]]], args) -> dict[s
 
 def steps_to(curve: list[tuple[int, float]], level: float) -> int | None:
     return next((s for s, r in curve if r >= level), None)
+
+
+def min_after(curve: list[tuple[int, float]], level: float) -> float | None:
+    """The lowest evaluation once ``level`` was first reached (None if never): the size of the dips."""
+    first = next((i for i, (_, r) in enumerate(curve) if r >= level), None)
+    return None if first is None else float(min(r for _, r in curve[first:]))
 
 
 def straight_line_success(args) -> float:
@@ -272,8 +292,10 @@ def main(argv: list[str] | None = None) -> int:
                 run_settings = {**settings, "overrides": OURS[v][1]} if OURS[v][1] else settings
             record = run_or_reuse(v, args, seed, run_settings)
             curves[v].append([tuple(p) for p in record["curve"]])
+            detour = record.get("detour_curve") or [(None, None)]
             runs[v].append({"seed": seed, "git_revision": record["git_revision"],
-                            "wall_seconds": record.get("wall_seconds")})
+                            "wall_seconds": record.get("wall_seconds"),
+                            "final_detour_success": detour[-1][1]})
     rows = {v: summarise(curves[v], runs[v]) for v in variants}
     video = best_video(curves, args) if args.video_episodes > 0 else None
     straight = straight_line_success(args)
@@ -284,13 +306,16 @@ def main(argv: list[str] | None = None) -> int:
                                               "curves": curves, "runs": runs, "summary": rows,
                                               "straight_line_success": straight,
                                               "video": video, **prov})
-    md = ["| variant | final success (mean) | per seed | mean over evaluations | env steps to 50% "
-          "| env steps to 90% | minutes per run |",
-          "| --- | ---: | --- | ---: | --- | --- | ---: |"]
+    md = ["| variant | final success (mean) | per seed | around-the-wall pairs, final (mean) "
+          "| mean over evaluations | env steps to 50% | env steps to 90% | lowest after 90% "
+          "| minutes per run |",
+          "| --- | ---: | --- | ---: | ---: | --- | --- | --- | ---: |"]
     for v, r in rows.items():
         wall = "—" if r["wall_seconds_mean"] is None else f"{r['wall_seconds_mean'] / 60:.1f}"
-        md.append(f"| {v} | {r['final_success_mean']:.2f} | {r['final_success_per_seed']} | "
-                  f"{r['mean_over_evals']:.2f} | {r['steps_to_50']} | {r['steps_to_90']} | {wall} |")
+        det = "—" if r["final_detour_success_mean"] is None else f"{r['final_detour_success_mean']:.2f}"
+        md.append(f"| {v} | {r['final_success_mean']:.2f} | {r['final_success_per_seed']} | {det} | "
+                  f"{r['mean_over_evals']:.2f} | {r['steps_to_50']} | {r['steps_to_90']} | "
+                  f"{r['min_after_90']} | {wall} |")
     md += ["", f"Reference, no learning: pushing straight at the goal succeeds on {straight:.2f} of the same "
                f"evaluation set."]
     if video:

@@ -12,9 +12,10 @@ Writes ``OUT/NAME.json`` (per-seed raw numbers, summary, p-values, command, git 
 ``OUT/NAME.md`` and ``OUT/NAME_figure1.png`` (``--name``, default ``table2``); each run's own folder
 is ``OUT/runs/VARIANT-seedS``.
 
-Variants (``--variants``): ``ddpg``, ``coe-ddpg`` (the paper's Generator objective),
-``coe-ddpg-consistent`` (``generator_objective=consistent``), and on a ``…Discrete-v0`` env ``dqn``,
-``coe-dqn``, ``coe-dqn-consistent``. Each COE variant is compared with its Bellman counterpart.
+Variants (``--variants``, :mod:`coe_mj.variants`): ``ddpg``, ``coe-ddpg`` (the paper's form),
+``coe-ddpg-consistent`` (``generator_objective=consistent``), ``coe-ddpg-insample`` (needs
+``--set her=future``), and on a ``…Discrete-v0`` env the same for ``dqn``. Each COE variant is compared
+with its Bellman counterpart.
 
     .venv/bin/python scripts/reproduce_table2.py --env coe_mj/ContinuousGridDiscrete-v0 --seeds 5 \
         --variants dqn,coe-dqn --name table2_dqn --out results/table2_dqn_fast
@@ -36,15 +37,8 @@ from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  
 from coe_mj.config import apply_overrides, preset_config  # noqa: E402
 from coe_mj.plots import plot_solved_histogram  # noqa: E402
 from coe_mj.train import train  # noqa: E402
+from coe_mj.variants import VARIANTS  # noqa: E402
 
-VARIANTS = {
-    "ddpg": ("ddpg", []),
-    "coe-ddpg": ("coe-ddpg", []),
-    "coe-ddpg-consistent": ("coe-ddpg", ["generator_objective=consistent"]),
-    "dqn": ("dqn", []),
-    "coe-dqn": ("coe-dqn", []),
-    "coe-dqn-consistent": ("coe-dqn", ["generator_objective=consistent"]),
-}
 BASELINES = ("ddpg", "dqn")  # the Bellman counterpart each COE variant is compared with
 
 

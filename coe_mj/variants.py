@@ -1,0 +1,29 @@
+"""Named agent configurations: an algorithm and the config overrides on top of its preset, the one
+place the comparison scripts take them from (``scripts/reproduce_table2.py``, ``scripts/compare_her.py``).
+
+* ``coe-ddpg`` / ``coe-dqn``: COE as the paper writes it (Algorithms 2-3: the Generator's subgoal in
+  every target, its objective with ``Q_t(s', a, m)``, a critic in (0, 1));
+* ``…-consistent``: the Generator's objective with ``Q_t(s, a, m)``, the first factor of the target;
+* ``…-insample``: the stabilised form of the issue "value truth" — subgoals from the agent's own
+  trajectory between a transition and its hindsight goal (Transitive RL), the target never below
+  Bellman's (``composition=max``), a critic bounded by γ, the consistent Generator objective (the
+  Generator then only draws subgoals in videos), no separate grounding update (HER's rows whose goal
+  is their own next state already train ``Q(s, a, s') → γ``; with the grounding step on top, COE with
+  HER k = 4 failed on the small grid where it learned without it — README). It needs relabelling.
+"""
+
+from __future__ import annotations
+
+INSAMPLE = ["subgoals=in-sample", "composition=max", "critic_bound=gamma", "generator_objective=consistent",
+            "grounding=none"]
+
+VARIANTS: dict[str, tuple[str, list[str]]] = {
+    "ddpg": ("ddpg", []),
+    "coe-ddpg": ("coe-ddpg", []),
+    "coe-ddpg-consistent": ("coe-ddpg", ["generator_objective=consistent"]),
+    "coe-ddpg-insample": ("coe-ddpg", INSAMPLE),
+    "dqn": ("dqn", []),
+    "coe-dqn": ("coe-dqn", []),
+    "coe-dqn-consistent": ("coe-dqn", ["generator_objective=consistent"]),
+    "coe-dqn-insample": ("coe-dqn", INSAMPLE),
+}

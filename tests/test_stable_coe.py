@@ -1,0 +1,120 @@
+"""The stabilised COE targets: the γ-bounded critic, in-sample subgoals, max / expectile compositions
+(each a config switch), checked by hand and on a tiny run; the paper's form stays the default."""
+
+import numpy as np
+import pytest
+import torch
+from tqdm import tqdm
+
+from agents.her import in_sample_subgoals, relabel
+from agents.targets import combine_targets, expectile_weights
+from coe_mj.config import apply_overrides, preset_config
+from coe_mj.errors import ConfigError
+from coe_mj.train import Trainer
+from coe_mj.variants import VARIANTS
+
+G = 0.9
+
+
+def t(*x):
+    return torch.tensor(x, dtype=torch.float32)
+
+
+def test_combine_targets_by_hand():
+    term = torch.tensor([False, False, False, True])
+    bell = t(0.5, 0.5, 0.5, 0.9)
+    gen = t(0.4, 0.7, 0.2, 0.1)
+    ins, rows = t(0.6, 0.0, 0.3, 0.8), torch.tensor([True, False, True, True])
+    # the paper's form: the Generator's composed value on every row
+    y, c = combine_targets(term, None, [(gen, None)], "replace", G)
+    assert torch.allclose(y, t(0.4, 0.7, 0.2, G)) and c.tolist() == [True, True, True, False]
+    # in-sample rows compose, the others keep the Bellman target
+    y, c = combine_targets(term, bell, [(ins, rows)], "replace", G)
+    assert torch.allclose(y, t(0.6, 0.5, 0.3, G)) and c.tolist() == [True, False, True, False]
+    # max: never below Bellman
+    y, _ = combine_targets(term, bell, [(gen, None), (ins, rows)], "max", G)
+    assert torch.allclose(y, t(0.6, 0.7, 0.5, G))
+
+
+def test_expectile_weights():
+    q, y = t(0.5, 0.5), t(0.6, 0.4)
+    assert torch.allclose(expectile_weights(q, y, 0.7), t(1.4, 0.6))
+    assert torch.allclose(expectile_weights(q, y, 0.5), t(1.0, 1.0))
+
+
+def _filled(tmp_path, steps=3000, **kw):
+    cfg = preset_config("smoke", algo="coe-ddpg", her="future", updates_per_epoch=100, steps_per_epoch=500,
+                        **kw)
+    tr = Trainer(cfg, tmp_path)
+    tr._bar = tqdm(disable=True)
+    tr.collect(steps, epoch=0, learn=False)
+    return tr
+
+
+def test_in_sample_subgoals_lie_between_the_transition_and_its_goal(tmp_path):
+    tr = _filled(tmp_path, replay_capacity=1200, batch_size=128)  # the ring has wrapped
+    b = tr.buffer
+    rng = np.random.default_rng(0)
+    idx = rng.integers(0, len(b), size=4000)
+    chosen, mask = relabel(idx, b, b.episodes, "future", 4, rng)
+    k = in_sample_subgoals(idx, chosen, b, b.episodes, rng)
+    has = k >= 0
+    assert not has[~mask].any()  # only relabelled rows
+    i, j, kk = idx[has], chosen[has], k[has]
+    assert np.array_equal(b.episode[kk], b.episode[i])
+    assert np.all(b.step[kk] >= b.step[i]) and np.all(b.step[kk] < b.step[j])
+    assert np.any(b.step[kk] > b.step[i])  # not only the Bellman subgoal s'
+    # rows whose relabelled goal is their own next state get none
+    assert not has[mask & (chosen == idx)].any()
+
+
+def test_batch_carries_the_in_sample_subgoal_and_its_stored_state(tmp_path):
+    tr = _filled(tmp_path, env="coe_mj/PointMassGrid-v0", subgoals="in-sample")
+    batch = tr.sample()
+    rows = batch["has_subgoal"].numpy()
+    assert rows.any()
+    m, ms = batch["subgoal"].numpy()[rows], batch["subgoal_state"].numpy()[rows]
+    np.testing.assert_array_equal(m, ms[:, :2])  # m is the achieved goal of the stored state s'_k
+    assert np.abs(ms[:, 2:]).max() > 0  # with its velocity, not goal_to_state's zeros
+    assert not (rows & batch["terminal"].numpy()).any()
+
+
+def test_gamma_bounded_critic_stays_under_gamma(tmp_path):
+    tr = _filled(tmp_path, critic_bound="gamma", subgoals="in-sample", composition="max")
+    for _ in range(30):
+        tr.update()
+    b = tr.sample()
+    q = tr.agent.q(b["state"], b["action"], b["goal"])
+    assert float(q.detach().max()) < tr.cfg.gamma
+
+
+def test_in_sample_needs_relabelling():
+    with pytest.raises(ConfigError, match="needs hindsight relabelling"):
+        preset_config("smoke", algo="coe-ddpg", subgoals="in-sample").validate()
+
+
+def test_defaults_are_the_paper_form():
+    cfg = preset_config("fast")
+    assert (cfg.subgoals, cfg.composition, cfg.critic_bound) == ("generator", "replace", "one")
+
+
+def test_expectile_marks_the_composed_rows(tmp_path):
+    tr = _filled(tmp_path, subgoals="in-sample", composition="expectile")
+    tr.agent.prepare(tr.sample)
+    b = tr.sample()
+    tr.agent.critic_target(b)
+    assert torch.equal(b["expectile_rows"], b["has_subgoal"])
+    tr.agent.update(b)  # the weighted loss runs
+
+
+def test_a_tiny_insample_run_learns_with_k4(tmp_path):
+    """The named variant ``coe-ddpg-insample`` (HER k = 4) on the small square, seed 0 (where
+    DDPG+HER learns too; at this budget both fail on some seeds)."""
+    algo, overrides = VARIANTS["coe-ddpg-insample"]
+    cfg = preset_config("smoke", algo=algo, her="future", env_kwargs={"half_size": 4.0}, eval_episodes=50)
+    cfg = apply_overrides(cfg, overrides)
+    tr = Trainer(cfg, tmp_path)
+    before = tr.evaluate()
+    tr.run()
+    best = max(m["eval_success_rate"] for m in tr.state.metrics)
+    assert best >= before + 0.25, (before, [m["eval_success_rate"] for m in tr.state.metrics])

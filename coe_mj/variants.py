@@ -4,6 +4,7 @@ place the comparison scripts take them from (``scripts/reproduce_table2.py``, ``
 * ``coe-ddpg`` / ``coe-dqn``: COE as the paper writes it (Algorithms 2-3: the Generator's subgoal in
   every target, its objective with ``Q_t(s', a, m)``, a critic in (0, 1));
 * ``…-consistent``: the Generator's objective with ``Q_t(s, a, m)``, the first factor of the target;
+* ``…-bounded``: the consistent objective with a critic bounded by γ (no relabelling needed);
 * ``…-insample``: the stabilised form of the issue "value truth" — subgoals from the agent's own
   trajectory between a transition and its hindsight goal (Transitive RL), the target never below
   Bellman's (``composition=max``), a critic bounded by γ, the consistent Generator objective (the
@@ -14,6 +15,7 @@ place the comparison scripts take them from (``scripts/reproduce_table2.py``, ``
 
 from __future__ import annotations
 
+BOUNDED = ["generator_objective=consistent", "critic_bound=gamma"]
 INSAMPLE = ["subgoals=in-sample", "composition=max", "critic_bound=gamma", "generator_objective=consistent",
             "grounding=none"]
 
@@ -21,9 +23,11 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "ddpg": ("ddpg", []),
     "coe-ddpg": ("coe-ddpg", []),
     "coe-ddpg-consistent": ("coe-ddpg", ["generator_objective=consistent"]),
+    "coe-ddpg-bounded": ("coe-ddpg", BOUNDED),
     "coe-ddpg-insample": ("coe-ddpg", INSAMPLE),
     "dqn": ("dqn", []),
     "coe-dqn": ("coe-dqn", []),
     "coe-dqn-consistent": ("coe-dqn", ["generator_objective=consistent"]),
+    "coe-dqn-bounded": ("coe-dqn", BOUNDED),
     "coe-dqn-insample": ("coe-dqn", INSAMPLE),
 }

@@ -64,6 +64,8 @@ def run_all(args: argparse.Namespace) -> dict[str, list[dict[str, Any]]]:
                                      "final_success_rate": s["final_success_rate"],
                                      "best_success_rate": max(r["success_rate"] for r in rows),
                                      "final_eval_success_rate": s["final_eval_success_rate"],
+                                     "epochs_to_eval_90": next((r["epoch"] for r in rows
+                                                                if r["eval_success_rate"] >= 0.9), None),
                                      "run_git_revision": made_at})
             print(f"{variant:<20} seed {seed}: solved epoch {s['solved_epoch']} "
                   f"({s['wall_seconds']:.0f} s)", flush=True)

@@ -7,7 +7,9 @@ all measured in this one process on the same filled replay buffer size.
     .venv/bin/python scripts/bench_agents.py --updates 100 --json /tmp/b.json
 
 stable-baselines3 is optional (``pip install -e '.[sb3]'``); without it that row is skipped.
-Targets: our DDPG update at least 1.5x SB3's; a COE-DDPG update at most 2.5x the cost of ours.
+Targets: our DDPG update at least 1.5x SB3's; a COE-DDPG update at most 2.5x the cost of ours. The
+stabilised COE forms of :mod:`coe_mj.variants` are timed too (the in-sample ones against DDPG+HER,
+since they need relabelling).
 """
 
 from __future__ import annotations
@@ -25,6 +27,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
 from coe_mj.config import preset_config  # noqa: E402
 from coe_mj.train import Trainer  # noqa: E402
+from coe_mj.variants import VARIANTS  # noqa: E402
+
+
+def variant_fields(name: str) -> dict:
+    """The config fields a named variant overrides, as keyword arguments."""
+    from coe_mj.config import TrainConfig, apply_overrides
+
+    base = TrainConfig()
+    cfg = apply_overrides(base, VARIANTS[name][1])
+    return {k: v for k, v in cfg.to_dict().items() if v != getattr(base, k)}
 
 
 def ours(algo: str, updates: int, batch: int, extra: dict) -> float:
@@ -77,6 +89,13 @@ def main() -> int:
     rows["ddpg"] = ours("ddpg", args.updates, args.batch, {})
     rows["coe_ddpg"] = ours("coe-ddpg", args.updates, args.batch, {})
     rows["coe_ddpg_joint_grounding"] = ours("coe-ddpg", args.updates, args.batch, {"grounding": "joint"})
+    # the stabilised forms (coe_mj/variants.py); the in-sample ones need HER, so DDPG+HER is their base
+    insample = {**variant_fields("coe-ddpg-insample"), "her": "future"}
+    rows["coe_ddpg_bounded"] = ours("coe-ddpg", args.updates, args.batch, variant_fields("coe-ddpg-bounded"))
+    rows["ddpg_her"] = ours("ddpg", args.updates, args.batch, {"her": "future"})
+    rows["coe_ddpg_insample"] = ours("coe-ddpg", args.updates, args.batch, insample)
+    rows["coe_ddpg_insample_expectile"] = ours("coe-ddpg", args.updates, args.batch,
+                                               {**insample, "composition": "expectile"})
     for k, v in rows.items():
         shown = "skipped (stable-baselines3 not installed)" if v is None else f"{v:8.1f} updates/s"
         print(f"{k:<26} {shown}")
@@ -84,6 +103,9 @@ def main() -> int:
         "ddpg_vs_sb3": None if rows["sb3_ddpg"] is None else rows["ddpg"] / rows["sb3_ddpg"],
         "coe_update_cost_vs_ddpg": rows["ddpg"] / rows["coe_ddpg"],
         "coe_joint_update_cost_vs_ddpg": rows["ddpg"] / rows["coe_ddpg_joint_grounding"],
+        "coe_bounded_cost_vs_ddpg": rows["ddpg"] / rows["coe_ddpg_bounded"],
+        "coe_insample_cost_vs_ddpg_her": rows["ddpg_her"] / rows["coe_ddpg_insample"],
+        "coe_insample_expectile_cost_vs_ddpg_her": rows["ddpg_her"] / rows["coe_ddpg_insample_expectile"],
     }
     for k, v in ratios.items():
         print(f"{k:<26} " + ("—" if v is None else f"{v:8.2f}x"))

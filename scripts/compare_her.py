@@ -103,6 +103,8 @@ def sb3_options(args, variant: str) -> dict[str, Any]:
                                          "qf": [cfg.hidden] * cfg.critic_layers}}
     if variant == "sb3-td3+her":
         opts["action_noise_std"] = cfg.exploration_noise
+    if args.sb3_continuing:
+        opts["continuing_task"] = True
     return opts
 
 
@@ -112,8 +114,10 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
 
     cfg = preset_config(args.preset, env=args.env, seed=seed, her="future")
     adapter = make_adapter(args.env)
-    env = adapter.make_env()
     opts = sb3_options(args, variant)
+    # SB3's HerReplayBuffer keeps a relabelled transition's stored done; on an episodic PointMaze it
+    # then bootstraps through relabelled successes, so its users train on the continuing task
+    env = adapter.make_env(**({"continuing_task": True} if opts.get("continuing_task") else {}))
     cls = TD3 if variant == "sb3-td3+her" else SAC
     extra = {}
     if "action_noise_std" in opts:
@@ -262,6 +266,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", default=",".join([*OURS, *SB3]))
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for our agents")
+    ap.add_argument("--sb3-continuing", action="store_true",
+                    help="train SB3's agents on PointMaze's default continuing task (reaching the goal never "
+                         "ends an episode), as its users do; scored on the same episodic evaluation set")
     ap.add_argument("--video-episodes", type=int, default=3,
                     help="episodes in the video of the best COE-DDPG+HER run (0: no video)")
     ap.add_argument("--out", type=Path, default=Path("results/her_umaze"))

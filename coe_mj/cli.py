@@ -134,7 +134,11 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
                        description="Train an agent; writes DIR/config.json, metrics.jsonl, checkpoint.pt "
                                    "(after every epoch), summary.json and learning_curve.png.")
     p.add_argument("--env", default="coe_mj/ContinuousGrid-v0", help="env id (see `coe-mj video --help`)")
-    p.add_argument("--algo", default="coe-ddpg", help=f"one of {', '.join(ALGOS)}")
+    p.add_argument("--algo", default=None,
+                   help=f"one of {', '.join(ALGOS)} (default coe-ddpg: the paper's form)")
+    p.add_argument("--variant", default=None,
+                   help="a named configuration from coe_mj/variants.py instead of --algo, e.g. "
+                        "coe-ddpg-insample (needs --her future) or coe-ddpg-bounded; --set applies on top")
     p.add_argument("--preset", default="fast", help=f"one of {', '.join(PRESETS)} (default fast)")
     p.add_argument("--epochs", type=int, default=None, help="epochs after exploration (preset's default)")
     p.add_argument("--seed", type=int, default=0)
@@ -161,14 +165,25 @@ def cmd_train(args: argparse.Namespace) -> int:
             cfg = dataclasses.replace(cfg, epochs=args.epochs)
         run_dir = args.resume
     else:
-        cfg = preset_config(args.preset, env=args.env, algo=args.algo, seed=args.seed)
+        from coe_mj.variants import VARIANTS
+
+        overrides: list[str] = []
+        algo = args.algo or "coe-ddpg"
+        if args.variant is not None:
+            if args.variant not in VARIANTS:
+                raise ConfigError(f"unknown --variant {args.variant!r}; allowed: {', '.join(VARIANTS)}")
+            algo, overrides = VARIANTS[args.variant]
+            if args.algo is not None and args.algo != algo:
+                raise ConfigError(f"--variant {args.variant} is an {algo} configuration, but --algo "
+                                  f"{args.algo} was given; drop one")
+        cfg = preset_config(args.preset, env=args.env, algo=algo, seed=args.seed)
         if args.epochs is not None:
             cfg = dataclasses.replace(cfg, epochs=args.epochs)
         if args.device is not None:
             cfg = dataclasses.replace(cfg, device=args.device)
         if args.her is not None:
             cfg = dataclasses.replace(cfg, her=args.her)
-        cfg = apply_overrides(cfg, args.set).validate()
+        cfg = apply_overrides(cfg, [*overrides, *args.set]).validate()
         run_dir = args.out or Path("runs") / f"{cfg.algo}-{cfg.env.split('/')[-1]}-seed{cfg.seed}"
     s = train(cfg, run_dir, resume=args.resume is not None, progress_bar=sys.stderr.isatty())
     solved = f"solved at epoch {s['solved_epoch']}" if s["solved_epoch"] else "not solved"

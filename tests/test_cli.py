@@ -28,6 +28,10 @@ def test_help_lists_the_subcommands():
         (["tabular", "--size", "abc"], "invalid int value: 'abc'"),
         (["tabular", "--distances", "2,x"], "--distances must be comma-separated integers"),
         (["nope"], "invalid choice: 'nope'"),
+        (["train", "--variant", "nope"], "unknown --variant 'nope'"),
+        (["train", "--variant", "coe-ddpg-insample", "--algo", "ddpg"], "drop one"),
+        (["train", "--variant", "coe-ddpg-insample"], "needs hindsight relabelling"),
+        (["train", "--set", "composition=maxx"], "unknown composition 'maxx'"),
     ],
 )
 def test_bad_input_is_one_line_and_status_2(args, words):
@@ -67,3 +71,12 @@ def test_tabular_writes_json_and_frames(tmp_path, capsys):
     pngs = sorted((tmp_path / "frames").glob("sweep_*.png"))
     assert len(pngs) == data["sweeps"]["vi"] + 1
     assert (tmp_path / "frames" / "propagation.gif").stat().st_size > 0
+
+
+def test_train_with_a_named_variant(tmp_path):
+    out = tmp_path / "run"
+    assert main(["train", "--variant", "coe-ddpg-insample", "--her", "future", "--preset", "smoke",
+                 "--epochs", "1", "--set", "env_kwargs={\"half_size\": 4.0}", "--out", str(out)]) == 0
+    cfg = json.loads((out / "config.json").read_text())["config"]
+    assert (cfg["algo"], cfg["subgoals"], cfg["composition"], cfg["critic_bound"], cfg["grounding"]) == \
+        ("coe-ddpg", "in-sample", "max", "gamma", "none")

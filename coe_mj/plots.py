@@ -58,12 +58,12 @@ def _value_error_axes(ax, runs: dict[str, list[dict[str, Any]]]) -> None:
         rows = [m for m in metrics if m.get("values")]
         for i, b in enumerate(rows[0]["values"] if rows else []):
             ys = [m["values"][i]["mean_abs_error_steps"] for m in rows]
-            ax.plot([m["epoch"] for m in rows], [float("nan") if y is None else y for y in ys],
+            ax.plot([m["epoch"] for m in rows], [float("nan") if y is None else max(y, 0.05) for y in ys],
                     styles[r % len(styles)], color=f"C{i}",
                     label=f"{label + ': ' if label else ''}d {b['distance_low']}-{b['distance_high'] - 1}")
     ax.axhline(1.0, color="gray", lw=0.8, ls=":")
     ax.set(xlabel="epoch", ylabel="mean |log_γ V − d| (steps)", title="value error by true distance d")
-    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_yscale("log")
     ax.legend(fontsize=7, ncol=2)
 
 
@@ -82,15 +82,16 @@ def plot_value_maps(maps: dict[str, Any], path: Path, title: str) -> None:
 
     plt = _pyplot()
     n = len(maps["goals"])
-    fig, axes = plt.subplots(2, n, figsize=(4 * n, 7.4), dpi=90, squeeze=False)
+    fig, axes = plt.subplots(2, n, figsize=(4.2 * n, 7.6), dpi=90, squeeze=False)
     vmax = float(np.nanmax(maps["true"])) * 1.5
     cmap = matplotlib.colormaps["viridis_r"].with_extremes(bad="#333333", over="#ffffff")
     for j, g in enumerate(maps["goals"]):
-        for i, (key, label) in enumerate((("true", "true d (lower bound)"), ("learned", "log_γ V (critic)"))):
+        for i, (key, label) in enumerate((("true", "true d (lower bound)"), ("learned", "critic: log_γ V"))):
             ax = axes[i, j]
             im = ax.imshow(maps[key][j], origin="lower", extent=maps["extent"], cmap=cmap, vmin=0, vmax=vmax)
             ax.plot(*g, marker="*", color="red", markersize=12)
-            ax.set(title=f"{label}, goal ({g[0]:.1f}, {g[1]:.1f})", xticks=[], yticks=[])
+            ax.set_title(f"{label}\ngoal ({g[0]:.1f}, {g[1]:.1f})", fontsize=9)
+            ax.set(xticks=[], yticks=[])
     fig.colorbar(im, ax=axes, shrink=0.8, label="steps to the goal (white: beyond the scale)")
     fig.suptitle(title)
     _save(fig, path)

@@ -132,10 +132,7 @@ def value_maps(agent, adapter, goals: np.ndarray, resolution: int = 61) -> dict[
     ys = np.linspace(adapter.goal_low[1], adapter.goal_high[1], resolution)
     px, py = np.meshgrid(xs, ys)
     pos = np.stack([px.ravel(), py.ravel()], axis=1)
-    blocked = np.zeros(len(pos), dtype=bool)
-    if adapter.walls is not None:
-        lo, hi = adapter.walls
-        blocked = ((pos[:, None] > lo[None]) & (pos[:, None] < hi[None])).all(-1).any(-1)
+    blocked = adapter.in_wall(pos)
     learned, true = [], []
     for g in goals:
         gg = np.tile(g, (len(pos), 1))

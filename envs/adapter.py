@@ -141,7 +141,8 @@ class StateGoalAdapter:
     def true_steps(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """The fewest env steps from ``position`` to within the success radius of ``goal``, the
         ground truth ``d(s, g)`` of ``V* = γ^d`` (a lower bound; :mod:`envs.distances` says how
-        each family computes it and where it is exact)."""
+        each family computes it and where it is exact); ``-1`` where no free path joins them (a
+        position inside a wall)."""
         position = np.asarray(position, np.float64)[..., : self.goal_dim]
         goal = np.asarray(goal, np.float64)
         if self.walls is None:
@@ -150,12 +151,26 @@ class StateGoalAdapter:
             return box_steps(goal - position, self.success_radius, self.step_length,
                              strict=not self.inclusive)
         left = np.maximum(self.path_length(position, goal) - self.success_radius, 0.0)
+        reachable = np.isfinite(left)
+        left = np.where(reachable, left, 0.0)
         if self.ramp_steps <= 0:
-            return np.ceil(left / self.step_length - 1e-9).astype(np.int64)
-        n = int(np.ceil(left.max(initial=0.0) / self.step_length + self.ramp_steps)) + 2
-        reach = np.concatenate([[0.0], np.cumsum(self.step_length * np.minimum(1.0, np.arange(1, n + 1)
-                                                                               / self.ramp_steps))])
-        return np.searchsorted(reach, left - 1e-9, side="left").astype(np.int64)
+            steps = np.ceil(left / self.step_length - 1e-9).astype(np.int64)
+        else:
+            n = int(np.ceil(left.max(initial=0.0) / self.step_length + self.ramp_steps)) + 2
+            reach = np.concatenate([[0.0], np.cumsum(
+                self.step_length * np.minimum(1.0, np.arange(1, n + 1) / self.ramp_steps))])
+            steps = np.searchsorted(reach, left - 1e-9, side="left").astype(np.int64)
+        return np.where(reachable, steps, -1)
+
+    def in_wall(self, position: np.ndarray) -> np.ndarray:
+        """Positions inside (or on the face of) a wall block; always False on the open grids."""
+        position = np.asarray(position, np.float64)[..., : self.goal_dim]
+        if self.walls is None:
+            return np.zeros(position.shape[:-1], dtype=bool)
+        from envs.distances import MazeGeodesic
+
+        lo, hi = self.walls[0] - MazeGeodesic.EPS, self.walls[1] + MazeGeodesic.EPS
+        return ((position[..., None, :] > lo) & (position[..., None, :] < hi)).all(-1).any(-1)
 
     def detour(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Pairs that must go around a wall: the free path is longer than the straight line by more

@@ -124,3 +124,11 @@ def test_the_pointmaze_ball_never_beats_its_bound(umaze):
             t += 1
         if term:
             assert t >= d, (seed, t, d)
+
+
+def test_positions_inside_walls(umaze):
+    pos = np.array([[-1.0, 1.0], [-1.0, 0.0], [0.5, 0.0]])  # free; inside the inner wall; on its face
+    np.testing.assert_array_equal(umaze.in_wall(pos), [False, True, True])
+    steps = umaze.true_steps(pos, np.array([[1.0, -1.0]] * 3))
+    assert steps[0] > 0 and steps[1] == -1
+    assert not make_adapter("coe_mj/ContinuousGrid-v0").in_wall(pos).any()

@@ -118,3 +118,17 @@ def test_a_tiny_insample_run_learns_with_k4(tmp_path):
     tr.run()
     best = max(m["eval_success_rate"] for m in tr.state.metrics)
     assert best >= before + 0.25, (before, [m["eval_success_rate"] for m in tr.state.metrics])
+
+
+@pytest.mark.parametrize("variant", ["coe-dqn-insample", "coe-dqn-bounded"])
+def test_dqn_variants_train(tmp_path, variant):
+    algo, overrides = VARIANTS[variant]
+    cfg = preset_config("smoke", env="coe_mj/ContinuousGridDiscrete-v0", algo=algo, her="future", epochs=1,
+                        updates_per_epoch=50, steps_per_epoch=500)
+    tr = Trainer(apply_overrides(cfg, overrides), tmp_path)
+    tr.run()
+    row = tr.state.metrics[-1]
+    assert np.isfinite(row["critic_loss"]) and len(row["values"]) == 5
+    if cfg.critic_bound == "gamma" or "critic_bound=gamma" in overrides:
+        b = tr.sample()
+        assert float(tr.agent.critic(b["state"], b["goal"]).detach().max()) < cfg.gamma

@@ -282,6 +282,30 @@ def _run_values(run: Path, epoch: int | None) -> tuple[dict, list[dict], list[di
     return cfg, metrics, ValueProbe.for_adapter(agent.adapter).report(agent, agent.adapter), chosen
 
 
+def run_group(run: Path) -> str:
+    """A run folder's name without its ``-seedN`` suffix: the variant it is a seed of."""
+    import re
+
+    return re.sub(r"-seed\d+$", "", run.name)
+
+
+def deep_table1(rows: list[dict], threshold: float) -> str:
+    """Per run group (variant) and bucket: each seed's first epoch with mean |error| under the
+    threshold (— never), the deep-RL form of Table 1."""
+    groups = list(dict.fromkeys(r["group"] for r in rows))
+    buckets = list(dict.fromkeys((r["distance_low"], r["distance_high"]) for r in rows))
+    lines = [f"deep Table 1: first epoch with mean |log_γ V − d| < {threshold:g} steps, per seed",
+             "| distance | " + " | ".join(groups) + " |", "| --- |" + " --- |" * len(groups)]
+    for lo, hi in buckets:
+        cells = []
+        for g in groups:
+            firsts = [r["first_epoch_under"] for r in rows
+                      if r["group"] == g and (r["distance_low"], r["distance_high"]) == (lo, hi)]
+            cells.append(", ".join("—" if f is None else str(f) for f in firsts))
+        lines.append(f"| {lo}-{hi - 1} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def cmd_values(args: argparse.Namespace) -> int:
     from coe_mj.artifacts import atomic_write_json
     from coe_mj.values import first_epoch_under
@@ -309,11 +333,13 @@ def cmd_values(args: argparse.Namespace) -> int:
             span = f"{r['distance_low']:>3}-{r['distance_high'] - 1:<4}"
             print(f"  {span} {r['pairs']:>6}  {err:>10}  {mae:>12}"
                   f"  {ob:>10}  {'—' if first is None else first}")
-            out_rows.append({**r, "run": str(run), "algo": cfg["algo"], "seed": cfg["seed"],
-                             "env": cfg["env"],
-                             "epoch": epoch, "first_epoch_under": first, "threshold_steps": args.threshold})
+            out_rows.append({**r, "run": str(run), "group": run_group(run), "algo": cfg["algo"],
+                             "seed": cfg["seed"], "env": cfg["env"], "epoch": epoch,
+                             "first_epoch_under": first, "threshold_steps": args.threshold})
     if len(envs) > 1:
         print(f"note: the runs are on different envs ({', '.join(sorted(envs))}); buckets differ")
+    elif len({r["group"] for r in out_rows}) < len(args.runs):
+        print(deep_table1(out_rows, args.threshold))
     if args.json:
         atomic_write_json(args.json, out_rows)
         print(f"wrote {args.json}")

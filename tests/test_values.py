@@ -111,3 +111,15 @@ def test_values_command_bad_input(tmp_path, capsys):
     assert main(["values", str(tmp_path / "r"), "--epoch", "9"]) == 2
     assert "--epoch 9 is not in" in capsys.readouterr().err
     assert main(["values", str(tmp_path / "r"), "--threshold", "0"]) == 2
+
+
+def test_deep_table1_groups_seeds_of_a_variant():
+    from pathlib import Path
+
+    from coe_mj.cli import deep_table1, run_group
+
+    assert run_group(Path("runs/coe-ddpg-bounded-seed12")) == "coe-ddpg-bounded"
+    rows = [{"group": g, "distance_low": 1, "distance_high": 5, "first_epoch_under": f}
+            for g, f in (("a", 2), ("a", None), ("b", 7))]
+    table = deep_table1(rows, 1.0)
+    assert "| 1-4 | 2, — | 7 |" in table and "< 1 steps" in table

@@ -359,6 +359,51 @@ def cmd_values(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_sweep(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sweep", help="a grid of training runs (envs × algos × seeds) on Ray, resumable",
+                       description="Run every env × algo/variant × seed of a grid as ordinary resumable run "
+                                   "folders under OUT/runs/ENV/VARIANT-seedS, on an embedded local Ray (one "
+                                   "CPU and one torch thread per job) or an existing cluster (--address). "
+                                   "Rerunning the same command skips finished jobs and resumes the others "
+                                   "from their checkpoints. OUT/sweep.json holds the grid and each job's "
+                                   "state.")
+    p.add_argument("--env", default="coe_mj/ContinuousGrid-v0", help="env id(s), comma-separated")
+    p.add_argument("--algo", default="ddpg,coe-ddpg",
+                   help="algorithms or named variants (coe_mj/variants.py), comma-separated")
+    p.add_argument("--seeds", type=int, default=None, help="seeds per (env, algo): S..S+N-1")
+    p.add_argument("--seed-start", type=int, default=0, help="first seed S (default 0)")
+    p.add_argument("--preset", default="fast", help="smoke, fast or paper (default fast)")
+    p.add_argument("--epochs", type=int, default=None, help="epochs per job (default: the preset's)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every job")
+    p.add_argument("--spec", type=Path, help="the grid from a TOML file instead (see coe_mj/sweep.py)")
+    p.add_argument("--out", type=Path, required=True, help="the sweep folder")
+    p.add_argument("--address", default=None, help="join this Ray cluster (HOST:PORT or auto) instead of a "
+                                                   "local one")
+    p.add_argument("--max-parallel", type=int, default=None, help="at most this many jobs at once "
+                                                                 "(default: one per CPU)")
+    p.set_defaults(func=cmd_sweep)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from coe_mj.sweep import load_spec, parse_grid, run_sweep
+
+    if args.spec is not None:
+        grid = load_spec(args.spec)
+    else:
+        if args.seeds is None:
+            raise ConfigError("--seeds N is required (or a --spec file)")
+        grid = parse_grid(args.env, args.algo, args.seeds, args.seed_start, args.preset, args.epochs,
+                          args.set)
+    states = run_sweep(grid, args.out, address=args.address, max_parallel=args.max_parallel,
+                       progress=sys.stderr.isatty())
+    failed = {k: v for k, v in states.items() if v["state"] == "failed"}
+    done = sum(v["state"] == "done" for v in states.values())
+    print(f"sweep {args.out}: {done}/{len(states)} jobs done, {len(failed)} failed")
+    for k, v in failed.items():
+        print(f"  failed {k}: {v['error']}")
+    return 1 if failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="coe-mj", description="coe-mj: goal-reaching RL with the Compositional "
                                                 "Optimality Equation. Each subcommand has its own --help.")
@@ -371,6 +416,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_video(sub)
     _add_demo(sub)
     _add_values(sub)
+    _add_sweep(sub)
     return parser
 
 

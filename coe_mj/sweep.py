@@ -1,0 +1,301 @@
+"""Sweeps: a grid of training runs (envs × variants × seeds × overrides) executed on Ray.
+
+Every job is an ordinary resumable run folder (:func:`coe_mj.train.train` with its checkpoints), at
+``OUT/runs/ENV/VARIANT-seedS``. ``OUT/sweep.json`` is the manifest: the grid, the command, the git
+revision, the machine and each job's state (``pending``, ``running``, ``done``, ``failed`` with its
+error), rewritten atomically as jobs change.
+
+* With no address, an embedded local Ray starts on this machine (no dashboard), one CPU per job; with
+  ``address`` the sweep joins an existing cluster (``ray start --head`` on one machine,
+  ``ray start --address HEAD:6379`` on the others; every machine needs this package installed).
+* Each job runs with one torch thread: on this project's 2-core machine two one-thread processes
+  update at ~2.4× the rate of one two-thread process, while two two-thread processes slow each other
+  down many times over.
+* A job whose worker dies is retried (``max_retries``) and resumes from its last checkpoint; the sweep
+  process itself may be killed at any time: running the same command again skips finished jobs,
+  resumes unfinished ones from their checkpoints, and ends with the same metrics as an uninterrupted
+  sweep (training resumes exactly; tested with SIGKILL).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import socket
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tomllib
+
+from coe_mj.errors import ConfigError
+
+MANIFEST = "sweep.json"
+SPEC_KEYS = {"env", "algo", "seeds", "seed_start", "preset", "epochs", "set", "variants"}
+VARIANT_KEYS = {"algo", "set"}
+
+
+@dataclass
+class Variant:
+    """A named configuration: an algorithm and ``key=value`` overrides."""
+
+    name: str
+    algo: str
+    overrides: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Grid:
+    """What a sweep runs: every env × variant × seed, with the shared overrides on top."""
+
+    envs: list[str]
+    variants: list[Variant]
+    seeds: list[int]
+    preset: str = "fast"
+    epochs: int | None = None
+    overrides: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass
+class Job:
+    id: str
+    run_dir: Path
+    config: dict[str, Any]
+
+
+def parse_grid(envs: str, algos: str, seeds: int, seed_start: int = 0, preset: str = "fast",
+               epochs: int | None = None, overrides: list[str] | None = None) -> Grid:
+    """The grid of the command line: comma lists of envs and algos/variants (:mod:`coe_mj.variants`)."""
+    from coe_mj.variants import VARIANTS
+
+    names = _split("--algo", algos)
+    bad = [n for n in names if n not in VARIANTS]
+    if bad:
+        raise ConfigError(f"unknown --algo {bad[0]!r}; allowed: {', '.join(VARIANTS)}")
+    variants = [Variant(n, VARIANTS[n][0], list(VARIANTS[n][1])) for n in names]
+    return _grid(_split("--env", envs), variants, seeds, seed_start, preset, epochs, overrides or [])
+
+
+def load_spec(path: Path) -> Grid:
+    """The grid of a TOML spec::
+
+        env = ["coe_mj/ContinuousGrid-v0"]       # or one string
+        seeds = 8
+        seed_start = 0                            # optional
+        preset = "fast"
+        epochs = 30                               # optional
+        set = ["stop_when_solved=true"]           # optional, for every job
+        [variants.ddpg]
+        algo = "ddpg"
+        [variants.coe-bounded]
+        algo = "coe-ddpg"
+        set = ["generator_objective=consistent", "critic_bound=gamma"]
+    """
+    try:
+        spec = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"spec file {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"spec file {str(path)!r} is not valid TOML: {e}") from None
+    extra = sorted(set(spec) - SPEC_KEYS)
+    if extra:
+        raise ConfigError(f"unknown key(s) {extra} in {str(path)!r}; allowed: {', '.join(sorted(SPEC_KEYS))}")
+    if not spec.get("variants"):
+        raise ConfigError(f"{str(path)!r} names no [variants.NAME] table")
+    variants = []
+    for name, v in spec["variants"].items():
+        if not isinstance(v, dict) or "algo" not in v:
+            raise ConfigError(f"variant {name!r} in {str(path)!r} needs an algo")
+        bad = sorted(set(v) - VARIANT_KEYS)
+        if bad:
+            raise ConfigError(f"unknown key(s) {bad} in variant {name!r}; allowed: algo, set")
+        variants.append(Variant(name, str(v["algo"]), [str(x) for x in v.get("set", [])]))
+    envs = spec.get("env", [])
+    envs = [envs] if isinstance(envs, str) else list(envs)
+    if "seeds" not in spec:
+        raise ConfigError(f"{str(path)!r} needs seeds = N")
+    return _grid(envs, variants, spec["seeds"], spec.get("seed_start", 0), spec.get("preset", "fast"),
+                 spec.get("epochs"), [str(x) for x in spec.get("set", [])])
+
+
+def _split(flag: str, text: str) -> list[str]:
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    if not items:
+        raise ConfigError(f"{flag} is empty")
+    return items
+
+
+def _grid(envs, variants, seeds, seed_start, preset, epochs, overrides) -> Grid:
+    if not envs:
+        raise ConfigError("the grid has no env")
+    if not isinstance(seeds, int) or seeds < 1:
+        raise ConfigError(f"seeds must be a positive integer, got {seeds!r}")
+    if not isinstance(seed_start, int) or seed_start < 0:
+        raise ConfigError(f"seed start must be a non-negative integer, got {seed_start!r}")
+    if epochs is not None and (not isinstance(epochs, int) or epochs < 1):
+        raise ConfigError(f"epochs must be a positive integer, got {epochs!r}")
+    names = [v.name for v in variants]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"variant names repeat: {names}")
+    return Grid(list(envs), list(variants), list(range(seed_start, seed_start + seeds)), preset, epochs,
+                list(overrides))
+
+
+def plan(grid: Grid, out: Path) -> list[Job]:
+    """Every job's validated config; an unknown env, algo or field fails here, before anything runs."""
+    from coe_mj.config import apply_overrides, preset_config
+
+    jobs = []
+    for env in grid.envs:
+        for v in grid.variants:
+            for seed in grid.seeds:
+                fields = {"env": env, "algo": v.algo, "seed": seed}
+                if grid.epochs is not None:
+                    fields["epochs"] = grid.epochs
+                cfg = apply_overrides(preset_config(grid.preset, **fields), [*v.overrides, *grid.overrides])
+                try:
+                    cfg.validate()
+                except ConfigError as e:
+                    raise ConfigError(f"job {env} {v.name} seed {seed}: {e}") from None
+                short = env.split("/")[-1]
+                jobs.append(Job(f"{short}/{v.name}-seed{seed}", out / "runs" / short / f"{v.name}-seed{seed}",
+                                cfg.to_dict()))
+    return jobs
+
+
+def job_done(job: Job) -> bool:
+    """Finished: a summary written by a run of this job's config that reached its last epoch."""
+    import json
+
+    summary, config = job.run_dir / "summary.json", job.run_dir / "config.json"
+    if not (summary.is_file() and config.is_file()):
+        return False
+    if json.loads(config.read_text())["config"] != job.config:
+        return False
+    s = json.loads(summary.read_text())
+    return s["epochs_run"] >= job.config["epochs"] or (job.config["stop_when_solved"] and
+                                                       s["solved_epoch"] is not None)
+
+
+def run_job(config: dict[str, Any], run_dir: str) -> dict[str, Any]:
+    """One job, in a Ray worker (or here): train, or resume from the run folder's checkpoint."""
+    import torch
+
+    from coe_mj.checkpoint import CHECKPOINT
+    from coe_mj.config import TrainConfig
+    from coe_mj.train import train
+
+    torch.set_num_threads(1)
+    cfg = TrainConfig.from_dict(config)
+    path = Path(run_dir)
+    return train(cfg, path, resume=(path / CHECKPOINT).is_file())
+
+
+def check_address(address: str, timeout: float = 5.0) -> None:
+    """A clear error within ``timeout`` seconds when ``HOST:PORT`` does not answer (``auto`` and
+    ``ray://`` addresses are left to Ray)."""
+    if address == "auto" or address.startswith("ray://"):
+        return
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ConfigError(f"--address must look like HOST:PORT (or auto), got {address!r}")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as e:
+        raise ConfigError(f"Ray address {address} does not answer within {timeout:g} s ({e.strerror or e}); "
+                          f"start a head with `ray start --head` there, or leave --address out") from None
+
+
+def _manifest(out: Path, grid: Grid, jobs: list[Job], states: dict[str, dict[str, Any]],
+              prov: dict[str, Any]) -> None:
+    from coe_mj.artifacts import atomic_write_json
+
+    atomic_write_json(out / MANIFEST, {"grid": grid.to_dict(), **prov,
+                                       "jobs": [{"id": j.id, "run_dir": str(j.run_dir), **states[j.id]}
+                                                for j in jobs]})
+
+
+def run_sweep(grid: Grid, out: Path, address: str | None = None, max_parallel: int | None = None,
+              max_retries: int = 3, progress: bool = True) -> dict[str, Any]:
+    """Run every unfinished job of ``grid`` under ``out``; returns the final states."""
+    import json
+
+    from tqdm import tqdm
+
+    from coe_mj.artifacts import provenance
+
+    out = Path(out)
+    if max_parallel is not None and max_parallel < 1:
+        raise ConfigError(f"--max-parallel must be >= 1, got {max_parallel}")
+    manifest = out / MANIFEST
+    if manifest.is_file():
+        old = json.loads(manifest.read_text()).get("grid")
+        if old != json.loads(json.dumps(grid.to_dict())):
+            raise ConfigError(f"{str(out)!r} holds a sweep of a different grid ({MANIFEST}); rerun that "
+                              f"sweep's command or choose another --out")
+    elif out.is_dir() and any(out.iterdir()):
+        raise ConfigError(f"{str(out)!r} is not empty and holds no sweep; choose another --out")
+    jobs = plan(grid, out)
+    prov = provenance()
+    states = {j.id: {"state": "done" if job_done(j) else "pending", "error": None} for j in jobs}
+    _manifest(out, grid, jobs, states, prov)
+    todo = [j for j in jobs if states[j.id]["state"] != "done"]
+    if todo:
+        _execute(todo, states, lambda: _manifest(out, grid, jobs, states, prov), address, max_parallel,
+                 max_retries, tqdm(total=len(jobs), initial=len(jobs) - len(todo), unit="job", desc="sweep",
+                                   disable=not progress, dynamic_ncols=True))
+    return states
+
+
+def _execute(todo: list[Job], states, save, address, max_parallel, max_retries, bar) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("the sweep runs on Ray, which is not installed: "
+                          "pip install 'coe-mj[sweep]'") from None
+    if address:
+        check_address(address)
+    env_vars = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    # Ray starts workers at niceness 15; beside any other busy process on the machine they then get
+    # a sliver of a core (a smoke epoch measured 20x slower). The jobs are this process's work.
+    os.environ.setdefault("RAY_worker_niceness", "0")
+    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "logging_level": "ERROR",
+                              "runtime_env": {"env_vars": env_vars}}
+    if address:
+        ray.init(address=address, **kwargs)
+    else:
+        ray.init(num_cpus=max_parallel or os.cpu_count() or 1, **kwargs)
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=max_retries)(run_job)
+        limit = max_parallel or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        pending, inflight = list(todo), {}
+        counts = {"done": 0, "failed": 0}
+        while pending or inflight:
+            while pending and len(inflight) < limit:
+                job = pending.pop(0)
+                inflight[remote.remote(job.config, str(job.run_dir))] = job
+                states[job.id] = {"state": "running", "error": None}
+            save()
+            bar.set_postfix(running=len(inflight), failed=counts["failed"], refresh=True)
+            ready, _ = ray.wait(list(inflight), num_returns=1)
+            for ref in ready:
+                job = inflight.pop(ref)
+                try:
+                    ray.get(ref)
+                    states[job.id] = {"state": "done", "error": None}
+                    counts["done"] += 1
+                except Exception as e:  # the job's own error, after Ray's retries
+                    cause = getattr(e, "cause", None) or e
+                    msg = str(cause).strip().splitlines()
+                    states[job.id] = {"state": "failed", "error": f"{type(cause).__name__}: "
+                                                                 f"{msg[-1] if msg else ''}"}
+                    counts["failed"] += 1
+                bar.update(1)
+        save()
+        bar.set_postfix(running=0, failed=counts["failed"], refresh=True)
+    finally:
+        bar.close()
+        ray.shutdown()

@@ -236,8 +236,9 @@ def run_sweep(grid: Grid, out: Path, address: str | None = None, max_parallel: i
         if old != json.loads(json.dumps(grid.to_dict())):
             raise ConfigError(f"{str(out)!r} holds a sweep of a different grid ({MANIFEST}); rerun that "
                               f"sweep's command or choose another --out")
-    elif out.is_dir() and any(out.iterdir()):
-        raise ConfigError(f"{str(out)!r} is not empty and holds no sweep; choose another --out")
+    elif (out / "runs").exists():
+        raise ConfigError(f"{str(out)!r} holds runs but no {MANIFEST}: not a sweep folder; choose another "
+                          f"--out")
     jobs = plan(grid, out)
     prov = provenance()
     states = {j.id: {"state": "done" if job_done(j) else "pending", "error": None} for j in jobs}

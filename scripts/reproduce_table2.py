@@ -6,11 +6,13 @@ DDPG and COE-DDPG over N seeds, run one after another in this one process.
     .venv/bin/python scripts/reproduce_table2.py --seeds 2 --preset smoke --max-epochs 3 --out /tmp/t2
 
 Each run stops at its first solved epoch (``stop_when_solved``) or after ``--max-epochs``; an unsolved
-run counts as ``max_epochs + 1`` in the statistics (censored) and is reported as unsolved. Runs whose
-``summary.json`` exists are not run again, so an interrupted reproduction continues where it stopped.
+run counts as ``max_epochs + 1`` in the statistics (censored) and is reported as unsolved. The runs
+are the jobs of one sweep in ``OUT`` (:mod:`coe_mj.sweep`, on Ray: one job per CPU, ``--max-parallel``
+to cap): finished runs are not run again and interrupted ones resume from their checkpoints, so an
+interrupted reproduction continues where it stopped.
 Writes ``OUT/NAME.json`` (per-seed raw numbers, summary, p-values, command, git revision, machine),
 ``OUT/NAME.md`` and ``OUT/NAME_figure1.png`` (``--name``, default ``table2``); each run's own folder
-is ``OUT/runs/VARIANT-seedS``.
+is ``OUT/runs/ENV/VARIANT-seedS``; ``OUT/sweep.json`` is the sweep's manifest.
 
 Variants (``--variants``, :mod:`coe_mj.variants`): ``ddpg``, ``coe-ddpg`` (the paper's form),
 ``coe-ddpg-consistent`` (``generator_objective=consistent``), ``coe-ddpg-insample`` (needs
@@ -34,27 +36,29 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
-from coe_mj.config import apply_overrides, preset_config  # noqa: E402
+from coe_mj.errors import ConfigError  # noqa: E402
 from coe_mj.plots import plot_solved_histogram  # noqa: E402
-from coe_mj.train import train  # noqa: E402
+from coe_mj.sweep import Grid, Variant, run_sweep  # noqa: E402
 from coe_mj.variants import VARIANTS  # noqa: E402
 
 BASELINES = ("ddpg", "dqn")  # the Bellman counterpart each COE variant is compared with
 
 
 def run_all(args: argparse.Namespace) -> dict[str, list[dict[str, Any]]]:
+    """Every (variant, seed) as a job of one sweep in ``OUT`` (:mod:`coe_mj.sweep`: on the local Ray,
+    one job per CPU unless ``--max-parallel``; finished jobs are skipped, unfinished ones resume)."""
+    grid = Grid(envs=[args.env], variants=[Variant(v, *VARIANTS[v]) for v in args.variants],
+                seeds=list(range(args.first_seed, args.first_seed + args.seeds)), preset=args.preset,
+                epochs=args.max_epochs, overrides=["stop_when_solved=true", *args.set])
+    states = run_sweep(grid, args.out, max_parallel=args.max_parallel, progress=sys.stderr.isatty())
+    failed = {k: v["error"] for k, v in states.items() if v["state"] != "done"}
+    if failed:
+        raise RuntimeError(f"jobs failed: {failed}")
     results: dict[str, list[dict[str, Any]]] = {v: [] for v in args.variants}
-    for seed in range(args.first_seed, args.first_seed + args.seeds):
+    for seed in grid.seeds:
         for variant in args.variants:
-            algo, extra = VARIANTS[variant]
-            run_dir = args.out / "runs" / f"{variant}-seed{seed}"
+            run_dir = args.out / "runs" / args.env.split("/")[-1] / f"{variant}-seed{seed}"
             summary_file = run_dir / "summary.json"
-            if not summary_file.is_file():
-                cfg = preset_config(args.preset, env=args.env, algo=algo, seed=seed, epochs=args.max_epochs,
-                                    stop_when_solved=True)
-                cfg = apply_overrides(cfg, extra + args.set).validate()
-                resume = (run_dir / "checkpoint.pt").is_file()
-                train(cfg, run_dir, resume=resume, progress_bar=sys.stderr.isatty())
             s = json.loads(summary_file.read_text())
             rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
             made_at = json.loads((run_dir / "config.json").read_text()).get("git_revision")
@@ -128,6 +132,8 @@ def main() -> int:
                     help="config override for every run")
     ap.add_argument("--out", type=Path, default=Path("results/table2_fast"))
     ap.add_argument("--name", default="table2", help="stem of the output files (default table2)")
+    ap.add_argument("--max-parallel", type=int, default=None,
+                    help="jobs at once on the local Ray (default: one per CPU)")
     args = ap.parse_args()
     args.variants = [v.strip() for v in args.variants.split(",") if v.strip()]
     bad = [v for v in args.variants if v not in VARIANTS]
@@ -136,7 +142,11 @@ def main() -> int:
               f"{args.max_epochs}; variants: {', '.join(VARIANTS)}", file=sys.stderr)
         return 2
     prov = provenance()  # at the start: the code that runs is the code loaded now
-    results = run_all(args)
+    try:
+        results = run_all(args)
+    except ConfigError as e:
+        print(f"reproduce_table2: error: {e}", file=sys.stderr)
+        return 2
     summary = summarise(results, args.max_epochs)
     atomic_write_json(args.out / f"{args.name}.json", {
         "env": args.env, "preset": args.preset, "max_epochs": args.max_epochs, "overrides": args.set,

@@ -1,0 +1,38 @@
+"""scripts/reproduce_table2.py on a tiny budget: its jobs run as one sweep, its outputs, resuming."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("ray")
+
+SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "reproduce_table2.py"
+
+
+def run(*args):
+    return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=600)
+
+
+def test_tiny_reproduction_runs_as_a_sweep_and_resumes(tmp_path):
+    out = tmp_path / "t2"
+    args = ["--seeds", "2", "--preset", "smoke", "--max-epochs", "1", "--variants", "ddpg,coe-ddpg-bounded",
+            "--set", 'env_kwargs={"half_size": 4.0}', "--set", "updates_per_epoch=50", "--out", str(out)]
+    first = run(*args)
+    assert first.returncode == 0, first.stderr
+    data = json.loads((out / "table2.json").read_text())
+    assert [r["seed"] for r in data["per_seed"]["coe-ddpg-bounded"]] == [0, 1]
+    assert "coe-ddpg-bounded" in data["comparisons"]
+    assert (out / "table2.md").is_file() and (out / "table2_figure1.png").is_file()
+    manifest = json.loads((out / "sweep.json").read_text())
+    assert len(manifest["jobs"]) == 4 and {j["state"] for j in manifest["jobs"]} == {"done"}
+    stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/metrics.jsonl")}
+    assert run(*args).returncode == 0
+    assert {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/metrics.jsonl")} == stamps
+
+
+def test_bad_variant_is_one_line():
+    out = run("--variants", "nope")
+    assert out.returncode == 2 and "bad --variants ['nope']" in out.stderr

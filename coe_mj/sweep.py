@@ -252,13 +252,18 @@ def run_sweep(grid: Grid, out: Path, address: str | None = None, max_parallel: i
 
 
 def _execute(todo: list[Job], states, save, address, max_parallel, max_retries, bar) -> None:
+    if address:
+        check_address(address)
+        # `ray start --head` (Ray 2.5x) turns on token authentication and writes the token to
+        # ~/.ray/auth_token; a client holding the token must say so before Ray is imported
+        if any(os.environ.get(k) for k in ("RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")) or \
+                (Path.home() / ".ray" / "auth_token").is_file():
+            os.environ.setdefault("RAY_AUTH_MODE", "token")
     try:
         import ray
     except ImportError:
         raise ConfigError("the sweep runs on Ray, which is not installed: "
                           "pip install 'coe-mj[sweep]'") from None
-    if address:
-        check_address(address)
     env_vars = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     # Ray starts workers at niceness 15; beside any other busy process on the machine they then get
     # a sliver of a core (a smoke epoch measured 20x slower). The jobs are this process's work.
@@ -266,7 +271,12 @@ def _execute(todo: list[Job], states, save, address, max_parallel, max_retries, 
     kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "logging_level": "ERROR",
                               "runtime_env": {"env_vars": env_vars}}
     if address:
-        ray.init(address=address, **kwargs)
+        del kwargs["include_dashboard"]
+        try:
+            ray.init(address=address, **kwargs)
+        except (ConnectionError, RuntimeError) as e:
+            raise ConfigError(f"cannot join the Ray cluster at {address}: {e}; if its head was started with "
+                              f"token authentication, copy its ~/.ray/auth_token here") from None
     else:
         ray.init(num_cpus=max_parallel or os.cpu_count() or 1, **kwargs)
     try:

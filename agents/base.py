@@ -48,8 +48,11 @@ def frozen(net: nn.Module) -> Iterator[None]:
             p.requires_grad_(True)
 
 
-def adam(net: nn.Module, lr: float) -> torch.optim.Optimizer:
-    return torch.optim.Adam(net.parameters(), lr=lr)
+def adam(net: nn.Module, lr: float, fused: bool = True) -> torch.optim.Optimizer:
+    """Adam (the paper's optimiser, §6.2); ``fused``: PyTorch's single-kernel implementation, the
+    same algorithm as the per-tensor loop (its default on CPU) with different rounding in the last
+    bits, and ~5x faster per step on this CPU (``scripts/bench_agents.py``)."""
+    return torch.optim.Adam(net.parameters(), lr=lr, fused=fused)
 
 
 def step(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:

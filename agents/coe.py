@@ -43,7 +43,7 @@ class COEMixin:
         self.generator = Generator(InputScales(adapter), adapter.goal_low, adapter.goal_high, cfg.hidden,
                                    cfg.generator_layers).to(self.device)
         self.generator_t = target_copy(self.generator)
-        self.generator_opt = adam(self.generator, cfg.lr_generator)
+        self.generator_opt = adam(self.generator, cfg.lr_generator, cfg.fused_adam)
         self.generator_ready = False
 
     # ---- the composition ---------------------------------------------------------------------------

@@ -28,8 +28,8 @@ class DDPG(GoalAgent):
                            cfg.actor_layers).to(self.device)
         self.critic = Critic(scales, cfg.hidden, cfg.critic_layers, self.critic_bound).to(self.device)
         self.actor_t, self.critic_t = target_copy(self.actor), target_copy(self.critic)
-        self.actor_opt = adam(self.actor, cfg.lr_actor)
-        self.critic_opt = adam(self.critic, cfg.lr_critic)
+        self.actor_opt = adam(self.actor, cfg.lr_actor, cfg.fused_adam)
+        self.critic_opt = adam(self.critic, cfg.lr_critic, cfg.fused_adam)
 
     @torch.no_grad()
     def act(self, state: np.ndarray, goal: np.ndarray, noise_std: float = 0.0,

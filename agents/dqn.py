@@ -32,7 +32,7 @@ class DQN(GoalAgent):
         self.critic = QNetwork(InputScales(adapter), self.n_actions, cfg.hidden,
                                cfg.critic_layers, self.critic_bound).to(self.device)
         self.critic_t = target_copy(self.critic)
-        self.critic_opt = adam(self.critic, cfg.lr_critic)
+        self.critic_opt = adam(self.critic, cfg.lr_critic, cfg.fused_adam)
 
     @torch.no_grad()
     def act(self, state: np.ndarray, goal: np.ndarray, noise_std: float = 0.0,

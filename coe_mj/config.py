@@ -111,6 +111,10 @@ class TrainConfig:
     stop_when_solved: bool = False
     """End the run at the first solved epoch (every episode of the epoch succeeded): the paper's
     metric needs nothing after it. Reproductions set it; plain training runs all epochs."""
+    fused_adam: bool = True
+    """PyTorch's fused Adam: the same algorithm as its per-tensor loop (the default on CPU, and what
+    runs made before this field used: set false to repeat them bit for bit), ~5x faster per optimiser
+    step here; results differ from the loop's in the last bits."""
     device: str = "cpu"
     """Torch device: ``cpu``, ``cuda`` or ``auto``."""
 
@@ -181,8 +185,12 @@ class TrainConfig:
         extra = sorted(set(d) - known)
         if extra:
             raise ConfigError(f"unknown config field(s) {extra}")
-        return cls(**d)
+        # a config saved before a field existed ran as that field's old behaviour
+        return cls(**{**LEGACY_DEFAULTS, **d})
 
+
+#: fields whose default changed behaviour when they were added: configs without them ran like this
+LEGACY_DEFAULTS: dict[str, Any] = {"fused_adam": False}
 
 _PRESETS: dict[str, dict[str, Any]] = {
     # §6.2 as written (batch size, τ, exploration σ and γ are this project's choices)

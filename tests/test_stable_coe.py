@@ -132,3 +132,12 @@ def test_dqn_variants_train(tmp_path, variant):
     if cfg.critic_bound == "gamma" or "critic_bound=gamma" in overrides:
         b = tr.sample()
         assert float(tr.agent.critic(b["state"], b["goal"]).detach().max()) < cfg.gamma
+
+
+def test_fused_adam_is_the_default_and_old_configs_keep_the_loop():
+    from coe_mj.config import TrainConfig
+
+    cfg = preset_config("smoke")
+    assert cfg.fused_adam
+    old = {k: v for k, v in cfg.to_dict().items() if k != "fused_adam"}
+    assert TrainConfig.from_dict(old).fused_adam is False

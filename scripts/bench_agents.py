@@ -7,7 +7,7 @@ all measured in this one process on the same filled replay buffer size.
     .venv/bin/python scripts/bench_agents.py --updates 100 --json /tmp/b.json
 
 stable-baselines3 is optional (``pip install -e '.[sb3]'``); without it that row is skipped.
-Targets: our DDPG update at least 1.5x SB3's; a COE-DDPG update at most 2.5x the cost of ours. The
+Targets: our DDPG update at least 1.5x SB3's; a COE-DDPG update at most 2.0x the cost of ours. The
 stabilised COE forms of :mod:`coe_mj.variants` are timed too (the in-sample ones against DDPG+HER,
 since they need relabelling).
 """
@@ -87,6 +87,7 @@ def main() -> int:
     rows = {}
     rows["sb3_ddpg"] = sb3_ddpg(args.updates, args.batch)
     rows["ddpg"] = ours("ddpg", args.updates, args.batch, {})
+    rows["ddpg_loop_adam"] = ours("ddpg", args.updates, args.batch, {"fused_adam": False})
     rows["coe_ddpg"] = ours("coe-ddpg", args.updates, args.batch, {})
     rows["coe_ddpg_joint_grounding"] = ours("coe-ddpg", args.updates, args.batch, {"grounding": "joint"})
     # the stabilised forms (coe_mj/variants.py); the in-sample ones need HER, so DDPG+HER is their base
@@ -101,6 +102,7 @@ def main() -> int:
         print(f"{k:<26} {shown}")
     ratios = {
         "ddpg_vs_sb3": None if rows["sb3_ddpg"] is None else rows["ddpg"] / rows["sb3_ddpg"],
+        "ddpg_fused_vs_loop_adam": rows["ddpg"] / rows["ddpg_loop_adam"],
         "coe_update_cost_vs_ddpg": rows["ddpg"] / rows["coe_ddpg"],
         "coe_joint_update_cost_vs_ddpg": rows["ddpg"] / rows["coe_ddpg_joint_grounding"],
         "coe_bounded_cost_vs_ddpg": rows["ddpg"] / rows["coe_ddpg_bounded"],

@@ -10,7 +10,8 @@ place the comparison scripts take them from (``scripts/reproduce_table2.py``, ``
   Bellman's (``composition=max``), a critic bounded by γ, the consistent Generator objective (the
   Generator then only draws subgoals in videos), no separate grounding update (HER's rows whose goal
   is their own next state already train ``Q(s, a, s') → γ``; with the grounding step on top, COE with
-  HER k = 4 failed on the small grid where it learned without it — README). It needs relabelling.
+  HER k = 4 failed on the small grid where it learned without it — README). It needs relabelling;
+* ``…-insample-expectile``: the same with TRL's expectile (τ = 0.7) in place of the max.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "coe-ddpg-consistent": ("coe-ddpg", ["generator_objective=consistent"]),
     "coe-ddpg-bounded": ("coe-ddpg", BOUNDED),
     "coe-ddpg-insample": ("coe-ddpg", INSAMPLE),
+    "coe-ddpg-insample-expectile": ("coe-ddpg", [*INSAMPLE, "composition=expectile"]),
     "dqn": ("dqn", []),
     "coe-dqn": ("coe-dqn", []),
     "coe-dqn-consistent": ("coe-dqn", ["generator_objective=consistent"]),

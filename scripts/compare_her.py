@@ -46,7 +46,8 @@ from envs.adapter import make_adapter  # noqa: E402
 #: our variants (:mod:`coe_mj.variants`) with HER: the algorithm and config overrides on top of the
 #: preset (``--set`` applies to all)
 OURS: dict[str, tuple[str, list[str]]] = {
-    f"{v}+her": VARIANTS[v] for v in ("ddpg", "coe-ddpg", "coe-ddpg-consistent", "coe-ddpg-insample")}
+    f"{v}+her": VARIANTS[v] for v in ("ddpg", "coe-ddpg", "coe-ddpg-consistent", "coe-ddpg-insample",
+                                      "coe-ddpg-insample-expectile")}
 SB3 = ("sb3-td3+her", "sb3-sac+her")
 
 

@@ -354,7 +354,10 @@ def cmd_values(args: argparse.Namespace) -> int:
             maps = value_maps(agent, agent.adapter, map_goals(agent.adapter))
             plot_value_maps(maps, args.out / f"{run.name}_values.png", f"{label}, {cfg.env}")
         if any(m.get("values") for ms in curves.values() for m in ms):
-            plot_value_error(curves, args.out / "value_error.png")
+            groups: dict[str, list] = {}
+            for run, label in zip(args.runs, labels, strict=True):
+                groups.setdefault(run_group(run), []).append(curves[label])
+            plot_value_error(groups, args.out / "value_error.png")
         print(f"wrote pictures to {args.out}")
     return 0
 

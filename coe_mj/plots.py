@@ -67,11 +67,34 @@ def _value_error_axes(ax, runs: dict[str, list[dict[str, Any]]]) -> None:
     ax.legend(fontsize=7, ncol=2)
 
 
-def plot_value_error(runs: dict[str, list[dict[str, Any]]], path: Path) -> None:
-    """The deep Table 1 as curves: value error by distance bucket over epochs, for several runs."""
+def plot_value_error(groups: dict[str, list[list[dict[str, Any]]]], path: Path) -> None:
+    """The deep Table 1 as curves: one panel per distance bucket, mean |log_γ V − d| against epochs,
+    a thin line per run and a thick one for the median over each group's runs (a variant's seeds)."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=90)
-    _value_error_axes(ax, runs)
+    first = next(m for runs in groups.values() for ms in runs for m in ms if m.get("values"))
+    buckets = [(b["distance_low"], b["distance_high"]) for b in first["values"]]
+    fig, axes = plt.subplots(1, len(buckets), figsize=(3.2 * len(buckets), 3.4), dpi=90, sharey=True,
+                             squeeze=False)
+    for i, (lo, hi) in enumerate(buckets):
+        ax = axes[0, i]
+        for c, (label, runs) in enumerate(groups.items()):
+            curves = {}
+            for metrics in runs:
+                pts = [(m["epoch"], m["values"][i]["mean_abs_error_steps"]) for m in metrics
+                       if m.get("values") and m["values"][i]["mean_abs_error_steps"] is not None]
+                if pts:
+                    ax.plot(*zip(*pts, strict=True), color=f"C{c}", lw=0.6, alpha=0.35)
+                for e, y in pts:
+                    curves.setdefault(e, []).append(y)
+            if curves:
+                es = sorted(curves)
+                ax.plot(es, [float(np.median(curves[e])) for e in es], color=f"C{c}", lw=2,
+                        label=f"{label} (n={len(runs)})")
+        ax.axhline(1.0, color="gray", lw=0.8, ls=":")
+        ax.set(title=f"true d {lo}-{hi - 1}", xlabel="epoch", yscale="log")
+    axes[0, 0].set_ylabel("mean |log_γ V − d| (steps)")
+    axes[0, -1].legend(fontsize=7)
+    fig.suptitle("value error by true distance: thin = one run, thick = median over runs", y=1.04)
     _save(fig, path)
     plt.close(fig)
 

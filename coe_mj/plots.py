@@ -93,7 +93,9 @@ def plot_value_error(groups: dict[str, list[list[dict[str, Any]]]], path: Path) 
         ax.axhline(1.0, color="gray", lw=0.8, ls=":")
         ax.set(title=f"true d {lo}-{hi - 1}", xlabel="epoch", yscale="log")
     axes[0, 0].set_ylabel("mean |log_γ V − d| (steps)")
-    axes[0, -1].legend(fontsize=7)
+    labelled = [ax for ax in axes[0] if ax.get_legend_handles_labels()[0]]
+    if labelled:  # buckets with no pairs (a small square) have no lines
+        labelled[-1].legend(fontsize=7)
     fig.suptitle("value error by true distance: thin = one run, thick = median over runs", y=1.04)
     _save(fig, path)
     plt.close(fig)

@@ -69,7 +69,8 @@ def _value_error_axes(ax, runs: dict[str, list[dict[str, Any]]]) -> None:
 
 def plot_value_error(groups: dict[str, list[list[dict[str, Any]]]], path: Path) -> None:
     """The deep Table 1 as curves: one panel per distance bucket, mean |log_γ V − d| against epochs,
-    a thin line per run and a thick one for the median over each group's runs (a variant's seeds)."""
+    a thin line per run and a thick one for the median over each group's runs (a variant's seeds)
+    at the epochs that at least half of them reached."""
     plt = _pyplot()
     first = next(m for runs in groups.values() for ms in runs for m in ms if m.get("values"))
     buckets = [(b["distance_low"], b["distance_high"]) for b in first["values"]]
@@ -86,6 +87,9 @@ def plot_value_error(groups: dict[str, list[list[dict[str, Any]]]], path: Path) 
                     ax.plot(*zip(*pts, strict=True), color=f"C{c}", lw=0.6, alpha=0.35)
                 for e, y in pts:
                     curves.setdefault(e, []).append(y)
+            # the median over the runs still training, while at least half of them are (runs that
+            # stop at their solved epoch would otherwise leave the curve to the unsolved ones)
+            curves = {e: ys for e, ys in curves.items() if 2 * len(ys) >= len(runs)}
             if curves:
                 es = sorted(curves)
                 ax.plot(es, [float(np.median(curves[e])) for e in es], color=f"C{c}", lw=2,
@@ -96,7 +100,8 @@ def plot_value_error(groups: dict[str, list[list[dict[str, Any]]]], path: Path) 
     labelled = [ax for ax in axes[0] if ax.get_legend_handles_labels()[0]]
     if labelled:  # buckets with no pairs (a small square) have no lines
         labelled[-1].legend(fontsize=7)
-    fig.suptitle("value error by true distance: thin = one run, thick = median over runs", y=1.04)
+    fig.suptitle("value error by true distance: thin = one run, thick = median over the runs still training "
+                 "(while at least half are)", y=1.04)
     _save(fig, path)
     plt.close(fig)
 

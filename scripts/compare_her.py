@@ -202,8 +202,8 @@ def best_video(curves: dict[str, list[list[tuple[int, float]]]], args) -> dict[s
     pool = coe or ran
     if not pool:
         return None
-    variant, seed = max(((v, best_seed(curves[v])) for v in pool),
-                        key=lambda vs: rank(curves[vs[0]][vs[1]]))
+    variant, i = max(((v, best_seed(curves[v])) for v in pool), key=lambda vs: rank(curves[vs[0]][vs[1]]))
+    seed = args.seed_start + i  # curves hold seeds S, S+1, ... in order
     out = args.out / ("coe_ddpg_her_best.mp4" if coe else "ddpg_her_best.mp4")
     summary = record_video(args.env, str(args.out / "runs" / f"{variant}-seed{seed}"), args.video_episodes,
                            out, seed=EVAL_SEED, progress=sys.stderr.isatty())
@@ -260,6 +260,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--env", default="PointMaze_UMaze-v3")
     ap.add_argument("--preset", default="fast", choices=("smoke", "fast", "paper"))
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--seed-start", type=int, default=0,
+                    help="first seed (default 0): seeds S..S+N-1; two processes with disjoint seeds can "
+                         "share --out, and a last run over all seeds reuses their runs for the summary")
     ap.add_argument("--steps", type=int, default=120_000, help="env-step budget per run")
     ap.add_argument("--eval-every", type=int, default=6_000, help="env steps between evaluations")
     ap.add_argument("--updates-per-step", type=float, default=None,
@@ -278,7 +281,8 @@ def main(argv: list[str] | None = None) -> int:
     errors = [f"unknown --variants {v!r}; variants: {', '.join([*OURS, *SB3])}"
               for v in variants if v not in (*OURS, *SB3)]
     errors += [f"{flag} must be >= {low}, got {value}" for flag, value, low in (
-        ("--seeds", args.seeds, 1), ("--steps", args.steps, 1), ("--eval-every", args.eval_every, 1),
+        ("--seeds", args.seeds, 1), ("--seed-start", args.seed_start, 0), ("--steps", args.steps, 1),
+        ("--eval-every", args.eval_every, 1),
         ("--video-episodes", args.video_episodes, 0)) if value < low]
     if args.updates_per_step is not None and args.updates_per_step <= 0:
         errors.append(f"--updates-per-step must be > 0, got {args.updates_per_step}")
@@ -292,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
     runs: dict[str, list[dict[str, Any]]] = {v: [] for v in variants}  # which code made each run
     settings = {"env": args.env, "preset": args.preset, "steps": args.steps, "eval_every": args.eval_every,
                 "updates_per_step": args.updates_per_step, "set": args.set}
-    for seed in range(args.seeds):
+    for seed in range(args.seed_start, args.seed_start + args.seeds):
         for v in variants:
             if v in SB3:
                 run_settings = {**settings, "sb3": sb3_options(args, v)}

@@ -254,7 +254,7 @@ def run_sweep(grid: Grid, out: Path, address: str | None = None, max_parallel: i
 def _execute(todo: list[Job], states, save, address, max_parallel, max_retries, bar) -> None:
     if address:
         check_address(address)
-        # `ray start --head` (Ray 2.5x) turns on token authentication and writes the token to
+        # `ray start --head` (Ray >= 2.60) turns on token authentication and writes the token to
         # ~/.ray/auth_token; a client holding the token must say so before Ray is imported
         if any(os.environ.get(k) for k in ("RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")) or \
                 (Path.home() / ".ray" / "auth_token").is_file():

@@ -33,7 +33,7 @@ from agents.base import adam, polyak, step, target_copy
 from agents.ddpg import DDPG
 from agents.dqn import DQN
 from agents.networks import Generator, InputScales
-from agents.targets import bellman_target, coe_target, combine_targets, expectile_weights
+from agents.targets import bellman_target, combine_targets, expectile_weights
 
 
 class COEMixin:
@@ -47,10 +47,11 @@ class COEMixin:
         self.generator_ready = False
 
     # ---- the composition ---------------------------------------------------------------------------
-    def compose(self, first_state: torch.Tensor, a: torch.Tensor, m: torch.Tensor,
-                g: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The two factors ``(Q_t(first_state, a, m), V_t(m, g))``."""
-        ms = self.adapter.goal_to_state(m)
+    def compose(self, first_state: torch.Tensor, a: torch.Tensor, m: torch.Tensor, g: torch.Tensor,
+                m_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """The two factors ``(Q_t(first_state, a, m), V_t(m_state, g))``; ``m_state`` defaults to the
+        subgoal as a state at rest (the adapter's ``goal_to_state``)."""
+        ms = self.adapter.goal_to_state(m) if m_state is None else m_state
         return self.q_t(first_state, a, m), self.v_t(ms, g)
 
     def critic_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -59,19 +60,15 @@ class COEMixin:
         batch's ``subgoal``/``subgoal_state``, ``max`` with the Bellman target, expectile rows)."""
         cfg = self.cfg
         with torch.no_grad():
-            if cfg.subgoals == "generator" and cfg.composition == "replace":
-                m = self.generator_t(b["state"], self.features(b["action"]), b["goal"])
-                to_m, from_m = self.compose(b["state"], b["action"], m, b["goal"])
-                return coe_target(b["terminal"], to_m, from_m, self.gamma)
             composed = []
             if cfg.subgoals in ("generator", "mixed"):
                 m = self.generator_t(b["state"], self.features(b["action"]), b["goal"])
                 to_m, from_m = self.compose(b["state"], b["action"], m, b["goal"])
                 composed.append((to_m * from_m, None))
             if cfg.subgoals in ("in-sample", "mixed"):
-                to_m = self.q_t(b["state"], b["action"], b["subgoal"])
-                value = to_m * self.v_t(b["subgoal_state"], b["goal"])
-                composed.append((value, b["has_subgoal"]))
+                to_m, from_m = self.compose(b["state"], b["action"], b["subgoal"], b["goal"],
+                                            b["subgoal_state"])
+                composed.append((to_m * from_m, b["has_subgoal"]))
             bellman = None
             if cfg.composition == "max" or cfg.subgoals == "in-sample":
                 bellman = bellman_target(b["terminal"], self.v_t(b["next_state"], b["goal"]), self.gamma)
@@ -171,9 +168,9 @@ class COEDDPG(COEMixin, DDPG):
         super().__init__(cfg, adapter)
         self._init_generator(cfg, adapter)
 
-    def compose(self, first_state, a, m, g):
+    def compose(self, first_state, a, m, g, m_state=None):
         """Both factors in one pass of the target critic over the stacked inputs."""
-        ms = self.adapter.goal_to_state(m)
+        ms = self.adapter.goal_to_state(m) if m_state is None else m_state
         am = self.actor_t(ms, g)
         q = self.critic_t(torch.cat([first_state, ms]), torch.cat([a, am]), torch.cat([m, g]))
         return q[: len(m)], q[len(m):]

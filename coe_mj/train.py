@@ -224,8 +224,8 @@ class Trainer:
         return self.agent.update(self.sample())
 
     def evaluate(self) -> float:
-        """Success rate of the deterministic policy on the fixed evaluation pairs."""
-        return self.evaluate_detail()[0]
+        """Success rate of the deterministic policy on the fixed evaluation pairs (no diagnostics)."""
+        return evaluate_fixed_set(self.adapter, self.eval_envs, self.agent.act)
 
     def evaluate_detail(self) -> tuple[float, dict[str, Any]]:
         """:meth:`evaluate`'s success rate and, with

@@ -145,13 +145,16 @@ def _grid(envs, variants, seeds, seed_start, preset, epochs, overrides) -> Grid:
 
 
 def plan(grid: Grid, out: Path) -> list[Job]:
-    """Every job's validated config; an unknown env, algo or field fails here, before anything runs."""
+    """Every job's validated config; an unknown env, algo or field fails here, before anything runs.
+
+    Seed-major order (all envs and variants of seed S before seed S+1), so that a sweep stopped half-way
+    holds the same seeds for every variant: its partial results compare like with like."""
     from coe_mj.config import apply_overrides, preset_config
 
     jobs = []
-    for env in grid.envs:
-        for v in grid.variants:
-            for seed in grid.seeds:
+    for seed in grid.seeds:
+        for env in grid.envs:
+            for v in grid.variants:
                 fields = {"env": env, "algo": v.algo, "seed": seed}
                 if grid.epochs is not None:
                     fields["epochs"] = grid.epochs

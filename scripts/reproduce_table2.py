@@ -1,6 +1,6 @@
 #!/usr/bin/env python
 """Reproduce Table 2 and Figure 1 of the paper: epochs until every episode of an epoch succeeds, for
-DDPG and COE-DDPG over N seeds, run one after another in this one process.
+DDPG and COE-DDPG over N seeds.
 
     .venv/bin/python scripts/reproduce_table2.py --seeds 8 --preset fast --out results/table2_fast
     .venv/bin/python scripts/reproduce_table2.py --seeds 2 --preset smoke --max-epochs 3 --out /tmp/t2

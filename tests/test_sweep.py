@@ -60,7 +60,9 @@ def test_spec_file(tmp_path):
     grid = load_spec(spec)
     assert grid.seeds == [3, 4] and [v.name for v in grid.variants] == ["base", "bounded"]
     jobs = plan(grid, tmp_path / "out")
-    assert [j.id for j in jobs][-1] == "ContinuousGrid-v0/bounded-seed4"
+    # seed-major: a sweep stopped half-way holds the same seeds for every variant
+    assert [j.id for j in jobs] == ["ContinuousGrid-v0/base-seed3", "ContinuousGrid-v0/bounded-seed3",
+                                    "ContinuousGrid-v0/base-seed4", "ContinuousGrid-v0/bounded-seed4"]
     assert jobs[-1].config["critic_bound"] == "gamma"
     spec.write_text("seeds = 1\nfoo = 2\n[variants.a]\nalgo = 'ddpg'\n")
     with pytest.raises(ConfigError, match=r"unknown key\(s\) \['foo'\]"):

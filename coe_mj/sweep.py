@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import socket
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -213,12 +214,18 @@ def check_address(address: str, timeout: float = 5.0) -> None:
 
 
 def _manifest(out: Path, grid: Grid, jobs: list[Job], states: dict[str, dict[str, Any]],
-              prov: dict[str, Any]) -> None:
+              prov: dict[str, Any], sessions: list[dict[str, Any]]) -> None:
     from coe_mj.artifacts import atomic_write_json
 
     atomic_write_json(out / MANIFEST, {"grid": grid.to_dict(), **prov,
+                                       "sessions": sessions, "wall_seconds": sweep_seconds(sessions),
                                        "jobs": [{"id": j.id, "run_dir": str(j.run_dir), **states[j.id]}
                                                 for j in jobs]})
+
+
+def sweep_seconds(sessions: list[dict[str, Any]]) -> float:
+    """The sweep's wall time: the sum over the invocations that ran jobs (a resumed sweep adds up)."""
+    return float(sum(s.get("seconds", 0.0) for s in sessions))
 
 
 def run_sweep(grid: Grid, out: Path, address: str | None = None, max_parallel: int | None = None,
@@ -244,11 +251,22 @@ def run_sweep(grid: Grid, out: Path, address: str | None = None, max_parallel: i
                           f"--out")
     jobs = plan(grid, out)
     prov = provenance()
+    sessions = json.loads(manifest.read_text()).get("sessions", []) if manifest.is_file() else []
     states = {j.id: {"state": "done" if job_done(j) else "pending", "error": None} for j in jobs}
-    _manifest(out, grid, jobs, states, prov)
     todo = [j for j in jobs if states[j.id]["state"] != "done"]
+    if todo:  # one entry per invocation that runs jobs: when, how long, at which revision
+        sessions.append({"started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "seconds": 0.0,
+                         "jobs": len(todo), "git_revision": prov.get("git_revision")})
+    t0 = time.monotonic()
+
+    def save() -> None:
+        if todo:
+            sessions[-1]["seconds"] = round(time.monotonic() - t0, 3)
+        _manifest(out, grid, jobs, states, prov, sessions)
+
+    save()
     if todo:
-        _execute(todo, states, lambda: _manifest(out, grid, jobs, states, prov), address, max_parallel,
+        _execute(todo, states, save, address, max_parallel,
                  max_retries, tqdm(total=len(jobs), initial=len(jobs) - len(todo), unit="job", desc="sweep",
                                    disable=not progress, dynamic_ncols=True))
     return states

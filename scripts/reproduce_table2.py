@@ -38,7 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
 from coe_mj.errors import ConfigError  # noqa: E402
 from coe_mj.plots import plot_solved_histogram  # noqa: E402
-from coe_mj.sweep import Grid, Variant, run_sweep  # noqa: E402
+from coe_mj.sweep import MANIFEST, Grid, Variant, job_done, plan, run_sweep, sweep_seconds  # noqa: E402
 from coe_mj.variants import VARIANTS  # noqa: E402
 
 BASELINES = ("ddpg", "dqn")  # the Bellman counterpart each COE variant is compared with
@@ -50,12 +50,27 @@ def run_all(args: argparse.Namespace) -> dict[str, list[dict[str, Any]]]:
     grid = Grid(envs=[args.env], variants=[Variant(v, *VARIANTS[v]) for v in args.variants],
                 seeds=list(range(args.first_seed, args.first_seed + args.seeds)), preset=args.preset,
                 epochs=args.max_epochs, overrides=["stop_when_solved=true", *args.set])
-    states = run_sweep(grid, args.out, max_parallel=args.max_parallel, progress=sys.stderr.isatty())
-    failed = {k: v["error"] for k, v in states.items() if v["state"] != "done"}
-    if failed:
-        raise RuntimeError(f"jobs failed: {failed}")
+    if args.summarise_only:
+        if not (args.out / MANIFEST).is_file():
+            raise ConfigError(f"--summarise-only: {str(args.out)!r} holds no sweep ({MANIFEST})")
+        made = json.loads((args.out / MANIFEST).read_text()).get("grid")
+        if made != json.loads(json.dumps(grid.to_dict())):
+            raise ConfigError(f"--summarise-only: {str(args.out)!r} holds a sweep of a different grid; "
+                              f"give the options of the command that made it")
+        # the seeds whose runs are finished for every variant: a partial table compares like with like
+        jobs = {j.id: j for j in plan(grid, args.out)}
+        seeds = [seed for seed in grid.seeds
+                 if all(job_done(jobs[f"{args.env.split('/')[-1]}/{v}-seed{seed}"]) for v in args.variants)]
+        if not seeds:
+            raise ConfigError(f"--summarise-only: no seed of {str(args.out)!r} is finished for every variant")
+    else:
+        states = run_sweep(grid, args.out, max_parallel=args.max_parallel, progress=sys.stderr.isatty())
+        failed = {k: v["error"] for k, v in states.items() if v["state"] != "done"}
+        if failed:
+            raise RuntimeError(f"jobs failed: {failed}")
+        seeds = grid.seeds
     results: dict[str, list[dict[str, Any]]] = {v: [] for v in args.variants}
-    for seed in grid.seeds:
+    for seed in seeds:
         for variant in args.variants:
             run_dir = args.out / "runs" / args.env.split("/")[-1] / f"{variant}-seed{seed}"
             summary_file = run_dir / "summary.json"
@@ -100,6 +115,17 @@ def summarise(results: dict[str, list[dict[str, Any]]], max_epochs: int) -> dict
     return out
 
 
+def timing(out: Path, results: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
+    """The sweep's wall time (summed over its invocations, from its manifest) beside the sum of the jobs'
+    own wall times: what the same jobs take one after another in one process, give or take what the
+    neighbouring jobs cost each other (each job ran on its own core)."""
+    manifest = json.loads((out / MANIFEST).read_text())
+    jobs = float(sum(r["wall_seconds"] for rows in results.values() for r in rows))
+    wall = sweep_seconds(manifest.get("sessions", []))
+    return {"sweep_wall_seconds": wall, "sweep_invocations": len(manifest.get("sessions", [])),
+            "job_seconds_total": jobs, "speedup_over_one_after_another": jobs / wall if wall else None}
+
+
 def markdown(summary: dict[str, Any], command: str) -> str:
     lines = ["| | Mean | Min | Max | solved runs | last-epoch success | best-epoch success |",
              "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
@@ -117,6 +143,15 @@ def markdown(summary: dict[str, Any], command: str) -> str:
               f"Unsolved runs count as {summary['unsolved_counted_as']} epochs. p: one-sided "
               f"Mann-Whitney U (the COE variant needs fewer epochs than its Bellman counterpart).", "",
               f"Made by `{command}`."]
+    if not summary.get("complete", True):
+        lines += ["", f"**Partial**: the seeds finished for every variant so far, {summary['seeds_done']} "
+                      f"of {summary['seeds_asked']}; the sweep resumes with the same command."]
+    t = summary.get("timing")
+    if t and t["sweep_wall_seconds"]:
+        lines += ["", f"Sweep wall time {t['sweep_wall_seconds'] / 60:.1f} min over "
+                      f"{t['sweep_invocations']} invocation(s); the same jobs' own wall times add up to "
+                      f"{t['job_seconds_total'] / 60:.1f} min (one after another), "
+                      f"{t['speedup_over_one_after_another']:.2f}x."]
     return "\n".join(lines) + "\n"
 
 
@@ -134,6 +169,9 @@ def main() -> int:
     ap.add_argument("--name", default="table2", help="stem of the output files (default table2)")
     ap.add_argument("--max-parallel", type=int, default=None,
                     help="jobs at once on the local Ray (default: one per CPU)")
+    ap.add_argument("--summarise-only", action="store_true",
+                    help="run nothing: write the summary of the seeds the sweep in OUT has finished for "
+                         "every variant (marked partial when some are missing)")
     args = ap.parse_args()
     args.variants = [v.strip() for v in args.variants.split(",") if v.strip()]
     bad = [v for v in args.variants if v not in VARIANTS]
@@ -148,6 +186,9 @@ def main() -> int:
         print(f"reproduce_table2: error: {e}", file=sys.stderr)
         return 2
     summary = summarise(results, args.max_epochs)
+    seeds_done = len(next(iter(results.values())))
+    summary.update(seeds_asked=args.seeds, seeds_done=seeds_done, complete=seeds_done == args.seeds,
+                   timing=timing(args.out, results))
     atomic_write_json(args.out / f"{args.name}.json", {
         "env": args.env, "preset": args.preset, "max_epochs": args.max_epochs, "overrides": args.set,
         "per_seed": results, **summary, **prov})

@@ -28,9 +28,28 @@ def test_tiny_reproduction_runs_as_a_sweep_and_resumes(tmp_path):
     assert (out / "table2.md").is_file() and (out / "table2_figure1.png").is_file()
     manifest = json.loads((out / "sweep.json").read_text())
     assert len(manifest["jobs"]) == 4 and {j["state"] for j in manifest["jobs"]} == {"done"}
+    assert len(manifest["sessions"]) == 1 and manifest["wall_seconds"] > 0
+    assert data["timing"]["sweep_wall_seconds"] == manifest["wall_seconds"]
+    assert data["timing"]["job_seconds_total"] == pytest.approx(
+        sum(r["wall_seconds"] for rows in data["per_seed"].values() for r in rows))
+    assert data["complete"] and data["seeds_done"] == 2
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/metrics.jsonl")}
     assert run(*args).returncode == 0
     assert {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/metrics.jsonl")} == stamps
+    # a rerun with nothing left to do adds no invocation to the wall time
+    assert json.loads((out / "sweep.json").read_text())["sessions"] == manifest["sessions"]
+
+    # a sweep with seed 1 unfinished for one variant: the partial summary keeps seed 0 only
+    (out / "runs" / "ContinuousGrid-v0" / "ddpg-seed1" / "summary.json").unlink()
+    part = run(*args, "--summarise-only")
+    assert part.returncode == 0, part.stderr
+    data = json.loads((out / "table2.json").read_text())
+    assert not data["complete"] and data["seeds_done"] == 1
+    assert [r["seed"] for r in data["per_seed"]["ddpg"]] == [0]
+    assert "Partial" in (out / "table2.md").read_text()
+    assert not (out / "runs" / "ContinuousGrid-v0" / "ddpg-seed1" / "summary.json").exists()  # ran nothing
+    other = run(*[a if a != "2" else "3" for a in args], "--summarise-only")
+    assert other.returncode == 2 and "different grid" in other.stderr
 
 
 def test_bad_variant_is_one_line():

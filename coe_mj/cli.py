@@ -83,6 +83,11 @@ def cmd_tabular(args: argparse.Namespace) -> int:
 
     if not (0.0 < args.gamma < 1.0):
         raise ConfigError(f"--gamma must be in (0, 1), got {args.gamma}")
+    if args.board is None and args.size >= 2:  # before the board itself is drawn: it is size² cells
+        from coe_mj.table1 import check_table_budget, estimated_floor_cells
+
+        check_table_budget(estimated_floor_cells(args.size, args.layout, args.wall_prob),
+                           f"a {args.size}x{args.size} {args.layout} board")
     board = _board_from_args(args)
     distances = parse_distances(args.distances) if args.distances else None
     goal = _frame_goal(board, args.frame_goal, bfs_distances(board)) if args.frames else None
@@ -407,6 +412,29 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _add_upgrade(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("upgrade-checkpoint", help="convert a checkpoint made before format 2 (data only)",
+                       description="Rewrite a checkpoint.pt written before checkpoint format 2 (which "
+                                   "pickled numpy arrays) as format 2, which holds data only and loads "
+                                   "without unpickling code. Reading the old file unpickles it, which runs "
+                                   "any code a crafted file carries: do it only for checkpoints you made "
+                                   "yourself.")
+    p.add_argument("path", type=Path, help="a run folder or its checkpoint.pt")
+    p.add_argument("--trusted", action="store_true",
+                   help="required: you made this file yourself (reading it can run code it carries)")
+    p.set_defaults(func=cmd_upgrade)
+
+
+def cmd_upgrade(args: argparse.Namespace) -> int:
+    from coe_mj.checkpoint import upgrade_checkpoint
+
+    if not args.trusted:
+        raise ConfigError("upgrade-checkpoint unpickles the old file, which runs any code it carries; add "
+                          "--trusted if you made it yourself")
+    print(f"upgraded {upgrade_checkpoint(args.path)} to checkpoint format 2")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="coe-mj", description="coe-mj: goal-reaching RL with the Compositional "
                                                 "Optimality Equation. Each subcommand has its own --help.")
@@ -420,6 +448,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_demo(sub)
     _add_values(sub)
     _add_sweep(sub)
+    _add_upgrade(sub)
     return parser
 
 

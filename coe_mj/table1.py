@@ -17,6 +17,7 @@ zero start and ``⌈log2 d⌉`` for COE-VI (§4.2.1).
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -26,6 +27,7 @@ import torch
 
 from coe_mj.boards import Board, bfs_distances
 from coe_mj.errors import ConfigError
+from coe_mj.minplus import distance_dtype
 from coe_mj.tabular import (
     AllStatesSubgoal,
     NextStateSubgoal,
@@ -109,6 +111,54 @@ class PairTracker:
         return self.last_policy_fail + 1
 
 
+#: Min-plus operations per second of one COE-VI sweep on this project's 2-core CPU machine
+#: (results/bench_tabular.json: 1,747 states, 8 sweeps in 2.5 s); for the time estimate only.
+MINPLUS_OPS_PER_SECOND = 1.7e10
+
+
+def available_memory() -> int:
+    """Bytes this process can still allocate: MemAvailable of /proc/meminfo, else physical memory."""
+    try:
+        for line in open("/proc/meminfo"):
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+
+
+def table_memory(n_states: int) -> int:
+    """Peak bytes of :func:`run_table1` on ``n_states`` floor cells: the all-pairs tables are N² entries —
+    BFS's float64 matrix and its int64 copy, then per algorithm the distance table, its successor and a
+    temporary of the min-plus product, in :func:`~coe_mj.minplus.distance_dtype`."""
+    item = torch.empty(0, dtype=distance_dtype(n_states)[0]).element_size()
+    return int(n_states) ** 2 * (8 + 8 + 3 * item)
+
+
+def check_table_budget(n_states: int, what: str, memory: int | None = None) -> None:
+    """Refuse, before allocating anything, a board whose all-pairs tables do not fit in memory; the error
+    says what is needed, what the machine has, and the work (N³ per COE sweep, about log2 N sweeps)."""
+    need, have = table_memory(n_states), available_memory() if memory is None else memory
+    if need <= 0.8 * have:
+        return
+    fits = int(math.isqrt(int(0.8 * have / (8 + 8 + 3 * 4))))
+    sweeps = max(1, math.ceil(math.log2(max(2, n_states)))) + 1
+    hours = float(n_states) ** 3 * sweeps / MINPLUS_OPS_PER_SECOND / 3600
+    raise ConfigError(f"{what} has about {n_states:,} floor cells: its all-pairs tables need about "
+                      f"{need / 2**30:.3g} GiB and this machine has {have / 2**30:.3g} GiB available "
+                      f"(and the COE sweeps are about {float(n_states) ** 3 * sweeps:.1e} min-plus "
+                      f"operations, "
+                      f"~{hours:.2g} h here); boards up to about {fits:,} floor cells fit")
+
+
+def estimated_floor_cells(size: int, layout: str, wall_prob: float) -> int:
+    """Floor cells of a ``size``×``size`` board before it is drawn (random: expected; serpentine: exact
+    count of its rows and gaps)."""
+    if layout == "serpentine":
+        return (size // 2 + size % 2) * size + size // 2
+    return int(size * size * (1.0 - min(max(wall_prob, 0.0), 1.0)))
+
+
 def run_table1(
     board: Board,
     distances: list[int] | None = None,
@@ -123,6 +173,7 @@ def run_table1(
     the key ``"_columns"``, the per-sweep ``D(·, frame_goal)`` of each algorithm for pictures."""
     if pairs_per_distance < 1:
         raise ConfigError(f"pairs per distance must be >= 1, got {pairs_per_distance}")
+    check_table_budget(board.n_states, f"the board {board.name!r}")
     dev = resolve_device(device)
     t0 = time.perf_counter()
     dist = bfs_distances(board)

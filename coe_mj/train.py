@@ -30,7 +30,18 @@ from agents import make_agent
 from agents.her import apply_relabel, in_sample_subgoals, relabel
 from agents.replay import ReplayBuffer
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
-from coe_mj.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
+from coe_mj.checkpoint import (
+    CHECKPOINT,
+    arrays_to_tensors,
+    check_agent_state,
+    check_config,
+    check_replay_state,
+    load_checkpoint,
+    plain,
+    read_metrics,
+    save_checkpoint,
+    tensors_to_arrays,
+)
 from coe_mj.config import TrainConfig
 from coe_mj.errors import ConfigError
 from coe_mj.values import ValueProbe, success_by_distance
@@ -100,17 +111,38 @@ class Trainer:
 
     # ---- checkpoints ------------------------------------------------------------------------------
     def save(self) -> None:
-        save_checkpoint(self.run_dir, {
-            "config": self.cfg.to_dict(), "progress": self.state.__dict__, "agent": self.agent.state_dict(),
-            "replay": self.buffer.state_dict(), "rng": self.rng.bit_generator.state,
-            "torch_rng": torch.get_rng_state(),
+        save_checkpoint(self.run_dir, {  # data only (coe_mj.checkpoint): arrays as tensors, the rest plain
+            "config": plain(self.cfg.to_dict()), "progress": plain(self.state.__dict__),
+            "agent": self.agent.state_dict(), "replay": arrays_to_tensors(self.buffer.state_dict()),
+            "rng": plain(self.rng.bit_generator.state), "torch_rng": torch.get_rng_state(),
         })
 
     def restore(self) -> None:
+        """Continue from the run folder's checkpoint. Everything is checked before anything changes: a
+        checkpoint that is not this run's, or does not fit its networks and buffer, or a damaged
+        metrics.jsonl, is a :class:`ConfigError` and the run folder is left as it was."""
+        where = str(self.run_dir)
         ckpt = load_checkpoint(self.run_dir)
-        self.state = Progress(**ckpt["progress"])
+        if not isinstance(ckpt["config"], dict):
+            raise ConfigError(f"{where}: the checkpoint's config is not a dict")
+        check_config(plain(TrainConfig.from_dict(ckpt["config"]).to_dict()), plain(self.cfg.to_dict()), where)
+        check_agent_state(self.agent, ckpt["agent"])
+        check_replay_state(self.buffer, ckpt["replay"])
+        read_metrics(self.run_dir)
+        try:
+            state = Progress(**ckpt["progress"])
+            rng = np.random.default_rng()
+            rng.bit_generator.state = ckpt["rng"]
+            if not isinstance(ckpt["torch_rng"], torch.Tensor) or ckpt["torch_rng"].dtype != torch.uint8:
+                raise TypeError("torch_rng is not a byte tensor")
+        except (TypeError, ValueError, KeyError) as e:
+            raise ConfigError(f"{where}: the checkpoint's progress or RNG state is damaged: {e}") from None
+        if len(state.metrics) != state.epoch:
+            raise ConfigError(f"{where}: the checkpoint is at epoch {state.epoch} but holds "
+                              f"{len(state.metrics)} epochs of metrics")
+        self.state = state
         self.agent.load_state_dict(ckpt["agent"])
-        self.buffer.load_state_dict(ckpt["replay"])
+        self.buffer.load_state_dict(tensors_to_arrays(ckpt["replay"]))
         self.rng.bit_generator.state = ckpt["rng"]
         torch.set_rng_state(ckpt["torch_rng"])
 

@@ -217,7 +217,7 @@ def check_replay_state(buffer, state: dict[str, Any]) -> None:
 
 
 def check_config(ckpt_config: dict[str, Any], folder_config: dict[str, Any], where: str,
-                 free: tuple[str, ...] = ("epochs", "device")) -> None:
+                 free: tuple[str, ...] = ("epochs", "device", "tensorboard")) -> None:
     """The checkpoint was written by the run folder's config (``free`` fields may differ: a resume can
     extend ``epochs`` or move to another ``device``)."""
     diff = sorted(k for k in set(ckpt_config) | set(folder_config)

@@ -150,6 +150,8 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--device", default=None, help="cpu, cuda or auto (default cpu)")
     p.add_argument("--out", type=Path, help="run folder (default runs/ALGO-ENV-seedS)")
     p.add_argument("--her", default=None, help="hindsight relabelling: none, future, final, episode")
+    p.add_argument("--no-tensorboard", action="store_true",
+                   help="write no TensorBoard event files (metrics.jsonl is always written)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any config field, e.g. --set batch_size=128 (repeatable)")
     p.add_argument("--resume", type=Path, metavar="DIR",
@@ -168,6 +170,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         cfg = TrainConfig.from_dict(read_config(args.resume))
         if args.epochs is not None:
             cfg = dataclasses.replace(cfg, epochs=args.epochs)
+        if args.no_tensorboard:
+            cfg = dataclasses.replace(cfg, tensorboard=False)
         run_dir = args.resume
     else:
         from coe_mj.variants import VARIANTS
@@ -188,6 +192,8 @@ def cmd_train(args: argparse.Namespace) -> int:
             cfg = dataclasses.replace(cfg, device=args.device)
         if args.her is not None:
             cfg = dataclasses.replace(cfg, her=args.her)
+        if args.no_tensorboard:
+            cfg = dataclasses.replace(cfg, tensorboard=False)
         cfg = apply_overrides(cfg, [*overrides, *args.set]).validate()
         run_dir = args.out or Path("runs") / f"{cfg.algo}-{cfg.env.split('/')[-1]}-seed{cfg.seed}"
     s = train(cfg, run_dir, resume=args.resume is not None, progress_bar=sys.stderr.isatty())

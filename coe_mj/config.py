@@ -117,6 +117,9 @@ class TrainConfig:
     step here; results differ from the loop's in the last bits."""
     device: str = "cpu"
     """Torch device: ``cpu``, ``cuda`` or ``auto``."""
+    tensorboard: bool = True
+    """Write every epoch's scalars (success rates, losses, value diagnostics, steps/s) as TensorBoard
+    event files in the run folder (``tensorboard --logdir runs/``); logging only, training is the same."""
 
     def validate(self) -> TrainConfig:
         from envs.adapter import SUPPORTED_IDS

@@ -72,6 +72,36 @@ def run_fixed_set(adapter, batch, act) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return success, starts, goals
 
 
+def tensorboard_writer(run_dir: Path, purge_step: int):
+    """A ``SummaryWriter`` on ``run_dir``; ``purge_step`` hides events a killed attempt wrote past the
+    checkpoint it resumes from (x-axis: env steps)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    return SummaryWriter(log_dir=str(run_dir), purge_step=purge_step)
+
+
+def tensorboard_scalars(row: dict[str, Any]) -> dict[str, float]:
+    """The TensorBoard tags of one epoch's metrics row: every number (``train/…``), the value error and
+    over-bound fraction per distance bucket (``values/…``), evaluation success by distance (``eval/…``)."""
+    out: dict[str, float] = {}
+    for k, v in row.items():
+        if isinstance(v, bool) or k in ("epoch", "env_steps"):
+            continue
+        if isinstance(v, (int, float)):
+            group = "eval" if k.startswith("eval_") or k == "success_rate" else "train"
+            out[f"{group}/{k}"] = float(v)
+    for b in row.get("values", []):
+        name = f"{b['distance_low']}-{b['distance_high']}"
+        for key in ("mean_abs_error_steps", "mean_error_steps", "over_bound_fraction"):
+            if b.get(key) is not None:
+                out[f"values/{key}/{name}"] = float(b[key])
+    for b in row.get("eval_success_by_distance", []):
+        if b.get("success_rate") is not None:
+            name = f"{b['distance_low']}-{b['distance_high']}"
+            out[f"eval/success_by_distance/{name}"] = float(b["success_rate"])
+    return out
+
+
 def epoch_seed(seed: int, epoch: int) -> int:
     return int(np.random.SeedSequence([seed, epoch]).generate_state(1)[0])
 
@@ -106,6 +136,7 @@ class Trainer:
         self.eval_envs = a.make_batch(cfg.eval_episodes)
         self.state = Progress()
         self._bar = None
+        self._tb = None
         self.probe = ValueProbe.for_adapter(a) if cfg.value_diagnostics else None
         self._eval_truth: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -158,6 +189,8 @@ class Trainer:
         self._bar = tqdm(total=total, initial=min(self.state.env_steps, total), unit="step",
                          desc=f"{cfg.algo} {cfg.env.split('/')[-1]}", disable=not self.progress_bar,
                          dynamic_ncols=True)
+        if cfg.tensorboard:
+            self._tb = tensorboard_writer(self.run_dir, purge_step=self.state.env_steps + 1)
         try:
             if self.state.epoch < 0:
                 self.collect(cfg.exploration_steps, epoch=0, learn=False)
@@ -171,6 +204,9 @@ class Trainer:
                 done += 1
         finally:
             self._bar.close()
+            if self._tb is not None:
+                self._tb.close()
+                self._tb = None
         return self.finish()
 
     def train_epoch(self, epoch: int) -> dict[str, Any]:
@@ -188,6 +224,10 @@ class Trainer:
             "updates_per_second": (self.state.updates - updates0) / wall,
         }
         self.state.metrics.append(row)
+        if self._tb is not None:
+            for tag, value in tensorboard_scalars(row).items():
+                self._tb.add_scalar(tag, value, global_step=row["env_steps"])
+            self._tb.flush()
         self.state.epoch = epoch
         lines = "".join(json.dumps(m) + "\n" for m in self.state.metrics)
         atomic_write_bytes(self.run_dir / "metrics.jsonl", lines.encode())

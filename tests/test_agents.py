@@ -259,3 +259,34 @@ def test_training_runs_on_the_physics_envs(tmp_path, env):
     assert s["epochs_run"] == 1 and s["updates"] == 50
     if env.startswith("PointMaze"):
         assert cfg.her == "future" and cfg.gamma == 0.99
+
+
+def test_tensorboard_events_hold_the_metrics_scalars(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from coe_mj.train import tensorboard_scalars
+
+    run = tmp_path / "r"
+    train(preset_config("smoke", epochs=2, **QUICK), run, stop_after=1)
+    train(preset_config("smoke", epochs=2, **QUICK), run, resume=True)  # a resume appends, no duplicates
+    rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
+    acc = EventAccumulator(str(run))
+    acc.Reload()
+    tags = acc.Tags()["scalars"]
+    want = {}
+    for row in rows:
+        for tag, v in tensorboard_scalars(row).items():
+            want.setdefault(tag, []).append((row["env_steps"], v))
+    assert "eval/eval_success_rate" in tags and "train/critic_loss" in tags
+    assert any(t.startswith("values/mean_abs_error_steps/") for t in tags)
+    assert set(tags) == set(want)
+    for tag, points in want.items():
+        got = [(e.step, e.value) for e in acc.Scalars(tag)]
+        assert [s for s, _ in got] == [s for s, _ in points], tag
+        np.testing.assert_allclose([v for _, v in got], [v for _, v in points], rtol=1e-6)
+
+
+def test_no_tensorboard_writes_no_event_files(tmp_path):
+    train(preset_config("smoke", epochs=1, tensorboard=False, **QUICK), tmp_path / "r")
+    assert not list((tmp_path / "r").glob("events.out.tfevents.*"))
+    assert (tmp_path / "r" / "metrics.jsonl").is_file()

@@ -143,3 +143,25 @@ def plot_solved_histogram(solved: dict[str, list[int | None]], path: Path, title
     ax.legend()
     _save(fig, path)
     plt.close(fig)
+
+
+def plot_report(env: str, curves: dict[str, Any], path: Path) -> None:
+    """``coe-mj report``'s picture of one env: IQM evaluation success against env steps with its 95%
+    interval band, and the performance profile of final success (:mod:`coe_mj.report`)."""
+    plt = _pyplot()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.2))
+    for v, c in curves["sample_efficiency"].items():
+        line, = ax1.plot(c["env_steps"], c["iqm"], label=f"{v} ({c['runs']} runs)")
+        ax1.fill_between(c["env_steps"], c["ci"][0], c["ci"][1], color=line.get_color(), alpha=0.2)
+    ax1.set(xlabel="env steps", ylabel="evaluation success (IQM, 95% CI)", ylim=(-0.02, 1.02),
+            title=f"{env}: sample efficiency")
+    ax1.legend(fontsize=8)
+    for v, c in curves["performance_profile"].items():
+        line, = ax2.plot(c["tau"], c["fraction"], label=v)
+        ax2.fill_between(c["tau"], c["ci"][0], c["ci"][1], color=line.get_color(), alpha=0.2)
+    ax2.set(xlabel="final evaluation success τ", ylabel="fraction of runs with success > τ",
+            ylim=(-0.02, 1.02), title="performance profile")
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)

@@ -1,0 +1,309 @@
+"""``coe-mj report``: results as the field reports them (Agarwal et al., "Deep RL at the Edge of the
+Statistical Precipice", NeurIPS 2021), through their library, rliable.
+
+Over a sweep folder or any folder of run folders (a folder holding ``config.json`` and
+``metrics.jsonl``), runs are grouped by (env, variant): the variant is the run folder's name without its
+``-seedN`` suffix (the sweep's and the reproduction scripts' layout ``VARIANT-seedS``). Per env:
+
+* the final evaluation success (the last epoch's ``eval_success_rate``) and the task's own metric —
+  for Table 2 runs (``stop_when_solved``) the epochs to the first solved epoch, an unsolved run
+  counting as ``epochs + 1``; for the others the env steps to 50% and to 90% evaluation success, a
+  run that never gets there counting as its last env step plus one epoch's steps (both censored the
+  way the project's Table 2 summaries are) — as the interquartile mean (IQM) with a 95% stratified
+  bootstrap interval;
+* the probability of improvement of each variant over ``--baseline`` on both, with its interval
+  (for the metrics where lower is better, improvement means lower);
+* sample-efficiency curves (IQM of evaluation success against env steps with the interval band; a
+  run stopped at its solved epoch keeps its last evaluation) and a performance profile of final
+  success, as PNG;
+* ``report.md`` and ``report.json`` (every number, the runs used, the command, the git revision).
+
+With one env a "task" in rliable's sense is that env, so the stratified bootstrap resamples runs.
+The bootstrap draws from ``numpy.random.RandomState(seed)`` (``--seed``), so a report is reproducible.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from coe_mj.errors import ConfigError
+
+SEED_SUFFIX = re.compile(r"-seed\d+$")
+
+
+@dataclass
+class Run:
+    path: Path
+    env: str
+    variant: str
+    config: dict[str, Any]
+    rows: list[dict[str, Any]]
+
+    @property
+    def final_success(self) -> float:
+        return float(self.rows[-1]["eval_success_rate"])
+
+    @property
+    def table2(self) -> bool:
+        return bool(self.config.get("stop_when_solved", False))
+
+
+def find_runs(roots: list[Path]) -> list[Run]:
+    """Every run folder under ``roots`` (a folder with ``config.json`` and ``metrics.jsonl``)."""
+    from coe_mj.checkpoint import read_config, read_metrics
+
+    runs, empty = [], []
+    for root in roots:
+        root = Path(root)
+        if not root.is_dir():
+            raise ConfigError(f"{str(root)!r} is not a folder")
+        for cfg_file in sorted(root.rglob("config.json")):
+            d = cfg_file.parent
+            if not (d / "metrics.jsonl").is_file():
+                continue
+            rows = read_metrics(d)
+            config = read_config(d)
+            if not rows:
+                empty.append(str(d))
+                continue
+            missing = [k for k in ("env_steps", "eval_success_rate") if k not in rows[-1]]
+            if missing:
+                raise ConfigError(f"{str(d)!r}: metrics.jsonl rows lack {missing}")
+            runs.append(Run(d, str(config.get("env")), SEED_SUFFIX.sub("", d.name), config, rows))
+    if empty:
+        raise ConfigError(f"runs with no finished epoch: {', '.join(empty[:3])}"
+                          + (f" and {len(empty) - 3} more" if len(empty) > 3 else ""))
+    if not runs:
+        raise ConfigError(f"no run folders (config.json + metrics.jsonl) under {', '.join(map(str, roots))}")
+    return runs
+
+
+def epochs_to_solve(run: Run) -> float:
+    solved = next((r["epoch"] for r in run.rows if r.get("solved")), None)
+    return float(solved if solved is not None else int(run.config.get("epochs", len(run.rows))) + 1)
+
+
+def steps_to(run: Run, level: float) -> float:
+    hit = next((r["env_steps"] for r in run.rows if r["eval_success_rate"] >= level), None)
+    if hit is not None:
+        return float(hit)
+    return float(run.rows[-1]["env_steps"] + int(run.config.get("steps_per_epoch", 0)))
+
+
+def metrics_of(runs: list[Run]) -> dict[str, tuple[np.ndarray, bool]]:
+    """Per metric name: the runs' scores and whether higher is better."""
+    out = {"final_success": (np.array([r.final_success for r in runs]), True)}
+    if all(r.table2 for r in runs):
+        out["epochs_to_solve"] = (np.array([epochs_to_solve(r) for r in runs]), False)
+    else:
+        out["env_steps_to_50"] = (np.array([steps_to(r, 0.5) for r in runs]), False)
+        out["env_steps_to_90"] = (np.array([steps_to(r, 0.9) for r in runs]), False)
+    return out
+
+
+def _check_comparable(env: str, variant: str, runs: list[Run]) -> None:
+    kinds = {r.table2 for r in runs}
+    if len(kinds) > 1:
+        raise ConfigError(f"runs of {env} {variant} mix Table 2 runs (stop_when_solved) and others: they "
+                          f"cannot be compared as one group")
+    for key in ("algo", "preset", "steps_per_epoch"):
+        values = {json.dumps(r.config.get(key)) for r in runs}
+        if len(values) > 1:
+            raise ConfigError(f"runs of {env} {variant} differ in {key} ({', '.join(sorted(values))}): they "
+                              f"cannot be compared as one group; give them different folder names")
+
+
+def curves(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
+    """Env steps and evaluation success (runs × points) on the steps every run has; a run stopped at
+    its solved epoch keeps its last evaluation after it."""
+    steps = sorted({r["env_steps"] for run in runs for r in run.rows})
+    table = np.full((len(runs), len(steps)), np.nan)
+    for i, run in enumerate(runs):
+        by_step = {r["env_steps"]: r["eval_success_rate"] for r in run.rows}
+        last = None
+        end = run.rows[-1]["env_steps"]
+        stopped = run.table2 and any(r.get("solved") for r in run.rows)
+        for j, s in enumerate(steps):
+            if s in by_step:
+                last = by_step[s]
+            if s <= end or stopped:
+                table[i, j] = np.nan if last is None else last
+    keep = ~np.isnan(table).any(axis=0)
+    return np.array(steps)[keep], table[:, keep]
+
+
+def _interval(scores: dict[str, np.ndarray], func, reps: int, seed: int):
+    import warnings
+
+    from rliable import library as rly
+
+    with warnings.catch_warnings():  # arch deprecates random_state; rliable 1.2 still passes it
+        warnings.simplefilter("ignore", FutureWarning)
+        return rly.get_interval_estimates(scores, func, reps=reps, random_state=np.random.RandomState(seed))
+
+
+def iqm(x: np.ndarray) -> float:
+    from rliable import metrics
+
+    return float(metrics.aggregate_iqm(np.asarray(x, dtype=float).reshape(len(x), -1)))
+
+
+def summarise_env(env: str, groups: dict[str, list[Run]], baseline: str | None, reps: int,
+                  seed: int) -> dict[str, Any]:
+    from rliable import metrics
+
+    per_variant: dict[str, Any] = {}
+    scores: dict[str, dict[str, np.ndarray]] = {}
+    better: dict[str, bool] = {}
+    for v, runs in groups.items():
+        _check_comparable(env, v, runs)
+        ms = metrics_of(runs)
+        scores[v] = {k: x for k, (x, _) in ms.items()}
+        better.update({k: hb for k, (_, hb) in ms.items()})
+        per_variant[v] = {"runs": len(runs), "run_dirs": [str(r.path) for r in runs], "metrics": {}}
+    names = set.intersection(*(set(s) for s in scores.values()))
+    if len(names) < len(next(iter(scores.values()))) or any(set(s) != names for s in scores.values()):
+        raise ConfigError(f"{env}: its variants mix Table 2 runs and others; report them separately")
+    metric_names = [n for n in ("final_success", "epochs_to_solve", "env_steps_to_50", "env_steps_to_90")
+                    if n in names]
+    for name in metric_names:
+        point, ci = _interval({v: s[name][:, None] for v, s in scores.items()},
+                              lambda x: np.array([metrics.aggregate_iqm(x)]), reps, seed)
+        for v in scores:
+            per_variant[v]["metrics"][name] = {
+                "iqm": float(point[v][0]), "ci": [float(ci[v][0, 0]), float(ci[v][1, 0])],
+                "mean": float(scores[v][name].mean()), "per_run": scores[v][name].tolist(),
+                "higher_is_better": better[name]}
+    improvement: dict[str, Any] = {}
+    if baseline is not None:
+        if baseline not in scores:
+            raise ConfigError(f"baseline {baseline!r} has no runs on {env}; variants there: "
+                              f"{', '.join(sorted(scores))}")
+        for v in scores:
+            if v == baseline:
+                continue
+            improvement[v] = {}
+            for name in metric_names:
+                sign = 1.0 if better[name] else -1.0
+                pair = {v: [sign * scores[v][name][:, None], sign * scores[baseline][name][:, None]]}
+                point, ci = _interval(pair, metrics.probability_of_improvement, reps, seed)
+                c = np.asarray(ci[v], dtype=float).reshape(-1)
+                improvement[v][name] = {"p": float(np.asarray(point[v]).reshape(-1)[0]),
+                                        "ci": [float(c[0]), float(c[-1])]}
+    return {"env": env, "baseline": baseline, "variants": per_variant, "probability_of_improvement": improvement}
+
+
+def curve_estimates(groups: dict[str, list[Run]], summary: dict[str, Any], reps: int,
+                    seed: int) -> dict[str, Any]:
+    """The plotted numbers: per variant the IQM of evaluation success at each env step every run has,
+    with its interval, and the performance profile of final success over τ with its interval."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    out: dict[str, Any] = {"sample_efficiency": {}, "performance_profile": {}}
+    for v, runs in groups.items():
+        steps, table = curves(runs)
+        if not len(steps):
+            continue
+        point, ci = _interval({v: table[:, None, :]},
+                              lambda x: np.array([metrics.aggregate_iqm(x[..., j]) for j in range(x.shape[-1])]),
+                              reps, seed)
+        out["sample_efficiency"][v] = {"env_steps": steps.tolist(), "iqm": point[v].tolist(),
+                                       "ci": [ci[v][0].tolist(), ci[v][1].tolist()], "runs": len(runs)}
+    taus = np.linspace(0.0, 1.0, 41)
+    finals = {v: np.array(s["metrics"]["final_success"]["per_run"])[:, None]
+              for v, s in summary["variants"].items()}
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        np.random.seed(seed)  # create_performance_profile takes no random state; its bootstrap uses numpy's
+        profiles, cis = rly.create_performance_profile(finals, taus, reps=reps)
+    for v in finals:
+        out["performance_profile"][v] = {"tau": taus.tolist(), "fraction": np.asarray(profiles[v]).tolist(),
+                                         "ci": [np.asarray(cis[v][0]).tolist(), np.asarray(cis[v][1]).tolist()]}
+    return out
+
+
+LABELS = {"final_success": "final success", "epochs_to_solve": "epochs to solve",
+          "env_steps_to_50": "env steps to 50%", "env_steps_to_90": "env steps to 90%"}
+
+
+def _fmt(name: str, x: float) -> str:
+    return f"{x:.2f}" if name == "final_success" else (f"{x:.1f}" if name == "epochs_to_solve" else f"{x:,.0f}")
+
+
+def markdown(report: dict[str, Any]) -> str:
+    lines = []
+    for env, s in report["envs"].items():
+        names = list(next(iter(s["variants"].values()))["metrics"])
+        lines += [f"### {env}", "", "| variant | runs | " + " | ".join(f"{LABELS[n]} (IQM [95% CI])" for n in names)
+                  + " |", "| --- | ---: | " + " | ".join("---:" for _ in names) + " |"]
+        for v, d in s["variants"].items():
+            cells = [f"{_fmt(n, d['metrics'][n]['iqm'])} [{_fmt(n, d['metrics'][n]['ci'][0])}, "
+                     f"{_fmt(n, d['metrics'][n]['ci'][1])}]" for n in names]
+            lines.append(f"| {v} | {d['runs']} | " + " | ".join(cells) + " |")
+        if s["probability_of_improvement"]:
+            lines += ["", f"Probability of improvement over {s['baseline']} (95% CI; improvement = lower for "
+                          f"epochs and env steps):", "",
+                      "| variant | " + " | ".join(LABELS[n] for n in names) + " |",
+                      "| --- | " + " | ".join("---:" for _ in names) + " |"]
+            for v, d in s["probability_of_improvement"].items():
+                lines.append(f"| {v} | " + " | ".join(f"{d[n]['p']:.2f} [{d[n]['ci'][0]:.2f}, {d[n]['ci'][1]:.2f}]"
+                                                      for n in names) + " |")
+        lines.append("")
+    lines += [f"IQM: interquartile mean over runs; intervals: 95% stratified bootstrap ({report['reps']} "
+              f"draws, rliable). Unsolved Table 2 runs count as epochs + 1; a run that never reaches a "
+              f"level counts as its last env step plus one epoch.", "", f"Made by `{report['command']}`."]
+    return "\n".join(lines) + "\n"
+
+
+def build_report(roots: list[Path], out: Path, baseline: str | None = None, env: str | None = None,
+                 reps: int = 2000, seed: int = 0, plots: bool = True) -> dict[str, Any]:
+    """Write ``OUT/report.{md,json}`` and ``OUT/report_ENV.png`` for the runs under ``roots``."""
+    from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
+
+    try:
+        import rliable  # noqa: F401
+    except ImportError as e:
+        raise ConfigError(f"coe-mj report needs rliable ({e}); pip install 'coe-mj[report]'") from None
+    if reps < 10:
+        raise ConfigError(f"--reps must be >= 10, got {reps}")
+    runs = find_runs(roots)
+    if env is not None:
+        envs_there = sorted({r.env for r in runs})
+        runs = [r for r in runs if r.env == env]
+        if not runs:
+            raise ConfigError(f"no runs of {env!r}; the runs are of {', '.join(envs_there)}")
+    by_env: dict[str, dict[str, list[Run]]] = {}
+    for r in runs:
+        by_env.setdefault(r.env, {}).setdefault(r.variant, []).append(r)
+    if baseline is not None and not any(baseline in g for g in by_env.values()):
+        raise ConfigError(f"baseline {baseline!r} is not among the variants "
+                          f"{', '.join(sorted({v for g in by_env.values() for v in g}))}")
+    out = Path(out)
+    report: dict[str, Any] = {"envs": {}, "reps": reps, "seed": seed, **provenance()}
+    for e, groups in sorted(by_env.items()):
+        base = baseline if baseline is not None and baseline in groups else None
+        if baseline is not None and base is None and len(by_env) == 1:
+            raise ConfigError(f"baseline {baseline!r} has no runs on {e}")
+        report["envs"][e] = summarise_env(e, dict(sorted(groups.items())), base, reps, seed)
+    for e, groups in sorted(by_env.items()):
+        report["envs"][e]["curves"] = curve_estimates(dict(sorted(groups.items())), report["envs"][e], reps, seed)
+    if plots:
+        from coe_mj.plots import plot_report
+
+        report["plots"] = []
+        for e, s in report["envs"].items():
+            path = out / f"report_{e.split('/')[-1]}.png"
+            plot_report(e, s["curves"], path)
+            report["plots"].append(str(path))
+    atomic_write_json(out / "report.json", report)
+    atomic_write_bytes(out / "report.md", markdown(report).encode())
+    return report

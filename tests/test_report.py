@@ -1,0 +1,117 @@
+"""coe-mj report on hand-made run folders with known numbers (coe_mj/report.py)."""
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rliable")
+
+from coe_mj.cli import main  # noqa: E402
+from coe_mj.errors import ConfigError  # noqa: E402
+from coe_mj.report import build_report  # noqa: E402
+
+ENV = "coe_mj/ContinuousGrid-v0"
+
+
+def make_run(root, name, finals, env=ENV, table2=False, solved_at=None, epochs=5, steps=1000):
+    """A run folder whose evaluation success climbs linearly to ``finals`` over ``epochs`` epochs."""
+    d = root / name
+    d.mkdir(parents=True)
+    cfg = {"env": env, "algo": "ddpg", "preset": "fast", "epochs": epochs, "steps_per_epoch": steps,
+           "stop_when_solved": table2}
+    (d / "config.json").write_text(json.dumps({"config": cfg}))
+    n = solved_at if solved_at is not None else epochs
+    rows = [{"epoch": e, "env_steps": e * steps, "eval_success_rate": finals * e / n,
+             "solved": solved_at is not None and e == solved_at} for e in range(1, n + 1)]
+    (d / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    return d
+
+
+def report(tmp_path, **kw):
+    return build_report([tmp_path / "runs"], tmp_path / "out", reps=500, plots=False, **kw)
+
+
+def test_iqm_and_its_interval_match_a_hand_computation(tmp_path):
+    finals = [0.0, 0.1, 0.2, 0.3, 0.6, 0.7, 0.8, 1.0]
+    for i, f in enumerate(finals):
+        make_run(tmp_path / "runs", f"a-seed{i}", f)
+    r = report(tmp_path)
+    m = r["envs"][ENV]["variants"]["a"]["metrics"]["final_success"]
+    assert m["iqm"] == pytest.approx(np.mean(sorted(finals)[2:6]))  # the middle half of 8 runs
+    lo, hi = m["ci"]
+    assert lo <= m["iqm"] <= hi
+    # env steps to 50%: runs whose final success is below 0.5 never get there (last step + one epoch)
+    steps50 = r["envs"][ENV]["variants"]["a"]["metrics"]["env_steps_to_50"]["per_run"]
+    assert steps50[:4] == [6000.0] * 4 and steps50[-1] == 3000.0  # 1.0 * 3/5 >= 0.5 at epoch 3
+    assert (tmp_path / "out" / "report.md").is_file() and (tmp_path / "out" / "report.json").is_file()
+
+
+def test_intervals_narrow_with_more_runs(tmp_path):
+    rng = np.random.default_rng(0)
+    for i, f in enumerate(rng.uniform(0, 1, 4)):
+        make_run(tmp_path / "runs", f"few-seed{i}", float(f))
+    for i, f in enumerate(rng.uniform(0, 1, 32)):
+        make_run(tmp_path / "runs", f"many-seed{i}", float(f))
+    v = report(tmp_path)["envs"][ENV]["variants"]
+    width = {k: np.diff(v[k]["metrics"]["final_success"]["ci"])[0] for k in ("few", "many")}
+    assert width["many"] < width["few"]
+
+
+def test_probability_of_improvement_is_one_when_always_better_and_half_when_identical(tmp_path):
+    for i in range(5):
+        make_run(tmp_path / "runs", f"base-seed{i}", 0.2 + 0.01 * i)
+        make_run(tmp_path / "runs", f"twin-seed{i}", 0.2 + 0.01 * i)
+        make_run(tmp_path / "runs", f"best-seed{i}", 0.9 + 0.01 * i)
+    p = report(tmp_path, baseline="base")["envs"][ENV]["probability_of_improvement"]
+    assert p["best"]["final_success"]["p"] == 1.0
+    assert p["twin"]["final_success"]["p"] == 0.5
+    lo, hi = p["best"]["final_success"]["ci"]
+    assert lo <= 1.0 <= hi
+
+
+def test_table2_runs_report_epochs_to_solve_lower_is_better(tmp_path):
+    for i in range(4):
+        make_run(tmp_path / "runs", f"slow-seed{i}", 1.0, table2=True, solved_at=8 + i, epochs=30)
+        make_run(tmp_path / "runs", f"fast-seed{i}", 1.0, table2=True, solved_at=3 + i, epochs=30)
+    make_run(tmp_path / "runs", "slow-seed9", 0.5, table2=True, epochs=30)  # never solved: 31 epochs
+    r = report(tmp_path, baseline="slow")["envs"][ENV]
+    assert r["variants"]["slow"]["metrics"]["epochs_to_solve"]["per_run"] == [8.0, 9.0, 10.0, 11.0, 31.0]
+    assert r["probability_of_improvement"]["fast"]["epochs_to_solve"]["p"] == 1.0
+
+
+def test_the_report_command_writes_plots_and_curves(tmp_path, capsys):
+    for i in range(3):
+        make_run(tmp_path / "runs", f"a-seed{i}", 0.9)
+        make_run(tmp_path / "runs", f"b-seed{i}", 0.5)
+    assert main(["report", str(tmp_path / "runs"), "--baseline", "a", "--reps", "200"]) == 0
+    out = capsys.readouterr().out
+    assert "| a | 3 |" in out and "Probability of improvement over a" in out
+    data = json.loads((tmp_path / "runs" / "report.json").read_text())
+    curve = data["envs"][ENV]["curves"]["sample_efficiency"]["a"]
+    assert curve["env_steps"] == [1000, 2000, 3000, 4000, 5000]
+    assert curve["iqm"][-1] == pytest.approx(0.9)
+    assert (tmp_path / "runs" / "report_ContinuousGrid-v0.png").is_file()
+    assert data["command"].startswith("coe-mj report") or "report" in data["command"]
+
+
+@pytest.mark.parametrize("setup, kw, words", [
+    (lambda root: root.mkdir(parents=True), {}, "no run folders"),
+    (lambda root: make_run(root, "a-seed0", 0.5), {"baseline": "ddpg"}, "baseline 'ddpg'"),
+    (lambda root: (make_run(root, "a-seed0", 0.5) / "metrics.jsonl").write_text(""), {},
+     "runs with no finished epoch"),
+    (lambda root: (make_run(root, "a-seed0", 0.5), make_run(root, "x/a-seed1", 1.0, table2=True, solved_at=2)),
+     {}, "cannot be compared as one group"),
+    (lambda root: make_run(root, "a-seed0", 0.5), {"env": "PointMaze_UMaze-v3"}, "no runs of 'PointMaze_UMaze-v3'"),
+])
+def test_bad_input_is_one_line(tmp_path, capsys, setup, kw, words):
+    setup(tmp_path / "runs")
+    with pytest.raises(ConfigError, match=words.replace("(", r"\(").replace(")", r"\)")):
+        report(tmp_path, **kw)
+    args = ["report", str(tmp_path / "runs"), "--out", str(tmp_path / "o")]
+    for k, v in kw.items():
+        args += [f"--{k}", v]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0]
+    assert not (tmp_path / "o" / "report.json").exists()

@@ -419,17 +419,19 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _add_report(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("report", help="IQM with bootstrap intervals, probability of improvement, curves (rliable)",
-                       description="Group the run folders under DIR by (env, variant) and report, per env, the "
-                                   "final evaluation success and the task's metric (epochs to solve for Table "
-                                   "2 runs, env steps to 50%% / 90%% evaluation success for the others) as "
-                                   "interquartile means with 95%% stratified bootstrap intervals, the "
-                                   "probability of improvement over --baseline, sample-efficiency curves and a "
-                                   "performance profile (Agarwal et al. 2021, through rliable). Writes "
-                                   "OUT/report.md, OUT/report.json and OUT/report_ENV.png.")
+    p = sub.add_parser("report", help="IQM with bootstrap intervals, probability of improvement (rliable)",
+                       description="Group the run folders under DIR by (env, variant) and report, per env, "
+                                   "the final evaluation success and the task's metric (epochs to solve for "
+                                   "Table 2 runs, env steps to 50%% / 90%% evaluation success for the "
+                                   "others) as interquartile means with 95%% stratified bootstrap "
+                                   "intervals, the probability of improvement over --baseline, "
+                                   "sample-efficiency curves and a performance profile (Agarwal et al. "
+                                   "2021, through rliable). Writes OUT/report.md, OUT/report.json and "
+                                   "OUT/report_ENV.png.")
     p.add_argument("dirs", nargs="+", type=Path, help="sweep folders or folders of run folders")
     p.add_argument("--out", type=Path, default=None, help="where to write (default: the first DIR)")
-    p.add_argument("--baseline", default=None, help="variant to compare the others with, e.g. ddpg or ddpg+her")
+    p.add_argument("--baseline", default=None,
+                   help="variant to compare the others with, e.g. ddpg or ddpg+her")
     p.add_argument("--env", default=None, help="only the runs of this env id")
     p.add_argument("--reps", type=int, default=2000, help="bootstrap draws (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
@@ -442,7 +444,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     report = build_report(args.dirs, args.out or args.dirs[0], baseline=args.baseline, env=args.env,
                           reps=args.reps, seed=args.seed)
     print(markdown(report), end="")
-    print(f"wrote {(args.out or args.dirs[0]) / 'report.md'}, report.json and {len(report.get('plots', []))} plot(s)")
+    out = args.out or args.dirs[0]
+    print(f"wrote {out / 'report.md'}, report.json and {len(report.get('plots', []))} plot(s)")
     return 0
 
 

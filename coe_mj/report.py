@@ -196,7 +196,8 @@ def summarise_env(env: str, groups: dict[str, list[Run]], baseline: str | None, 
                 c = np.asarray(ci[v], dtype=float).reshape(-1)
                 improvement[v][name] = {"p": float(np.asarray(point[v]).reshape(-1)[0]),
                                         "ci": [float(c[0]), float(c[-1])]}
-    return {"env": env, "baseline": baseline, "variants": per_variant, "probability_of_improvement": improvement}
+    return {"env": env, "baseline": baseline, "variants": per_variant,
+            "probability_of_improvement": improvement}
 
 
 def curve_estimates(groups: dict[str, list[Run]], summary: dict[str, Any], reps: int,
@@ -211,9 +212,10 @@ def curve_estimates(groups: dict[str, list[Run]], summary: dict[str, Any], reps:
         steps, table = curves(runs)
         if not len(steps):
             continue
-        point, ci = _interval({v: table[:, None, :]},
-                              lambda x: np.array([metrics.aggregate_iqm(x[..., j]) for j in range(x.shape[-1])]),
-                              reps, seed)
+        def per_step(x):
+            return np.array([metrics.aggregate_iqm(x[..., j]) for j in range(x.shape[-1])])
+
+        point, ci = _interval({v: table[:, None, :]}, per_step, reps, seed)
         out["sample_efficiency"][v] = {"env_steps": steps.tolist(), "iqm": point[v].tolist(),
                                        "ci": [ci[v][0].tolist(), ci[v][1].tolist()], "runs": len(runs)}
     taus = np.linspace(0.0, 1.0, 41)
@@ -226,8 +228,9 @@ def curve_estimates(groups: dict[str, list[Run]], summary: dict[str, Any], reps:
         np.random.seed(seed)  # create_performance_profile takes no random state; its bootstrap uses numpy's
         profiles, cis = rly.create_performance_profile(finals, taus, reps=reps)
     for v in finals:
+        lo, hi = np.asarray(cis[v][0]).tolist(), np.asarray(cis[v][1]).tolist()
         out["performance_profile"][v] = {"tau": taus.tolist(), "fraction": np.asarray(profiles[v]).tolist(),
-                                         "ci": [np.asarray(cis[v][0]).tolist(), np.asarray(cis[v][1]).tolist()]}
+                                         "ci": [lo, hi]}
     return out
 
 
@@ -236,15 +239,18 @@ LABELS = {"final_success": "final success", "epochs_to_solve": "epochs to solve"
 
 
 def _fmt(name: str, x: float) -> str:
-    return f"{x:.2f}" if name == "final_success" else (f"{x:.1f}" if name == "epochs_to_solve" else f"{x:,.0f}")
+    if name == "final_success":
+        return f"{x:.2f}"
+    return f"{x:.1f}" if name == "epochs_to_solve" else f"{x:,.0f}"
 
 
 def markdown(report: dict[str, Any]) -> str:
     lines = []
     for env, s in report["envs"].items():
         names = list(next(iter(s["variants"].values()))["metrics"])
-        lines += [f"### {env}", "", "| variant | runs | " + " | ".join(f"{LABELS[n]} (IQM [95% CI])" for n in names)
-                  + " |", "| --- | ---: | " + " | ".join("---:" for _ in names) + " |"]
+        head = " | ".join(f"{LABELS[n]} (IQM [95% CI])" for n in names)
+        lines += [f"### {env}", "", f"| variant | runs | {head} |",
+                  "| --- | ---: | " + " | ".join("---:" for _ in names) + " |"]
         for v, d in s["variants"].items():
             cells = [f"{_fmt(n, d['metrics'][n]['iqm'])} [{_fmt(n, d['metrics'][n]['ci'][0])}, "
                      f"{_fmt(n, d['metrics'][n]['ci'][1])}]" for n in names]
@@ -255,8 +261,8 @@ def markdown(report: dict[str, Any]) -> str:
                       "| variant | " + " | ".join(LABELS[n] for n in names) + " |",
                       "| --- | " + " | ".join("---:" for _ in names) + " |"]
             for v, d in s["probability_of_improvement"].items():
-                lines.append(f"| {v} | " + " | ".join(f"{d[n]['p']:.2f} [{d[n]['ci'][0]:.2f}, {d[n]['ci'][1]:.2f}]"
-                                                      for n in names) + " |")
+                cells = [f"{d[n]['p']:.2f} [{d[n]['ci'][0]:.2f}, {d[n]['ci'][1]:.2f}]" for n in names]
+                lines.append(f"| {v} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += [f"IQM: interquartile mean over runs; intervals: 95% stratified bootstrap ({report['reps']} "
               f"draws, rliable). Unsolved Table 2 runs count as epochs + 1; a run that never reaches a "
@@ -295,7 +301,8 @@ def build_report(roots: list[Path], out: Path, baseline: str | None = None, env:
             raise ConfigError(f"baseline {baseline!r} has no runs on {e}")
         report["envs"][e] = summarise_env(e, dict(sorted(groups.items())), base, reps, seed)
     for e, groups in sorted(by_env.items()):
-        report["envs"][e]["curves"] = curve_estimates(dict(sorted(groups.items())), report["envs"][e], reps, seed)
+        report["envs"][e]["curves"] = curve_estimates(dict(sorted(groups.items())), report["envs"][e], reps,
+                                                      seed)
     if plots:
         from coe_mj.plots import plot_report
 

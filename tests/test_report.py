@@ -100,9 +100,11 @@ def test_the_report_command_writes_plots_and_curves(tmp_path, capsys):
     (lambda root: make_run(root, "a-seed0", 0.5), {"baseline": "ddpg"}, "baseline 'ddpg'"),
     (lambda root: (make_run(root, "a-seed0", 0.5) / "metrics.jsonl").write_text(""), {},
      "runs with no finished epoch"),
-    (lambda root: (make_run(root, "a-seed0", 0.5), make_run(root, "x/a-seed1", 1.0, table2=True, solved_at=2)),
+    (lambda root: (make_run(root, "a-seed0", 0.5),
+                   make_run(root, "x/a-seed1", 1.0, table2=True, solved_at=2)),
      {}, "cannot be compared as one group"),
-    (lambda root: make_run(root, "a-seed0", 0.5), {"env": "PointMaze_UMaze-v3"}, "no runs of 'PointMaze_UMaze-v3'"),
+    (lambda root: make_run(root, "a-seed0", 0.5), {"env": "PointMaze_UMaze-v3"},
+     "no runs of 'PointMaze_UMaze-v3'"),
 ])
 def test_bad_input_is_one_line(tmp_path, capsys, setup, kw, words):
     setup(tmp_path / "runs")

@@ -270,9 +270,20 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def runs_from_curves(env: str, curves: dict[str, list[list[tuple[int, float]]]], eval_every: int,
+                     name: str = "curve") -> list[Run]:
+    """Runs given as evaluation curves (``[(env_steps, success), ...]`` per run and variant), such as
+    compare_her's, which holds SB3's runs beside ours."""
+    return [Run(Path(f"{name}/{v}-{i}"), env, v, {"steps_per_epoch": eval_every},
+                [{"epoch": k + 1, "env_steps": int(s), "eval_success_rate": float(x)}
+                 for k, (s, x) in enumerate(curve)])
+            for v, per_run in curves.items() for i, curve in enumerate(per_run) if curve]
+
+
 def build_report(roots: list[Path], out: Path, baseline: str | None = None, env: str | None = None,
-                 reps: int = 2000, seed: int = 0, plots: bool = True) -> dict[str, Any]:
-    """Write ``OUT/report.{md,json}`` and ``OUT/report_ENV.png`` for the runs under ``roots``."""
+                 reps: int = 2000, seed: int = 0, plots: bool = True, runs: list[Run] | None = None,
+                 stem: str = "report") -> dict[str, Any]:
+    """Write ``OUT/STEM.{md,json}`` and ``OUT/STEM_ENV.png`` for the runs under ``roots`` (or ``runs``)."""
     from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
 
     try:
@@ -281,7 +292,7 @@ def build_report(roots: list[Path], out: Path, baseline: str | None = None, env:
         raise ConfigError(f"coe-mj report needs rliable ({e}); pip install 'coe-mj[report]'") from None
     if reps < 10:
         raise ConfigError(f"--reps must be >= 10, got {reps}")
-    runs = find_runs(roots)
+    runs = find_runs(roots) if runs is None else runs
     if env is not None:
         envs_there = sorted({r.env for r in runs})
         runs = [r for r in runs if r.env == env]
@@ -308,9 +319,9 @@ def build_report(roots: list[Path], out: Path, baseline: str | None = None, env:
 
         report["plots"] = []
         for e, s in report["envs"].items():
-            path = out / f"report_{e.split('/')[-1]}.png"
+            path = out / f"{stem}_{e.split('/')[-1]}.png"
             plot_report(e, s["curves"], path)
             report["plots"].append(str(path))
-    atomic_write_json(out / "report.json", report)
-    atomic_write_bytes(out / "report.md", markdown(report).encode())
+    atomic_write_json(out / f"{stem}.json", report)
+    atomic_write_bytes(out / f"{stem}.md", markdown(report).encode())
     return report

@@ -260,6 +260,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--env", default="PointMaze_UMaze-v3")
     ap.add_argument("--preset", default="fast", choices=("smoke", "fast", "paper"))
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--report-reps", type=int, default=2000, help="bootstrap draws of the rliable summary")
     ap.add_argument("--seed-start", type=int, default=0,
                     help="first seed (default 0): seeds S..S+N-1; two processes with disjoint seeds can "
                          "share --out, and a last run over all seeds reuses their runs for the summary")
@@ -333,6 +334,14 @@ def main(argv: list[str] | None = None) -> int:
     if video:
         md += ["", f"Video: `{Path(video['out']).name}`, {video['variant']} seed {video['seed']} "
                    f"(the best run), {video['successes']}/{video['episodes']} episodes reached the goal."]
+    # the same curves as the field reports them (coe_mj.report, rliable), SB3's runs included
+    from coe_mj.report import build_report, runs_from_curves
+    from coe_mj.report import markdown as report_markdown
+
+    base = "ddpg+her" if "ddpg+her" in variants else None
+    report = build_report([], args.out, baseline=base, reps=args.report_reps, stem="her_report",
+                          runs=runs_from_curves(args.env, curves, args.eval_every, name=str(args.out)))
+    md += ["", "## As the field reports it (rliable)", "", report_markdown(report).split("\nMade by")[0]]
     md += ["", f"Made by `{prov['command']}`."]
     atomic_write_bytes(args.out / "her.md", ("\n".join(md) + "\n").encode())
     plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps", straight)

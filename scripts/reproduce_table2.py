@@ -169,6 +169,7 @@ def main() -> int:
     ap.add_argument("--name", default="table2", help="stem of the output files (default table2)")
     ap.add_argument("--max-parallel", type=int, default=None,
                     help="jobs at once on the local Ray (default: one per CPU)")
+    ap.add_argument("--report-reps", type=int, default=2000, help="bootstrap draws of the rliable summary")
     ap.add_argument("--summarise-only", action="store_true",
                     help="run nothing: write the summary of the seeds the sweep in OUT has finished for "
                          "every variant (marked partial when some are missing)")
@@ -192,11 +193,22 @@ def main() -> int:
     atomic_write_json(args.out / f"{args.name}.json", {
         "env": args.env, "preset": args.preset, "max_epochs": args.max_epochs, "overrides": args.set,
         "per_seed": results, **summary, **prov})
-    atomic_write_bytes(args.out / f"{args.name}.md", markdown(summary, prov["command"]).encode())
+    # the same runs as the field reports them (coe_mj.report, rliable): IQM, intervals, P(improvement)
+    from coe_mj.report import build_report
+    from coe_mj.report import markdown as report_markdown
+
+    run_dirs = [args.out / "runs" / args.env.split("/")[-1] / f"{v}-seed{r['seed']}"
+                for v, rows in results.items() for r in rows]
+    base = next((b for b in BASELINES if b in results), None)
+    report = build_report(run_dirs, args.out, baseline=base, reps=args.report_reps,
+                          stem=f"{args.name}_report")
+    text = markdown(summary, prov["command"]) + "\n## As the field reports it (rliable)\n\n" + \
+        report_markdown(report).split("\nMade by")[0] + "\n"
+    atomic_write_bytes(args.out / f"{args.name}.md", text.encode())
     plot_solved_histogram({v: [r["solved_epoch"] for r in rows] for v, rows in results.items()},
                           args.out / f"{args.name}_figure1.png", f"{args.env}, preset {args.preset}",
                           args.max_epochs)
-    print(markdown(summary, prov["command"]))
+    print(text)
     return 0
 
 

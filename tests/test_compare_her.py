@@ -50,6 +50,10 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
     assert (out / "her_curves.png").stat().st_size > 0
     assert 0.0 <= data["straight_line_success"] <= 1.0
     assert "| ddpg+her |" in (out / "her.md").read_text()
+    rep = json.loads((out / "her_report.json").read_text())["envs"]["coe_mj/ContinuousGrid-v0"]
+    assert set(rep["variants"]) == {"ddpg+her", "sb3-td3+her"} and rep["baseline"] == "ddpg+her"
+    assert rep["variants"]["sb3-td3+her"]["metrics"]["final_success"]["per_run"] == [curve[-1][1]]
+    assert "As the field reports it" in (out / "her.md").read_text()
 
     # a second call with the same settings reuses every finished run; other settings run again
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/curve.json")}

@@ -26,6 +26,10 @@ def test_tiny_reproduction_runs_as_a_sweep_and_resumes(tmp_path):
     assert [r["seed"] for r in data["per_seed"]["coe-ddpg-bounded"]] == [0, 1]
     assert "coe-ddpg-bounded" in data["comparisons"]
     assert (out / "table2.md").is_file() and (out / "table2_figure1.png").is_file()
+    rep = json.loads((out / "table2_report.json").read_text())["envs"]["coe_mj/ContinuousGrid-v0"]
+    assert set(rep["variants"]) == {"ddpg", "coe-ddpg-bounded"} and rep["baseline"] == "ddpg"
+    assert rep["variants"]["ddpg"]["runs"] == 2 and "epochs_to_solve" in rep["variants"]["ddpg"]["metrics"]
+    assert "As the field reports it" in (out / "table2.md").read_text()
     manifest = json.loads((out / "sweep.json").read_text())
     assert len(manifest["jobs"]) == 4 and {j["state"] for j in manifest["jobs"]} == {"done"}
     assert len(manifest["sessions"]) == 1 and manifest["wall_seconds"] > 0

@@ -55,7 +55,9 @@ class Run:
 
 
 def find_runs(roots: list[Path]) -> list[Run]:
-    """Every run folder under ``roots`` (a folder with ``config.json`` and ``metrics.jsonl``)."""
+    """Every run folder under ``roots`` (a folder with ``config.json`` and ``metrics.jsonl``); a folder
+    holding a ``compare_her.py`` result (``her.json``) gives that comparison's evaluation curves
+    instead, SB3's runs among them, and its own run folders are not read twice."""
     from coe_mj.checkpoint import read_config, read_metrics
 
     runs, empty = [], []
@@ -63,8 +65,18 @@ def find_runs(roots: list[Path]) -> list[Run]:
         root = Path(root)
         if not root.is_dir():
             raise ConfigError(f"{str(root)!r} is not a folder")
+        comparisons = sorted(root.rglob("her.json"))
+        for her in comparisons:
+            try:
+                d = json.loads(her.read_text())
+                runs += runs_from_curves(d["env"], d["curves"], int(d["eval_every"]), name=str(her.parent))
+            except (ValueError, KeyError, TypeError) as e:
+                raise ConfigError(f"{str(her)!r} is not a compare_her result: {type(e).__name__}: "
+                                  f"{e}") from None
         for cfg_file in sorted(root.rglob("config.json")):
             d = cfg_file.parent
+            if any(c.parent in d.parents for c in comparisons):
+                continue
             if not (d / "metrics.jsonl").is_file():
                 continue
             rows = read_metrics(d)

@@ -95,6 +95,17 @@ def test_the_report_command_writes_plots_and_curves(tmp_path, capsys):
     assert data["command"].startswith("coe-mj report") or "report" in data["command"]
 
 
+def test_a_compare_her_folder_reports_its_curves_sb3_included(tmp_path):
+    root = tmp_path / "runs"
+    make_run(root / "runs", "ddpg+her-seed0", 0.8)  # its own run folder: not counted twice
+    curves = {"ddpg+her": [[[1000, 0.2], [2000, 0.8]]], "sb3-td3+her": [[[1000, 0.1], [2000, 0.4]]]}
+    (root / "her.json").write_text(json.dumps({"env": ENV, "eval_every": 1000, "curves": curves}))
+    r = report(tmp_path, baseline="ddpg+her")["envs"][ENV]
+    assert {v: d["runs"] for v, d in r["variants"].items()} == {"ddpg+her": 1, "sb3-td3+her": 1}
+    assert r["variants"]["sb3-td3+her"]["metrics"]["env_steps_to_50"]["per_run"] == [3000.0]
+    assert r["probability_of_improvement"]["sb3-td3+her"]["final_success"]["p"] == 0.0
+
+
 @pytest.mark.parametrize("setup, kw, words", [
     (lambda root: root.mkdir(parents=True), {}, "no run folders"),
     (lambda root: make_run(root, "a-seed0", 0.5), {"baseline": "ddpg"}, "baseline 'ddpg'"),

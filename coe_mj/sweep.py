@@ -62,9 +62,15 @@ class Grid:
 
 @dataclass
 class Job:
+    """One run of a sweep. A training job has ``config`` (a :class:`~coe_mj.config.TrainConfig` dict);
+    a call job (``call``) runs ``module.function(run_dir=..., **kwargs)`` from the folder ``path`` —
+    how the reproduction scripts put their own kinds of run (SB3's baselines) on the same sweep — and
+    is done when ``run_dir/done_file`` holds ``"settings": done_settings``."""
+
     id: str
     run_dir: Path
     config: dict[str, Any]
+    call: dict[str, Any] | None = None
 
 
 def parse_grid(envs: str, algos: str, seeds: int, seed_start: int = 0, preset: str = "fast",
@@ -171,9 +177,17 @@ def plan(grid: Grid, out: Path) -> list[Job]:
 
 
 def job_done(job: Job) -> bool:
-    """Finished: a summary written by a run of this job's config that reached its last epoch."""
+    """Finished: a summary written by a run of this job's config that reached its last epoch (a call
+    job: its record file holds its settings)."""
     import json
 
+    if job.call is not None:
+        record = job.run_dir / job.call["done_file"]
+        try:
+            saved = json.loads(record.read_text()) if record.is_file() else {}
+            return saved.get("settings") == job.call["done_settings"]
+        except ValueError:
+            return False
     summary, config = job.run_dir / "summary.json", job.run_dir / "config.json"
     if not (summary.is_file() and config.is_file()):
         return False
@@ -184,8 +198,9 @@ def job_done(job: Job) -> bool:
                                                        s["solved_epoch"] is not None)
 
 
-def run_job(config: dict[str, Any], run_dir: str) -> dict[str, Any]:
-    """One job, in a Ray worker (or here): train, or resume from the run folder's checkpoint."""
+def run_job(config: dict[str, Any], run_dir: str, call: dict[str, Any] | None = None) -> dict[str, Any]:
+    """One job, in a Ray worker (or here): train, or resume from the run folder's checkpoint; or a call
+    job's function."""
     import torch
 
     from coe_mj.checkpoint import CHECKPOINT
@@ -193,6 +208,14 @@ def run_job(config: dict[str, Any], run_dir: str) -> dict[str, Any]:
     from coe_mj.train import train
 
     torch.set_num_threads(1)
+    if call is not None:
+        import importlib
+        import sys
+
+        if call["path"] not in sys.path:
+            sys.path.insert(0, call["path"])
+        fn = getattr(importlib.import_module(call["module"]), call["function"])
+        return fn(run_dir=run_dir, **call["kwargs"])
     cfg = TrainConfig.from_dict(config)
     path = Path(run_dir)
     return train(cfg, path, resume=(path / CHECKPOINT).is_file())
@@ -213,11 +236,11 @@ def check_address(address: str, timeout: float = 5.0) -> None:
                           f"start a head with `ray start --head` there, or leave --address out") from None
 
 
-def _manifest(out: Path, grid: Grid, jobs: list[Job], states: dict[str, dict[str, Any]],
+def _manifest(out: Path, grid: dict[str, Any], jobs: list[Job], states: dict[str, dict[str, Any]],
               prov: dict[str, Any], sessions: list[dict[str, Any]]) -> None:
     from coe_mj.artifacts import atomic_write_json
 
-    atomic_write_json(out / MANIFEST, {"grid": grid.to_dict(), **prov,
+    atomic_write_json(out / MANIFEST, {"grid": grid, **prov,
                                        "sessions": sessions, "wall_seconds": sweep_seconds(sessions),
                                        "jobs": [{"id": j.id, "run_dir": str(j.run_dir), **states[j.id]}
                                                 for j in jobs]})
@@ -231,6 +254,31 @@ def sweep_seconds(sessions: list[dict[str, Any]]) -> float:
 def run_sweep(grid: Grid, out: Path, address: str | None = None, max_parallel: int | None = None,
               max_retries: int = 3, progress: bool = True) -> dict[str, Any]:
     """Run every unfinished job of ``grid`` under ``out``; returns the final states."""
+    out = Path(out)
+    _check_folder(out, grid.to_dict(), adopt=False)  # before planning: a folder of another grid says so
+    return run_jobs(plan(grid, out), out, grid.to_dict(), address, max_parallel, max_retries, progress)
+
+
+def _check_folder(out: Path, grid: dict[str, Any], adopt: bool) -> None:
+    import json
+
+    manifest = out / MANIFEST
+    if manifest.is_file():
+        old = json.loads(manifest.read_text()).get("grid")
+        if old != json.loads(json.dumps(grid)):
+            raise ConfigError(f"{str(out)!r} holds a sweep of a different grid ({MANIFEST}); rerun that "
+                              f"sweep's command or choose another --out")
+    elif (out / "runs").exists() and not adopt:
+        raise ConfigError(f"{str(out)!r} holds runs but no {MANIFEST}: not a sweep folder; choose another "
+                          f"--out")
+
+
+def run_jobs(jobs: list[Job], out: Path, grid: dict[str, Any], address: str | None = None,
+             max_parallel: int | None = None, max_retries: int = 3, progress: bool = True,
+             adopt: bool = False) -> dict[str, Any]:
+    """Run every unfinished job of ``jobs`` under ``out`` with ``grid`` (any JSON dict) as the sweep's
+    identity in its manifest; ``adopt``: a folder of runs made before it was a sweep is taken over
+    (its finished runs count as done). Returns the final states."""
     import json
 
     from tqdm import tqdm
@@ -240,16 +288,8 @@ def run_sweep(grid: Grid, out: Path, address: str | None = None, max_parallel: i
     out = Path(out)
     if max_parallel is not None and max_parallel < 1:
         raise ConfigError(f"--max-parallel must be >= 1, got {max_parallel}")
+    _check_folder(out, grid, adopt)
     manifest = out / MANIFEST
-    if manifest.is_file():
-        old = json.loads(manifest.read_text()).get("grid")
-        if old != json.loads(json.dumps(grid.to_dict())):
-            raise ConfigError(f"{str(out)!r} holds a sweep of a different grid ({MANIFEST}); rerun that "
-                              f"sweep's command or choose another --out")
-    elif (out / "runs").exists():
-        raise ConfigError(f"{str(out)!r} holds runs but no {MANIFEST}: not a sweep folder; choose another "
-                          f"--out")
-    jobs = plan(grid, out)
     prov = provenance()
     sessions = json.loads(manifest.read_text()).get("sessions", []) if manifest.is_file() else []
     states = {j.id: {"state": "done" if job_done(j) else "pending", "error": None} for j in jobs}
@@ -308,7 +348,7 @@ def _execute(todo: list[Job], states, save, address, max_parallel, max_retries, 
         while pending or inflight:
             while pending and len(inflight) < limit:
                 job = pending.pop(0)
-                inflight[remote.remote(job.config, str(job.run_dir))] = job
+                inflight[remote.remote(job.config, str(job.run_dir), job.call)] = job
                 states[job.id] = {"state": "running", "error": None}
             save()
             bar.set_postfix(running=len(inflight), failed=counts["failed"], refresh=True)

@@ -1,6 +1,7 @@
 #!/usr/bin/env python
 """Compare DDPG+HER and COE-DDPG+HER with stable-baselines3's TD3 and SAC (each with HerReplayBuffer)
-on one env and env-step budget, N seeds, one run after another in this process.
+on one env and env-step budget, N seeds; each (variant, seed) is a job of one sweep in OUT
+(:mod:`coe_mj.sweep`: on the local Ray, one job per CPU unless ``--max-parallel``, SB3's runs too).
 
     .venv/bin/python scripts/compare_her.py --env PointMaze_UMaze-v3 --seeds 5 --steps 120000 \\
         --eval-every 6000 --out results/her_umaze
@@ -38,7 +39,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
+from coe_mj.checkpoint import CHECKPOINT  # noqa: E402
 from coe_mj.config import apply_overrides, preset_config  # noqa: E402
+from coe_mj.errors import ConfigError  # noqa: E402
+from coe_mj.sweep import Job, run_jobs  # noqa: E402
 from coe_mj.train import EVAL_SEED, Trainer, evaluate_fixed_set, run_fixed_set  # noqa: E402
 from coe_mj.variants import VARIANTS  # noqa: E402
 from envs.adapter import make_adapter  # noqa: E402
@@ -81,6 +85,12 @@ def run_ours(variant: str, args, seed: int, run_dir: Path) -> dict[str, Any]:
     cfg = apply_overrides(cfg, [f"steps_per_epoch={args.eval_every}", f"epochs={epochs}",
                                 f"updates_per_epoch={updates}", *overrides, *args.set]).validate()
     tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
+    if (run_dir / CHECKPOINT).is_file():
+        try:  # a run interrupted mid-way (a killed sweep worker) resumes from its checkpoint ...
+            tr.restore()
+        except ConfigError:  # ... unless it was made with other settings: then it starts again
+            shutil.rmtree(run_dir)
+            tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
     tr.run()
     m = tr.state.metrics
     return {"curve": [(r["env_steps"], r["eval_success_rate"]) for r in m],
@@ -159,13 +169,38 @@ def run_or_reuse(v: str, args, seed: int, settings: dict[str, Any]) -> dict[str,
         if saved["settings"] == settings:
             print(f"  {run_dir.name}: finished earlier, reusing {path}", flush=True)
             return saved
-    if run_dir.exists() and v in OURS:
-        shutil.rmtree(run_dir)  # a run interrupted mid-way restarts from scratch: its settings may differ
+    if run_dir.exists() and v in SB3:
+        shutil.rmtree(run_dir)  # SB3's runs keep no checkpoint: an interrupted one starts again
     start = time.perf_counter()
     result = run_ours(v, args, seed, run_dir) if v in OURS else run_sb3(v, args, seed)
     record = {"settings": settings, **result, "wall_seconds": time.perf_counter() - start, **provenance()}
     atomic_write_json(path, record)
     return record
+
+
+def run_settings_of(v: str, args, settings: dict[str, Any]) -> dict[str, Any]:
+    """What a run of ``v`` is reused by: the shared settings, our variant's overrides or SB3's options."""
+    if v in SB3:
+        return {**settings, "sb3": sb3_options(args, v)}
+    return {**settings, "overrides": OURS[v][1]} if OURS[v][1] else settings
+
+
+def job_of(v: str, seed: int, args, settings: dict[str, Any]) -> Job:
+    """Variant ``v``, ``seed`` as a sweep job (:mod:`coe_mj.sweep`): a call of :func:`job_entry` in a
+    worker, done when its ``curve.json`` holds these settings."""
+    plain = {k: str(x) if isinstance(x, Path) else x for k, x in vars(args).items()}
+    run_settings = run_settings_of(v, args, settings)
+    return Job(f"{v}-seed{seed}", args.out / "runs" / f"{v}-seed{seed}", {},
+               call={"path": str(Path(__file__).resolve().parent), "module": "compare_her",
+                     "function": "job_entry", "done_file": "curve.json", "done_settings": run_settings,
+                     "kwargs": {"variant": v, "seed": seed, "args": plain, "settings": run_settings}})
+
+
+def job_entry(run_dir: str, variant: str, seed: int, args: dict[str, Any], settings: dict[str, Any]) -> dict:
+    """A sweep worker's side of :func:`job_of`: the run, its record saved as ``curve.json``."""
+    ns = argparse.Namespace(**{**args, "out": Path(args["out"])})
+    record = run_or_reuse(variant, ns, seed, settings)
+    return {"final_success": record["curve"][-1][1]}
 
 
 def summarise(curves: list[list[tuple[int, float]]], runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -262,8 +297,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--report-reps", type=int, default=2000, help="bootstrap draws of the rliable summary")
     ap.add_argument("--seed-start", type=int, default=0,
-                    help="first seed (default 0): seeds S..S+N-1; two processes with disjoint seeds can "
-                         "share --out, and a last run over all seeds reuses their runs for the summary")
+                    help="first seed (default 0): seeds S..S+N-1; a later call over more seeds reuses the "
+                         "finished runs")
+    ap.add_argument("--max-parallel", type=int, default=None,
+                    help="runs at once on the local Ray (default: one per CPU)")
     ap.add_argument("--steps", type=int, default=120_000, help="env-step budget per run")
     ap.add_argument("--eval-every", type=int, default=6_000, help="env steps between evaluations")
     ap.add_argument("--updates-per-step", type=float, default=None,
@@ -297,13 +334,21 @@ def main(argv: list[str] | None = None) -> int:
     runs: dict[str, list[dict[str, Any]]] = {v: [] for v in variants}  # which code made each run
     settings = {"env": args.env, "preset": args.preset, "steps": args.steps, "eval_every": args.eval_every,
                 "updates_per_step": args.updates_per_step, "set": args.set}
-    for seed in range(args.seed_start, args.seed_start + args.seeds):
+    seeds = range(args.seed_start, args.seed_start + args.seeds)
+    jobs = {(v, seed): job_of(v, seed, args, settings) for seed in seeds for v in variants}
+    try:
+        states = run_jobs(list(jobs.values()), args.out, {"kind": "compare_her", **settings},
+                          max_parallel=args.max_parallel, progress=sys.stderr.isatty(), adopt=True)
+    except ConfigError as e:
+        print(f"compare_her: error: {e}", file=sys.stderr)
+        return 2
+    failed = {k: s["error"] for k, s in states.items() if s["state"] != "done"}
+    if failed:
+        print(f"compare_her: error: jobs failed: {failed}", file=sys.stderr)
+        return 1
+    for seed in seeds:
         for v in variants:
-            if v in SB3:
-                run_settings = {**settings, "sb3": sb3_options(args, v)}
-            else:
-                run_settings = {**settings, "overrides": OURS[v][1]} if OURS[v][1] else settings
-            record = run_or_reuse(v, args, seed, run_settings)
+            record = json.loads((jobs[v, seed].run_dir / "curve.json").read_text())
             curves[v].append([tuple(p) for p in record["curve"]])
             detour = record.get("detour_curve") or [(None, None)]
             runs[v].append({"seed": seed, "git_revision": record["git_revision"],

@@ -61,6 +61,22 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
     assert compare_her.main(argv) == 0
     assert {p: p.stat().st_mtime_ns for p in out.glob("runs/*/curve.json")} == stamps
     assert json.loads((out / "her.json").read_text())["curves"] == data["curves"]
+    # the runs are the jobs of one sweep; SB3's a call job like ours
+    manifest = json.loads((out / "sweep.json").read_text())
+    assert {j["id"]: j["state"] for j in manifest["jobs"]} == {"ddpg+her-seed0": "done",
+                                                                "sb3-td3+her-seed0": "done"}
+    assert manifest["grid"]["kind"] == "compare_her" and manifest["grid"]["steps"] == 1500
+
+    # our run interrupted after its last checkpoint (record not yet written) resumes, not restarts
+    ours = out / "runs" / "ddpg+her-seed0"
+    (ours / "curve.json").unlink()
+    metrics_stamp = (ours / "metrics.jsonl").stat().st_mtime_ns
+    assert compare_her.main(argv) == 0
+    assert (ours / "metrics.jsonl").stat().st_mtime_ns == metrics_stamp
+    curve = json.loads((ours / "curve.json").read_text())["curve"]
+    assert curve == [list(p) for p in data["curves"]["ddpg+her"][0]]
+    # another budget in the same folder is another sweep: one line, exit 2
+    assert compare_her.main([a if a != "1500" else "2000" for a in argv]) == 2
 
 
 def test_bad_arguments_exit_2(compare_her, tmp_path, capsys):

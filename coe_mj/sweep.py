@@ -191,11 +191,30 @@ def job_done(job: Job) -> bool:
     summary, config = job.run_dir / "summary.json", job.run_dir / "config.json"
     if not (summary.is_file() and config.is_file()):
         return False
-    if json.loads(config.read_text())["config"] != job.config:
+    if not same_config(json.loads(config.read_text())["config"], job.config):
         return False
     s = json.loads(summary.read_text())
     return s["epochs_run"] >= job.config["epochs"] or (job.config["stop_when_solved"] and
                                                        s["solved_epoch"] is not None)
+
+
+def same_config(saved: dict[str, Any], wanted: dict[str, Any]) -> bool:
+    """A run's saved config is the job's, read as this version of the code reads it: a field added
+    since (a config without it means its default, or its legacy value) does not make a finished run
+    unfinished, and logging-only fields do not count."""
+    from coe_mj.checkpoint import plain
+    from coe_mj.config import TrainConfig
+
+    try:
+        a, b = (plain(TrainConfig.from_dict(c).to_dict()) for c in (saved, wanted))
+    except (ConfigError, TypeError):
+        return False
+    return {k: v for k, v in a.items() if k not in LOGGING_FIELDS} == \
+        {k: v for k, v in b.items() if k not in LOGGING_FIELDS}
+
+
+#: config fields that change what a run logs, not what it learns
+LOGGING_FIELDS = ("tensorboard",)
 
 
 def run_job(config: dict[str, Any], run_dir: str, call: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from coe_mj.errors import ConfigError
-from coe_mj.sweep import check_address, load_spec, parse_grid, plan, run_sweep
+from coe_mj.sweep import check_address, job_done, load_spec, parse_grid, plan, run_sweep
 from coe_mj.train import train
 
 pytest.importorskip("ray")
@@ -159,3 +159,15 @@ def test_a_killed_worker_is_retried_and_resumes(tmp_path):
     assert killed == [True]
     assert states["ContinuousGrid-v0/ddpg-seed0"]["state"] == "done"
     assert _metrics(run_dir) == _reference(tmp_path, epochs)
+
+
+def test_a_run_made_before_a_config_field_existed_still_counts_as_done(tmp_path):
+    grid = parse_grid("coe_mj/ContinuousGrid-v0", "ddpg", 1, 0, "smoke", 1, [])
+    (job,) = plan(grid, tmp_path)
+    job.run_dir.mkdir(parents=True)
+    saved = {k: v for k, v in job.config.items() if k != "tensorboard"}  # written by older code
+    (job.run_dir / "config.json").write_text(json.dumps({"config": saved}))
+    (job.run_dir / "summary.json").write_text(json.dumps({"epochs_run": 1, "solved_epoch": None}))
+    assert job_done(job)
+    (job.run_dir / "config.json").write_text(json.dumps({"config": {**saved, "seed": 5}}))
+    assert not job_done(job)

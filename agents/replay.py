@@ -19,6 +19,11 @@ class ReplayBuffer:
 
     FIELDS = ("state", "action", "next_state", "goal", "next_achieved")
 
+    @staticmethod
+    def nbytes(capacity: int, state_dim: int, action_dim: int, goal_dim: int) -> int:
+        """Bytes of the preallocated arrays of a buffer of ``capacity`` rows."""
+        return int(capacity) * (4 * (2 * state_dim + action_dim + 2 * goal_dim) + 1 + 8 + 8)
+
     def __init__(self, capacity: int, state_dim: int, action_dim: int, goal_dim: int,
                  track_episodes: bool = False):
         self.capacity = int(capacity)

@@ -17,7 +17,6 @@ zero start and ``⌈log2 d⌉`` for COE-VI (§4.2.1).
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,6 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from coe_mj.artifacts import available_memory
 from coe_mj.boards import Board, bfs_distances
 from coe_mj.errors import ConfigError
 from coe_mj.minplus import distance_dtype
@@ -114,17 +114,6 @@ class PairTracker:
 #: Min-plus operations per second of one COE-VI sweep on this project's 2-core CPU machine
 #: (results/bench_tabular.json: 1,747 states, 8 sweeps in 2.5 s); for the time estimate only.
 MINPLUS_OPS_PER_SECOND = 1.7e10
-
-
-def available_memory() -> int:
-    """Bytes this process can still allocate: MemAvailable of /proc/meminfo, else physical memory."""
-    try:
-        for line in open("/proc/meminfo"):
-            if line.startswith("MemAvailable:"):
-                return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
 
 
 def table_memory(n_states: int) -> int:

@@ -29,7 +29,7 @@ import torch
 from agents import make_agent
 from agents.her import apply_relabel, in_sample_subgoals, relabel
 from agents.replay import ReplayBuffer
-from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, available_memory, provenance
 from coe_mj.checkpoint import (
     CHECKPOINT,
     arrays_to_tensors,
@@ -70,6 +70,21 @@ def run_fixed_set(adapter, batch, act) -> tuple[np.ndarray, np.ndarray, np.ndarr
         if not live.any():
             break
     return success, starts, goals
+
+
+def check_memory(cfg: TrainConfig, adapter) -> None:
+    """Refuse, before allocating, a config whose replay buffer and networks do not fit in memory: the
+    buffer's arrays, and per hidden layer hidden² weights held five times (the network, its target,
+    its gradient and Adam's two moments)."""
+    replay = ReplayBuffer.nbytes(cfg.replay_capacity, adapter.state_dim, adapter.action_dim, adapter.goal_dim)
+    layers = cfg.actor_layers + cfg.critic_layers
+    layers += cfg.generator_layers if cfg.algo.startswith("coe-") else 0
+    nets = 5 * 4 * cfg.hidden ** 2 * layers
+    need, have = replay + nets, available_memory()
+    if need > 0.8 * have:
+        raise ConfigError(f"replay_capacity={cfg.replay_capacity:,} and hidden={cfg.hidden:,} need about "
+                          f"{need / 2**30:.3g} GiB (replay {replay / 2**30:.3g}, networks "
+                          f"{nets / 2**30:.3g}); this machine has {have / 2**30:.3g} GiB available")
 
 
 def tensorboard_writer(run_dir: Path, purge_step: int):
@@ -128,6 +143,7 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
         self.adapter = make_adapter(cfg.env, cfg.env_kwargs)
+        check_memory(cfg, self.adapter)
         self.agent = make_agent(cfg, self.adapter)
         a = self.adapter
         self.buffer = ReplayBuffer(cfg.replay_capacity, a.state_dim, a.action_dim, a.goal_dim,

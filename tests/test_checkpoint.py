@@ -155,6 +155,15 @@ def test_resume_after_the_checks_still_continues(run, capsys):
     assert [json.loads(x)["epoch"] for x in (run / "metrics.jsonl").read_text().splitlines()] == [1, 2]
 
 
+@pytest.mark.parametrize("field, words", [("replay_capacity=10000000000", "replay 531"),
+                                          ("hidden=100000000", "hidden=100,000,000")])
+def test_train_refuses_a_config_that_does_not_fit_in_memory(tmp_path, capsys, field, words):
+    rc, err = cli(capsys, "train", "--preset", "smoke", "--set", field, "--out", tmp_path / "r")
+    line = one_line(err)
+    assert rc == 2 and words in line and "GiB available" in line
+    assert not (tmp_path / "r").exists()
+
+
 def test_tabular_refuses_a_board_whose_tables_do_not_fit(capsys):
     rc, err = cli(capsys, "tabular", "--size", "100000")
     line = one_line(err)

@@ -5,13 +5,19 @@ import json
 import numpy as np
 import pytest
 
-pytest.importorskip("rliable")
-
-from coe_mj.cli import main  # noqa: E402
-from coe_mj.errors import ConfigError  # noqa: E402
-from coe_mj.report import build_report  # noqa: E402
+from coe_mj.cli import main
+from coe_mj.errors import ConfigError
+from coe_mj.report import build_report
 
 ENV = "coe_mj/ContinuousGrid-v0"
+
+
+def test_rliable_imports_with_the_pinned_pandas():
+    """rliable 1.2 imports arch, which fails at import with pandas 3 (the set-up pins pandas<3)."""
+    import pandas
+    from rliable import library, metrics  # noqa: F401
+
+    assert int(pandas.__version__.split(".")[0]) < 3
 
 
 def make_run(root, name, finals, env=ENV, table2=False, solved_at=None, epochs=5, steps=1000):

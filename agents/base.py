@@ -105,8 +105,19 @@ class GoalAgent:
     def extra_steps(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
         return {}
 
+    def capped(self, y: torch.Tensor, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        """``target_cap=speed``: ``min(y, γ^(1 + max(0, L(s', g) − slack)))`` with ``L`` the adapter's
+        :meth:`~envs.adapter.StateGoalAdapter.reach_steps` from the achieved goal of ``s'`` (a speed
+        limit: a lower bound on the true steps, so ``Q*`` is never cut); ``y`` as it is otherwise."""
+        if self.cfg.target_cap == "none":
+            return y
+        lb = self.adapter.reach_steps(b["next_achieved"].cpu().numpy(), b["goal"].cpu().numpy())
+        lb = np.maximum(lb - self.cfg.target_cap_slack, 0)
+        cap = torch.as_tensor(self.gamma ** (1.0 + lb), dtype=y.dtype, device=y.device)
+        return torch.minimum(y, cap)
+
     def update(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
-        losses = self.critic_step(b, self.critic_target(b))
+        losses = self.critic_step(b, self.capped(self.critic_target(b), b))
         losses.update(self.policy_step(b))
         losses.update(self.extra_steps(b))
         self.update_targets()

@@ -20,6 +20,7 @@ GROUNDING_MODES = ("separate", "joint", "none")
 CRITIC_BOUNDS = ("one", "gamma")
 SUBGOAL_SOURCES = ("generator", "in-sample", "mixed")
 COMPOSITIONS = ("replace", "max", "expectile")
+TARGET_CAPS = ("none", "speed")
 
 
 @dataclass
@@ -100,6 +101,16 @@ class TrainConfig:
     expectile: float = 0.7
     """COE agents with ``composition=expectile``: the expectile level τ in (0.5, 1): under-estimates
     are weighted τ, over-estimates 1 − τ (a τ of 0.5 would be the plain mean)."""
+    target_cap: str = "none"
+    """``speed``: cap every critic target at ``γ^(1 + max(0, L(s', g) − target_cap_slack))``, with
+    ``L`` the straight-line distance from ``s'`` to ``g`` over the most one step can cover
+    (:meth:`envs.adapter.StateGoalAdapter.reach_steps`: a speed limit, no map), a lower bound on the
+    true steps, so the cap never cuts ``Q*``. It rules out the composition's trivial fixed point
+    ``Q ≡ 1`` (README, "why seed 2 defeats every COE form"); it applies to every agent, DDPG too, so a
+    comparison can give both the same prior. ``none``: the paper's targets. Open in the paper."""
+    target_cap_slack: int = 1
+    """``target_cap=speed``: steps taken off the bound for what it ignores (the numpy grid's action
+    noise can add to a step)."""
     her: str = "none"
     """Hindsight relabelling of sampled goals: ``none``, ``future``, ``final`` or ``episode``
     (:mod:`agents.her`)."""
@@ -134,6 +145,9 @@ class TrainConfig:
         _choice("critic_bound", self.critic_bound, CRITIC_BOUNDS)
         _choice("subgoals", self.subgoals, SUBGOAL_SOURCES)
         _choice("composition", self.composition, COMPOSITIONS)
+        _choice("target_cap", self.target_cap, TARGET_CAPS)
+        if not isinstance(self.target_cap_slack, int) or self.target_cap_slack < 0:
+            raise ConfigError(f"target_cap_slack must be an integer >= 0, got {self.target_cap_slack!r}")
         if not (0.0 < self.expectile < 1.0):
             raise ConfigError(f"expectile must be in (0, 1), got {self.expectile}")
         if self.subgoals != "generator" and self.her == "none":

@@ -11,12 +11,17 @@ place the comparison scripts take them from (``scripts/reproduce_table2.py``, ``
   Generator then only draws subgoals in videos), no separate grounding update (HER's rows whose goal
   is their own next state already train ``Q(s, a, s') → γ``; with the grounding step on top, COE with
   HER k = 4 failed on the small grid where it learned without it — README). It needs relabelling;
-* ``…-insample-expectile``: the same with TRL's expectile (τ = 0.7) in place of the max.
+* ``…-insample-expectile``: the same with TRL's expectile (τ = 0.7) in place of the max;
+* ``…-anchored``: the consistent objective with both trivial fixed points of the composition ruled
+  out (README, "why seed 2 defeats every COE form"): targets capped by a speed limit
+  ``γ^(1 + L(s', g))`` (``target_cap=speed``, against ``Q ≡ 1``) and never below Bellman's
+  (``composition=max``, against ``Q ≡ 0``).
 """
 
 from __future__ import annotations
 
 BOUNDED = ["generator_objective=consistent", "critic_bound=gamma"]
+ANCHORED = ["generator_objective=consistent", "target_cap=speed", "composition=max"]
 INSAMPLE = ["subgoals=in-sample", "composition=max", "critic_bound=gamma", "generator_objective=consistent",
             "grounding=none"]
 
@@ -27,9 +32,11 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "coe-ddpg-bounded": ("coe-ddpg", BOUNDED),
     "coe-ddpg-insample": ("coe-ddpg", INSAMPLE),
     "coe-ddpg-insample-expectile": ("coe-ddpg", [*INSAMPLE, "composition=expectile"]),
+    "coe-ddpg-anchored": ("coe-ddpg", ANCHORED),
     "dqn": ("dqn", []),
     "coe-dqn": ("coe-dqn", []),
     "coe-dqn-consistent": ("coe-dqn", ["generator_objective=consistent"]),
     "coe-dqn-bounded": ("coe-dqn", BOUNDED),
     "coe-dqn-insample": ("coe-dqn", INSAMPLE),
+    "coe-dqn-anchored": ("coe-dqn", ANCHORED),
 }

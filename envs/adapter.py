@@ -162,6 +162,16 @@ class StateGoalAdapter:
             steps = np.searchsorted(reach, left - 1e-9, side="left").astype(np.int64)
         return np.where(reachable, steps, -1)
 
+    def reach_steps(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """A speed limit, and nothing more: the straight-line distance to within the success radius
+        over the most a step can cover (``step_length`` per axis, so ``√k·step_length`` for a
+        k-dimensional goal), whatever the walls and the velocity. A lower bound on the true steps on
+        every family, loose around walls and off the diagonals; it uses no map."""
+        position = np.asarray(position, np.float64)[..., : self.goal_dim]
+        left = np.maximum(np.linalg.norm(np.asarray(goal, np.float64) - position, axis=-1)
+                          - self.success_radius, 0.0)
+        return np.ceil(left / (np.sqrt(self.goal_dim) * self.step_length) - 1e-9).astype(np.int64)
+
     def in_wall(self, position: np.ndarray) -> np.ndarray:
         """Positions inside (or on the face of) a wall block; always False on the open grids."""
         position = np.asarray(position, np.float64)[..., : self.goal_dim]

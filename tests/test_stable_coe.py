@@ -95,7 +95,8 @@ def test_in_sample_needs_relabelling():
 
 def test_defaults_are_the_paper_form():
     cfg = preset_config("fast")
-    assert (cfg.subgoals, cfg.composition, cfg.critic_bound) == ("generator", "replace", "one")
+    assert (cfg.subgoals, cfg.composition, cfg.critic_bound, cfg.target_cap) == \
+        ("generator", "replace", "one", "none")
 
 
 def test_expectile_marks_the_composed_rows(tmp_path):
@@ -141,3 +142,38 @@ def test_fused_adam_is_the_default_and_old_configs_keep_the_loop():
     assert cfg.fused_adam
     old = {k: v for k, v in cfg.to_dict().items() if k != "fused_adam"}
     assert TrainConfig.from_dict(old).fused_adam is False
+
+
+@pytest.mark.parametrize("env", ["coe_mj/ContinuousGrid-v0", "PointMaze_UMaze-v3"])
+def test_speed_cap_bounds_every_target_and_never_cuts_the_truth(tmp_path, env):
+    """``target_cap=speed``: y ≤ γ^(1 + max(0, L(s', g) − slack)), and L never exceeds the true steps
+    (so the optimal value γ^(1 + d(s', g)) is under the cap)."""
+    from envs.adapter import make_adapter
+
+    a = make_adapter(env)
+    rng = np.random.default_rng(0)
+    pos, goal = a.sample_positions(rng, 300), a.sample_positions(rng, 300)
+    lb, truth = a.reach_steps(pos, goal), a.true_steps(pos, goal)
+    ok = truth >= 0
+    assert np.all(lb[ok] <= truth[ok]) and np.all(lb >= 0)
+    assert np.any(lb[ok] < truth[ok])  # a speed limit, looser than the truth (walls, ramp, diagonals)
+    tr = _filled(tmp_path, env_kwargs={"half_size": 4.0}, target_cap="speed", target_cap_slack=0) \
+        if env.startswith("coe_mj") else None
+    if tr is None:
+        return
+    tr.agent.prepare(tr.sample)
+    b = tr.sample()
+    y = tr.agent.capped(torch.ones(len(b["goal"])), b)
+    steps = tr.adapter.reach_steps(b["next_achieved"].numpy(), b["goal"].numpy())
+    np.testing.assert_allclose(y.numpy(), tr.cfg.gamma ** (1.0 + steps), rtol=1e-6)
+    uncapped = tr.agent.critic_target(b)
+    assert torch.all(tr.agent.capped(uncapped, b) <= uncapped)
+    tr.agent.update(b)
+
+
+def test_anchored_variant_validates():
+    algo, overrides = VARIANTS["coe-ddpg-anchored"]
+    cfg = apply_overrides(preset_config("smoke", algo=algo), overrides).validate()
+    assert (cfg.target_cap, cfg.composition) == ("speed", "max")
+    with pytest.raises(ConfigError, match="unknown target_cap 'x'"):
+        apply_overrides(preset_config("smoke"), ["target_cap=x"]).validate()

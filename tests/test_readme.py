@@ -1,0 +1,71 @@
+"""The numbers the README quotes are the committed results' numbers: each table below is rebuilt from
+its results file and must appear in the README as written."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+README = (ROOT / "README.md").read_text()
+
+
+def results(path: str):
+    return json.loads((ROOT / "results" / path).read_text())
+
+
+def test_env_speed_table():
+    for row in results("bench_envs.json")["rows"]:
+        mode = "single env" if row["mode"] == "single" else f"batch of {row['batch']:,}"
+        if row["mode"] != "single" and "PointMass" in row["env"]:
+            mode += " (`mujoco.rollout`)"
+        assert f"| `{row['env']}` | {mode} | {row['steps_per_second']:,.0f} |" in README, row["name"]
+
+
+def test_tabular_speed_table():
+    for row in results("bench_tabular.json")["rows"]:
+        line = (f"| {row['states']:,} | {row['sweeps_run']} | {row['coe_torch_seconds']:.2f} s | "
+                f"{row['coe_naive_numpy_seconds']:.2f} s | {row['bfs_seconds']:.2f} s | "
+                f"{row['speedup_vs_naive']:.1f}× |")
+        assert line in README, row["board"]
+
+
+@pytest.mark.parametrize("key, label", [
+    ("sb3_ddpg", "stable-baselines3 DDPG (same nets, batch)"),
+    ("ddpg", "DDPG (ours, fused Adam, the default)"),
+    ("coe_ddpg", "COE-DDPG (paper form, separate grounding step)"), ("ddpg_her", "DDPG+HER (ours)")])
+def test_update_speed_table(key, label):
+    ups = results("bench_agents.json")["updates_per_second"][key]
+    assert f"| {label} | {ups:.1f} |" in README
+    ratios = results("bench_agents.json")["ratios"]
+    assert f"{ratios['ddpg_vs_sb3']:.2f}× SB3's" in README
+    assert f"{ratios['coe_update_cost_vs_ddpg']:.2f}× ours" in README
+
+
+def test_sweep_throughput():
+    d = results("bench_sweep.json")
+    seq, sweep = d["rows"]["sequential"]["wall_seconds"], d["rows"]["sweep"]["wall_seconds"]
+    assert f"{seq:.1f} s against {sweep:.1f} s, **{d['sweep_vs_sequential']:.2f}×**" in README
+
+
+def test_table2_fast_values_table():
+    d = results("table2_fast_values/table2.json")
+    t = d["table"]
+    for v, label in (("ddpg", "DDPG"), ("coe-ddpg-consistent", "COE-DDPG (`consistent`)"),
+                     ("coe-ddpg-bounded", "COE-DDPG (`bounded`)")):
+        per_seed = ", ".join(str(r["solved_epoch"]) if r["solved_epoch"] else "—" for r in d["per_seed"][v])
+        assert f"| {label} | {t[v]['mean']:.1f} |" in README
+        assert f"| {t[v]['solved_runs']}/{t[v]['runs']} | {per_seed} |" in README
+
+
+@pytest.mark.parametrize("folder", ["table2_fast_values", "table2_pointmass", "her_umaze",
+                                    "her_umaze_insample", "her_medium_insample"])
+def test_rliable_report_rows(folder):
+    """The README's reporting table: each variant's final success IQM [CI] from its report.json."""
+    r = results(f"{folder}/report.json")
+    (env,) = r["envs"].values()
+    for v, d in env["variants"].items():
+        m = d["metrics"]["final_success"]
+        cell = f"| {d['runs']} | {m['iqm']:.2f} [{m['ci'][0]:.2f}, {m['ci'][1]:.2f}] |"
+        rows = [line for line in README.splitlines() if cell in line]
+        assert rows, (folder, v, cell)

@@ -51,7 +51,7 @@ from envs.adapter import make_adapter  # noqa: E402
 #: preset (``--set`` applies to all)
 OURS: dict[str, tuple[str, list[str]]] = {
     f"{v}+her": VARIANTS[v] for v in ("ddpg", "coe-ddpg", "coe-ddpg-consistent", "coe-ddpg-insample",
-                                      "coe-ddpg-insample-expectile")}
+                                      "coe-ddpg-insample-expectile", "coe-ddpg-anchored")}
 SB3 = ("sb3-td3+her", "sb3-sac+her")
 
 

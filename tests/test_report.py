@@ -98,7 +98,7 @@ def test_the_report_command_writes_plots_and_curves(tmp_path, capsys):
     assert curve["env_steps"] == [1000, 2000, 3000, 4000, 5000]
     assert curve["iqm"][-1] == pytest.approx(0.9)
     assert (tmp_path / "runs" / "report_ContinuousGrid-v0.png").is_file()
-    assert data["command"].startswith("coe-mj report") or "report" in data["command"]
+    assert data["git_revision"] and data["reps"] == 200
 
 
 def test_a_compare_her_folder_reports_its_curves_sb3_included(tmp_path):

@@ -29,7 +29,7 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
     out = tmp_path / "her"
     argv = ["--env", "coe_mj/ContinuousGrid-v0", "--preset", "smoke", "--seeds", "1", "--steps", "1500",
             "--eval-every", "500", "--variants", "ddpg+her,sb3-td3+her", "--video-episodes", "1",
-            "--out", str(out)]
+            "--report-reps", "200", "--out", str(out)]
     assert compare_her.main(argv) == 0
     data = json.loads((out / "her.json").read_text())
     # smoke: 500 exploration steps, then evaluations every 500 env steps, the same points for both

@@ -19,7 +19,8 @@ def run(*args):
 def test_tiny_reproduction_runs_as_a_sweep_and_resumes(tmp_path):
     out = tmp_path / "t2"
     args = ["--seeds", "2", "--preset", "smoke", "--max-epochs", "1", "--variants", "ddpg,coe-ddpg-bounded",
-            "--set", 'env_kwargs={"half_size": 4.0}', "--set", "updates_per_epoch=50", "--out", str(out)]
+            "--set", 'env_kwargs={"half_size": 4.0}', "--set", "updates_per_epoch=50", "--report-reps", "200",
+            "--out", str(out)]
     first = run(*args)
     assert first.returncode == 0, first.stderr
     data = json.loads((out / "table2.json").read_text())

@@ -69,3 +69,17 @@ def test_rliable_report_rows(folder):
         cell = f"| {d['runs']} | {m['iqm']:.2f} [{m['ci'][0]:.2f}, {m['ci'][1]:.2f}] |"
         rows = [line for line in README.splitlines() if cell in line]
         assert rows, (folder, v, cell)
+
+
+def test_table2_at_32_seeds():
+    d = results("table2_32seeds/table2_32.json")
+    assert len(d["per_seed"]["ddpg"]) == 32 and d["complete"]
+    for v, label in (("ddpg", "DDPG"), ("coe-ddpg", "COE-DDPG (paper)"),
+                     ("coe-ddpg-consistent", "COE-DDPG (`consistent`)")):
+        r = d["table"][v]
+        assert f"| {label} | {r['mean']:.2f} | {r['min']:g} |" in README
+        assert f"| {r['solved_runs']}/{r['runs']} |" in README
+    t = d["timing"]
+    assert f"**{t['sweep_wall_seconds'] / 60:.1f} min**" in README
+    assert f"{t['job_seconds_total'] / 60:.1f} min" in README
+    assert f"**{t['speedup_over_one_after_another']:.2f}×**" in README

@@ -49,10 +49,24 @@ def tensors_to_arrays(d: dict[str, Any]) -> dict[str, Any]:
 
 
 def save_checkpoint(run_dir: Path, payload: dict[str, Any]) -> None:
-    """Write ``payload`` (see :data:`TRAINING_KEYS`) as format 2; it must hold data only."""
+    """Write ``payload`` (see :data:`TRAINING_KEYS`) as ``run_dir/checkpoint.pt``, format 2."""
+    write_checkpoint(Path(run_dir) / CHECKPOINT, payload)
+
+
+def write_checkpoint(file: Path, payload: dict[str, Any]) -> None:
+    """Write ``payload`` to ``file`` atomically as format 2; it must hold data only."""
     buf = io.BytesIO()
     torch.save({"format": FORMAT, **payload}, buf)
-    atomic_write_bytes(Path(run_dir) / CHECKPOINT, buf.getvalue())
+    atomic_write_bytes(file, buf.getvalue())
+
+
+def key_difference(want, got, shown: int | None = None) -> str:
+    """``"missing [...]; unexpected [...]"`` for the keys ``got`` lacks and has beyond ``want`` (at most
+    ``shown`` of each), ``""`` when they are the same."""
+    missing, extra = sorted(set(want) - set(got)), sorted(set(got) - set(want))
+    parts = [f"missing {missing[:shown]}"] if missing else []
+    parts += [f"unexpected {extra[:shown]}"] if extra else []
+    return "; ".join(parts)
 
 
 def checkpoint_path(path: Path) -> Path:
@@ -128,15 +142,9 @@ def upgrade_checkpoint(path: Path) -> Path:
     new = {"config": plain(old["config"]), "progress": plain(old["progress"]), "agent": old["agent"],
            "replay": arrays_to_tensors(old["replay"]), "rng": plain(old["rng"]),
            "torch_rng": old["torch_rng"]}
-    save_checkpoint(file.parent, new) if file.name == CHECKPOINT else _save_as(file, new)
+    write_checkpoint(file, new)
     load_checkpoint(file)  # what was written reads back as data
     return file
-
-
-def _save_as(file: Path, payload: dict[str, Any]) -> None:
-    buf = io.BytesIO()
-    torch.save({"format": FORMAT, **payload}, buf)
-    atomic_write_bytes(file, buf.getvalue())
 
 
 def _shape(x: Any) -> list[int] | None:
@@ -149,12 +157,10 @@ def check_agent_state(agent, state: dict[str, Any]) -> None:
         raise ConfigError(f"the checkpoint's agent is a {type(state).__name__}, not a dict of modules")
     modules = agent.modules()
     own = agent.state_dict()
-    missing, extra = sorted(set(own) - set(state)), sorted(set(state) - set(own))
-    if missing or extra:
-        raise ConfigError(f"the checkpoint's agent does not fit {agent.name}: "
-                          + "; ".join(([f"missing {missing}"] if missing else [])
-                                      + ([f"unexpected {extra}"] if extra else []))
-                          + " (a checkpoint of another algorithm?)")
+    differ = key_difference(own, state)
+    if differ:
+        raise ConfigError(f"the checkpoint's agent does not fit {agent.name}: {differ} (a checkpoint of "
+                          f"another algorithm?)")
     for name, module in modules.items():
         saved, mine = state[name], own[name]
         if isinstance(module, torch.nn.Module):
@@ -166,12 +172,10 @@ def check_agent_state(agent, state: dict[str, Any]) -> None:
 def _same_tensors(name: str, saved: Any, mine: dict[str, torch.Tensor]) -> None:
     if not isinstance(saved, dict):
         raise ConfigError(f"the checkpoint's {name} is a {type(saved).__name__}, not a state dict")
-    missing, extra = sorted(set(mine) - set(saved)), sorted(set(saved) - set(mine))
-    if missing or extra:
-        raise ConfigError(f"the checkpoint's {name} has other layers than this config's network: "
-                          + "; ".join(([f"missing {missing[:3]}"] if missing else [])
-                                      + ([f"unexpected {extra[:3]}"] if extra else []))
-                          + " (another network depth?)")
+    differ = key_difference(mine, saved, shown=3)
+    if differ:
+        raise ConfigError(f"the checkpoint's {name} has other layers than this config's network: {differ} "
+                          f"(another network depth?)")
     for key, t in mine.items():
         if _shape(saved[key]) != list(t.shape):
             raise ConfigError(f"the checkpoint's {name}.{key} has shape {_shape(saved[key])}, this config's "
@@ -216,12 +220,14 @@ def check_replay_state(buffer, state: dict[str, Any]) -> None:
                               f"{[n, *arr.shape[1:]]} {arr.dtype} (another env?)")
 
 
-def check_config(ckpt_config: dict[str, Any], folder_config: dict[str, Any], where: str,
-                 free: tuple[str, ...] = ("epochs", "device", "tensorboard")) -> None:
-    """The checkpoint was written by the run folder's config (``free`` fields may differ: a resume can
-    extend ``epochs`` or move to another ``device``)."""
-    diff = sorted(k for k in set(ckpt_config) | set(folder_config)
-                  if k not in free and ckpt_config.get(k) != folder_config.get(k))
+def check_config(ckpt_config: dict[str, Any], folder_config: dict[str, Any], where: str) -> None:
+    """The checkpoint was written by the run folder's config, both read as this code reads configs
+    (:func:`coe_mj.config.config_differences`; a resume may extend ``epochs`` or move to another
+    ``device``)."""
+    from coe_mj.config import config_differences, normalised
+
+    ckpt_config, folder_config = normalised(ckpt_config), normalised(folder_config)
+    diff = config_differences(ckpt_config, folder_config, free=("epochs", "device"))
     if diff:
         shown = ", ".join(f"{k} ({ckpt_config.get(k)!r} in the checkpoint, {folder_config.get(k)!r} in "
                           f"config.json)" for k in diff[:3])

@@ -206,6 +206,24 @@ class TrainConfig:
         return cls(**{**LEGACY_DEFAULTS, **d})
 
 
+#: fields that change what a run logs, not what it learns
+LOGGING_FIELDS = ("tensorboard",)
+
+
+def normalised(config: dict[str, Any]) -> dict[str, Any]:
+    """A saved config as this version of the code reads it (fields added since take their default or
+    legacy value), as plain JSON values."""
+    import json
+
+    return json.loads(json.dumps(TrainConfig.from_dict(config).to_dict()))
+
+
+def config_differences(a: dict[str, Any], b: dict[str, Any], free: tuple[str, ...] = ()) -> list[str]:
+    """The fields where two normalised configs differ, leaving out ``free`` ones and logging-only ones."""
+    return sorted(k for k in set(a) | set(b)
+                  if k not in (*free, *LOGGING_FIELDS) and a.get(k) != b.get(k))
+
+
 #: fields whose default changed behaviour when they were added: configs without them ran like this
 LEGACY_DEFAULTS: dict[str, Any] = {"fused_adam": False}
 

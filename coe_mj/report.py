@@ -160,12 +160,6 @@ def _interval(scores: dict[str, np.ndarray], func, reps: int, seed: int):
         return rly.get_interval_estimates(scores, func, reps=reps, random_state=np.random.RandomState(seed))
 
 
-def iqm(x: np.ndarray) -> float:
-    from rliable import metrics
-
-    return float(metrics.aggregate_iqm(np.asarray(x, dtype=float).reshape(len(x), -1)))
-
-
 def summarise_env(env: str, groups: dict[str, list[Run]], baseline: str | None, reps: int,
                   seed: int) -> dict[str, Any]:
     from rliable import metrics
@@ -179,11 +173,10 @@ def summarise_env(env: str, groups: dict[str, list[Run]], baseline: str | None, 
         scores[v] = {k: x for k, (x, _) in ms.items()}
         better.update({k: hb for k, (_, hb) in ms.items()})
         per_variant[v] = {"runs": len(runs), "run_dirs": [str(r.path) for r in runs], "metrics": {}}
-    names = set.intersection(*(set(s) for s in scores.values()))
-    if len(names) < len(next(iter(scores.values()))) or any(set(s) != names for s in scores.values()):
+    if len({frozenset(s) for s in scores.values()}) > 1:  # some variants are Table 2 runs, others not
         raise ConfigError(f"{env}: its variants mix Table 2 runs and others; report them separately")
     metric_names = [n for n in ("final_success", "epochs_to_solve", "env_steps_to_50", "env_steps_to_90")
-                    if n in names]
+                    if n in next(iter(scores.values()))]
     for name in metric_names:
         point, ci = _interval({v: s[name][:, None] for v, s in scores.items()},
                               lambda x: np.array([metrics.aggregate_iqm(x)]), reps, seed)

@@ -202,19 +202,12 @@ def same_config(saved: dict[str, Any], wanted: dict[str, Any]) -> bool:
     """A run's saved config is the job's, read as this version of the code reads it: a field added
     since (a config without it means its default, or its legacy value) does not make a finished run
     unfinished, and logging-only fields do not count."""
-    from coe_mj.checkpoint import plain
-    from coe_mj.config import TrainConfig
+    from coe_mj.config import config_differences, normalised
 
     try:
-        a, b = (plain(TrainConfig.from_dict(c).to_dict()) for c in (saved, wanted))
+        return not config_differences(normalised(saved), normalised(wanted))
     except (ConfigError, TypeError):
         return False
-    return {k: v for k, v in a.items() if k not in LOGGING_FIELDS} == \
-        {k: v for k, v in b.items() if k not in LOGGING_FIELDS}
-
-
-#: config fields that change what a run logs, not what it learns
-LOGGING_FIELDS = ("tensorboard",)
 
 
 def run_job(config: dict[str, Any], run_dir: str, call: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -274,11 +267,13 @@ def run_sweep(grid: Grid, out: Path, address: str | None = None, max_parallel: i
               max_retries: int = 3, progress: bool = True) -> dict[str, Any]:
     """Run every unfinished job of ``grid`` under ``out``; returns the final states."""
     out = Path(out)
-    _check_folder(out, grid.to_dict(), adopt=False)  # before planning: a folder of another grid says so
+    check_folder(out, grid.to_dict(), adopt=False)  # before planning: a folder of another grid says so
     return run_jobs(plan(grid, out), out, grid.to_dict(), address, max_parallel, max_retries, progress)
 
 
-def _check_folder(out: Path, grid: dict[str, Any], adopt: bool) -> None:
+def check_folder(out: Path, grid: dict[str, Any], adopt: bool) -> None:
+    """``out`` can hold the sweep of ``grid``: its manifest (if any) is of the same grid, and it holds no
+    runs without a manifest (unless ``adopt``)."""
     import json
 
     manifest = out / MANIFEST
@@ -307,7 +302,7 @@ def run_jobs(jobs: list[Job], out: Path, grid: dict[str, Any], address: str | No
     out = Path(out)
     if max_parallel is not None and max_parallel < 1:
         raise ConfigError(f"--max-parallel must be >= 1, got {max_parallel}")
-    _check_folder(out, grid, adopt)
+    check_folder(out, grid, adopt)
     manifest = out / MANIFEST
     prov = provenance()
     sessions = json.loads(manifest.read_text()).get("sessions", []) if manifest.is_file() else []

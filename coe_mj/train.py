@@ -172,7 +172,7 @@ class Trainer:
         ckpt = load_checkpoint(self.run_dir)
         if not isinstance(ckpt["config"], dict):
             raise ConfigError(f"{where}: the checkpoint's config is not a dict")
-        check_config(plain(TrainConfig.from_dict(ckpt["config"]).to_dict()), plain(self.cfg.to_dict()), where)
+        check_config(ckpt["config"], self.cfg.to_dict(), where)
         check_agent_state(self.agent, ckpt["agent"])
         check_replay_state(self.buffer, ckpt["replay"])
         read_metrics(self.run_dir)

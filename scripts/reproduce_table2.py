@@ -38,7 +38,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
 from coe_mj.errors import ConfigError  # noqa: E402
 from coe_mj.plots import plot_solved_histogram  # noqa: E402
-from coe_mj.sweep import MANIFEST, Grid, Variant, job_done, plan, run_sweep, sweep_seconds  # noqa: E402
+from coe_mj.sweep import (  # noqa: E402
+    MANIFEST,
+    Grid,
+    Variant,
+    check_folder,
+    job_done,
+    plan,
+    run_sweep,
+    sweep_seconds,
+)
 from coe_mj.variants import VARIANTS  # noqa: E402
 
 BASELINES = ("ddpg", "dqn")  # the Bellman counterpart each COE variant is compared with
@@ -53,10 +62,7 @@ def run_all(args: argparse.Namespace) -> dict[str, list[dict[str, Any]]]:
     if args.summarise_only:
         if not (args.out / MANIFEST).is_file():
             raise ConfigError(f"--summarise-only: {str(args.out)!r} holds no sweep ({MANIFEST})")
-        made = json.loads((args.out / MANIFEST).read_text()).get("grid")
-        if made != json.loads(json.dumps(grid.to_dict())):
-            raise ConfigError(f"--summarise-only: {str(args.out)!r} holds a sweep of a different grid; "
-                              f"give the options of the command that made it")
+        check_folder(args.out, grid.to_dict(), adopt=False)
         # the seeds whose runs are finished for every variant: a partial table compares like with like
         jobs = {j.id: j for j in plan(grid, args.out)}
         seeds = [seed for seed in grid.seeds

@@ -51,7 +51,7 @@ class COEMixin:
                 m_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """The two factors ``(Q_t(first_state, a, m), V_t(m_state, g))``; ``m_state`` defaults to the
         subgoal as a state at rest (the adapter's ``goal_to_state``)."""
-        ms = self.adapter.goal_to_state(m) if m_state is None else m_state
+        ms = self.adapter.goal_to_state(m, toward=g) if m_state is None else m_state
         return self.q_t(first_state, a, m), self.v_t(ms, g)
 
     def critic_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -170,7 +170,7 @@ class COEDDPG(COEMixin, DDPG):
 
     def compose(self, first_state, a, m, g, m_state=None):
         """Both factors in one pass of the target critic over the stacked inputs."""
-        ms = self.adapter.goal_to_state(m) if m_state is None else m_state
+        ms = self.adapter.goal_to_state(m, toward=g) if m_state is None else m_state
         am = self.actor_t(ms, g)
         q = self.critic_t(torch.cat([first_state, ms]), torch.cat([a, am]), torch.cat([m, g]))
         return q[: len(m)], q[len(m):]

@@ -112,8 +112,13 @@ class InputScales:
             act_c = (adapter.action_high + adapter.action_low) / 2
             act_s = (adapter.action_high - adapter.action_low) / 2
         vel = np.full(adapter.velocity_dims, adapter.velocity_scale)
+        if adapter.state_center is not None:  # the robot families: measured once (envs.robots)
+            state = (adapter.state_center, adapter.state_scale)
+        else:
+            state = (np.concatenate([goal_c, np.zeros_like(vel)]), np.concatenate([goal_s, vel]))
+        goal_s = np.maximum(goal_s, 0.01)  # FetchPush's goals have one z: no zero scale
         self.parts = {
-            "s": (np.concatenate([goal_c, np.zeros_like(vel)]), np.concatenate([goal_s, vel])),
+            "s": state,
             "a": (act_c, act_s),
             "g": (goal_c, goal_s),
         }

@@ -181,6 +181,12 @@ class TrainConfig:
         if self.exploration_steps % self.num_envs:
             raise ConfigError(f"exploration_steps ({self.exploration_steps}) must be a multiple of num_envs "
                               f"({self.num_envs})")
+        from envs.robots import NO_TRUTH_IDS
+
+        if self.env in NO_TRUTH_IDS and (self.value_diagnostics or self.target_cap != "none"):
+            raise ConfigError(f"{self.env} has no ground-truth distance (envs/robots.py says why), so "
+                              f"value_diagnostics={self.value_diagnostics} / target_cap={self.target_cap!r} "
+                              f"cannot run; set value_diagnostics=false and target_cap=none")
         from agents import DISCRETE_ALGOS
         from envs import DISCRETE_IDS
 
@@ -253,11 +259,41 @@ _FAMILY: dict[str, dict[str, dict[str, Any]]] = {
         "smoke": dict(her="future", gamma=0.99, exploration_steps=600, steps_per_epoch=600,
                       updates_per_epoch=100, eval_episodes=5),
     },
+    # HER's own tasks (Andrychowicz et al. 2017 use γ = 0.98): 50-step episodes; a budget this machine
+    # trains in minutes (FetchReach) or the better part of an hour (FetchPush, far below HER's)
+    "fetchreach": {
+        "paper": dict(her="future", gamma=0.98),
+        "fast": dict(her="future", gamma=0.98, exploration_steps=1_000, steps_per_epoch=2_000,
+                     updates_per_epoch=1_000, epochs=10, eval_episodes=50),
+        "smoke": dict(her="future", gamma=0.98, exploration_steps=500, steps_per_epoch=500,
+                      updates_per_epoch=100, eval_episodes=5),
+    },
+    "fetchpush": {
+        "paper": dict(her="future", gamma=0.98, value_diagnostics=False),
+        "fast": dict(her="future", gamma=0.98, exploration_steps=5_000, steps_per_epoch=5_000,
+                     updates_per_epoch=2_000, epochs=20, eval_episodes=50, replay_capacity=200_000,
+                     value_diagnostics=False),
+        "smoke": dict(her="future", gamma=0.98, exploration_steps=500, steps_per_epoch=500,
+                      updates_per_epoch=100, eval_episodes=5, value_diagnostics=False),
+    },
+    # AntMaze: 700-step episodes of a 105-dim ant; no ground truth (envs/robots.py)
+    "antmaze": {
+        "paper": dict(her="future", gamma=0.99, value_diagnostics=False),
+        "fast": dict(her="future", gamma=0.99, exploration_steps=10_000, steps_per_epoch=10_000,
+                     updates_per_epoch=2_500, epochs=10, eval_episodes=20, value_diagnostics=False),
+        "smoke": dict(her="future", gamma=0.99, num_envs=1, exploration_steps=700, steps_per_epoch=700,
+                      updates_per_epoch=50, epochs=2, eval_episodes=2, value_diagnostics=False),
+    },
 }
 
 
 def env_family(env: str) -> str:
-    return "pointmaze" if env.startswith("PointMaze_") else "grid"
+    """The preset family of an env id: ``grid``, ``pointmaze``, ``fetchreach``, ``fetchpush``, ``antmaze``."""
+    for prefix, family in (("PointMaze_", "pointmaze"), ("FetchReach", "fetchreach"),
+                           ("FetchPush", "fetchpush"), ("AntMaze_", "antmaze")):
+        if env.startswith(prefix):
+            return family
+    return "grid"
 
 
 def preset_config(preset: str, **fields: Any) -> TrainConfig:

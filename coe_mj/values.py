@@ -29,6 +29,7 @@ BUCKET_EDGES: dict[str, tuple[int, ...]] = {
     "PointMaze_UMaze-v3": (1, 15, 30, 45, 70),
     "PointMaze_Medium-v3": (1, 25, 50, 75, 110),
     "PointMaze_Large-v3": (1, 40, 80, 120, 160, 200),
+    "FetchReach-v4": (1, 2, 3, 4, 8),
 }
 
 

@@ -7,7 +7,9 @@ Generator's tanh scaling) and the success radius; it builds the env and a batch 
 
 Supported ids: ``coe_mj/ContinuousGrid-v0``, ``coe_mj/PointMassGrid-v0``, their ``…Discrete-v0``
 variants (nine moves; actions are indices, ``n_actions = 9``) and gymnasium-robotics
-``PointMaze_UMaze-v3``, ``PointMaze_Medium-v3``, ``PointMaze_Large-v3``.
+``PointMaze_UMaze-v3``, ``PointMaze_Medium-v3``, ``PointMaze_Large-v3``, ``FetchReach-v4``,
+``FetchPush-v4`` and ``AntMaze_UMaze-v5`` (:mod:`envs.robots`: families whose state is not the goal,
+and what state a subgoal stands for there).
 
 PointMaze pitfalls this adapter handles:
 
@@ -37,9 +39,10 @@ import envs  # noqa: F401  (registers the coe-mj ids)
 from coe_mj.errors import ConfigError
 from envs.distances import maze_walls
 from envs.goal_task import GoalTaskSpec
+from envs.robots import ANTMAZE_IDS, FETCH_IDS, ROBOT_IDS
 
 POINTMAZE_IDS = ("PointMaze_UMaze-v3", "PointMaze_Medium-v3", "PointMaze_Large-v3")
-SUPPORTED_IDS = (*envs.ENV_IDS, *envs.DISCRETE_IDS, *POINTMAZE_IDS)
+SUPPORTED_IDS = (*envs.ENV_IDS, *envs.DISCRETE_IDS, *POINTMAZE_IDS, *ROBOT_IDS)
 POINTMAZE_RADIUS = 0.45
 
 
@@ -88,10 +91,25 @@ class StateGoalAdapter:
     walls: tuple[np.ndarray, np.ndarray] | None = None
     """PointMaze: the wall blocks as boxes ``(lo, hi)``; None for the open grids."""
     _geodesic: Any = None
+    goal_start: int = 0
+    """Index of the goal (the achieved-goal part) inside the state: 3 for FetchPush (the object)."""
+    prepend_achieved: bool = False
+    """The state is ``[achieved_goal, observation]`` (AntMaze, whose observation leaves out x, y)."""
+    rest_state: np.ndarray | None = None
+    """A template state at rest for :meth:`goal_to_state` (the robot families); None: goal + zeros."""
+    state_center: np.ndarray | None = None
+    state_scale: np.ndarray | None = None
+    """Fixed input scaling of states (the robot families, :func:`envs.robots.measured`); None: from the
+    goal box and ``velocity_scale``."""
+    has_truth: bool = True
+    """Whether :meth:`true_steps` and :meth:`reach_steps` exist (not on FetchPush, AntMaze)."""
 
     # ---- observations -------------------------------------------------------------------------
     def state(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        return np.asarray(obs["observation"], dtype=np.float64)
+        s = np.asarray(obs["observation"], dtype=np.float64)
+        if self.prepend_achieved:
+            return np.concatenate([np.asarray(obs["achieved_goal"], dtype=np.float64), s], axis=-1)
+        return s
 
     def goal(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         return np.asarray(obs["desired_goal"], dtype=np.float64)
@@ -100,12 +118,18 @@ class StateGoalAdapter:
         return np.asarray(obs["achieved_goal"], dtype=np.float64)
 
     def state_to_goal(self, state: np.ndarray) -> np.ndarray:
-        """The goal a state achieves: its position part, the first ``goal_dim`` entries (any leading
-        dims); for an observation's own state this is its ``achieved_goal``."""
-        return state[..., : self.goal_dim]
+        """The goal a state achieves: its position part, ``goal_dim`` entries from ``goal_start`` (any
+        leading dims); for an observation's own state this is its ``achieved_goal``."""
+        return state[..., self.goal_start: self.goal_start + self.goal_dim]
 
-    def goal_to_state(self, goal: np.ndarray) -> np.ndarray:
-        """A goal as a state: position = goal, velocity = 0 (numpy or torch, any leading dims)."""
+    def goal_to_state(self, goal: np.ndarray, toward: np.ndarray | None = None) -> np.ndarray:
+        """A goal as a state: position = goal, velocity = 0 (numpy or torch, any leading dims). The
+        robot families fill the rest from :attr:`rest_state` (:func:`envs.robots.robot_goal_to_state`;
+        ``toward``, the goal pursued, places FetchPush's gripper behind the object)."""
+        if self.rest_state is not None:
+            from envs.robots import robot_goal_to_state
+
+            return robot_goal_to_state(self.env_id, self.rest_state, goal, toward)
         if self.velocity_dims == 0:
             return goal
         if isinstance(goal, np.ndarray):
@@ -143,13 +167,14 @@ class StateGoalAdapter:
         ground truth ``d(s, g)`` of ``V* = γ^d`` (a lower bound; :mod:`envs.distances` says how
         each family computes it and where it is exact); ``-1`` where no free path joins them (a
         position inside a wall)."""
+        self.check_truth("true distances")
         position = np.asarray(position, np.float64)[..., : self.goal_dim]
         goal = np.asarray(goal, np.float64)
         if self.walls is None:
-            from envs.distances import box_steps
+            from envs.distances import box_steps, cube_steps
 
-            return box_steps(goal - position, self.success_radius, self.step_length,
-                             strict=not self.inclusive)
+            steps = box_steps if self.goal_dim == 2 else cube_steps
+            return steps(goal - position, self.success_radius, self.step_length, strict=not self.inclusive)
         left = np.maximum(self.path_length(position, goal) - self.success_radius, 0.0)
         reachable = np.isfinite(left)
         left = np.where(reachable, left, 0.0)
@@ -167,10 +192,30 @@ class StateGoalAdapter:
         over the most a step can cover (``step_length`` per axis, so ``√k·step_length`` for a
         k-dimensional goal), whatever the walls and the velocity. A lower bound on the true steps on
         every family, loose around walls and off the diagonals; it uses no map."""
+        self.check_truth("a speed limit")
         position = np.asarray(position, np.float64)[..., : self.goal_dim]
         left = np.maximum(np.linalg.norm(np.asarray(goal, np.float64) - position, axis=-1)
                           - self.success_radius, 0.0)
         return np.ceil(left / (np.sqrt(self.goal_dim) * self.step_length) - 1e-9).astype(np.int64)
+
+    def check_truth(self, what: str) -> None:
+        """A clear error where the family has no ground truth (FetchPush, AntMaze)."""
+        if not self.has_truth:
+            raise ConfigError(f"{self.env_id} has no ground-truth distance ({what}: value_diagnostics and "
+                              "target_cap=speed need one; envs/robots.py says why); set "
+                              "value_diagnostics=false and target_cap=none")
+
+    def straight_action(self, states: np.ndarray, goals: np.ndarray) -> np.ndarray | None:
+        """A policy that learns nothing: push the achieved goal straight at the goal at full speed
+        (the no-learning reference of compare_her); None where the action is not a move of the goal
+        (FetchPush, AntMaze, the discrete grids)."""
+        delta = goals - self.state_to_goal(states)
+        if self.env_id in FETCH_IDS[:1]:
+            move = np.clip(delta / self.step_length, -1.0, 1.0)
+            return np.concatenate([move, np.zeros((*move.shape[:-1], 1))], axis=-1)
+        if self.rest_state is not None or self.n_actions:
+            return None
+        return np.clip(delta, self.action_low, self.action_high)
 
     def in_wall(self, position: np.ndarray) -> np.ndarray:
         """Positions inside (or on the face of) a wall block; always False on the open grids."""
@@ -201,9 +246,19 @@ class StateGoalAdapter:
 
     # ---- construction -------------------------------------------------------------------------
     def make_env(self, render_mode: str | None = None, **kwargs: Any) -> gym.Env:
+        """The env (gym.make with the adapter's kwargs). The robot families terminate on success unless
+        ``episodic=False`` (their native never-terminal task, as SB3's users run Fetch)."""
+        if self.env_id in ROBOT_IDS:
+            from envs.robots import TerminateOnSuccess, make_raw
+
+            episodic = kwargs.pop("episodic", True)
+            env = make_raw(self.env_id, render_mode=render_mode, **{**self.make_kwargs, **kwargs})
+            if episodic:
+                env = TerminateOnSuccess(env)
+            return SubgoalMarker(env, lift=0.5 if self.env_id in ANTMAZE_IDS else 0.0)
         env = gym.make(self.env_id, render_mode=render_mode, **{**self.make_kwargs, **kwargs})
         if self.env_id in POINTMAZE_IDS:
-            env = PointMazeSubgoalMarker(env)
+            env = SubgoalMarker(env, lift=0.3)
         return env
 
     def make_batch(self, num_envs: int):
@@ -221,15 +276,28 @@ class StateGoalAdapter:
             target.set_subgoal(subgoal)
 
 
-class PointMazeSubgoalMarker(gym.Wrapper):
-    """Adds :meth:`set_subgoal` to PointMaze: an orange sphere added to the scene at each render."""
+class SubgoalMarker(gym.Wrapper):
+    """Adds :meth:`set_subgoal` to a gymnasium-robotics env: an orange sphere added to the scene at each
+    render, at the subgoal (a 2-D subgoal ``lift`` above the floor; Fetch's are 3-D)."""
 
-    def __init__(self, env: gym.Env):
+    def __init__(self, env: gym.Env, lift: float = 0.3):
         super().__init__(env)
         self.subgoal: np.ndarray | None = None
+        self.lift = lift
 
     def set_subgoal(self, subgoal) -> None:
-        self.subgoal = None if subgoal is None else np.asarray(subgoal, dtype=np.float64).reshape(2)
+        if subgoal is None:
+            self.subgoal = None
+            return
+        subgoal = np.asarray(subgoal, dtype=np.float64).reshape(-1)
+        self.subgoal = subgoal if len(subgoal) == 3 else np.array([*subgoal[:2], self.lift])
+
+    def _renderer(self):
+        u = self.env.unwrapped
+        for name in ("point_env", "ant_env"):
+            if hasattr(u, name):
+                return getattr(u, name).mujoco_renderer
+        return u.mujoco_renderer
 
     def reset(self, **kwargs):
         self.subgoal = None
@@ -239,8 +307,9 @@ class PointMazeSubgoalMarker(gym.Wrapper):
         if self.subgoal is not None and self.env.unwrapped.render_mode == "rgb_array":
             import mujoco
 
-            viewer = self.env.unwrapped.point_env.mujoco_renderer._get_viewer("rgb_array")
-            viewer.add_marker(pos=np.array([*self.subgoal, 0.3]), size=np.full(3, 0.15),
+            size = 0.03 if self.env.unwrapped.spec.id in FETCH_IDS else 0.15
+            viewer = self._renderer()._get_viewer("rgb_array")
+            viewer.add_marker(pos=self.subgoal, size=np.full(3, size),
                               rgba=np.array([0.94, 0.55, 0.08, 0.9]), type=mujoco.mjtGeom.mjGEOM_SPHERE,
                               label="")
         return self.env.render()
@@ -361,6 +430,23 @@ def _pointmaze_step_length(point_env) -> tuple[float, float]:
     return float(np.sqrt(2.0) * vmax * dt), vmax / dv
 
 
+def _robot_adapter(env_id: str) -> StateGoalAdapter:
+    """Fetch and AntMaze (:mod:`envs.robots`)."""
+    from envs.robots import NO_TRUTH_IDS, goal_start, measured
+
+    m = measured(env_id)
+    goal_dim = len(m["goal_low"])
+    fetch = env_id in FETCH_IDS
+    return StateGoalAdapter(
+        env_id=env_id, state_dim=len(m["rest"]), goal_dim=goal_dim, action_dim=len(m["action_low"]),
+        velocity_dims=0, goal_low=m["goal_low"], goal_high=m["goal_high"], action_low=m["action_low"],
+        action_high=m["action_high"], success_radius=m["distance_threshold"], inclusive=not fetch,
+        max_episode_steps=m["max_episode_steps"], step_length=0.05 if fetch else 1.0,
+        goal_start=goal_start(env_id), prepend_achieved=env_id in ANTMAZE_IDS, rest_state=m["rest"],
+        state_center=m["state_center"], state_scale=m["state_scale"], has_truth=env_id not in NO_TRUTH_IDS,
+    )
+
+
 def make_adapter(env_id: str, env_kwargs: dict[str, Any] | None = None) -> StateGoalAdapter:
     """The adapter of ``env_id``; a clear error for an id it does not know. ``env_kwargs`` change the
     task of the coe-mj grids (:data:`GRID_TASK_KEYS`)."""
@@ -368,8 +454,8 @@ def make_adapter(env_id: str, env_kwargs: dict[str, Any] | None = None) -> State
         return _grid_adapter(env_id, dict(env_kwargs or {}))
     if env_id in envs.DISCRETE_IDS:
         return _discrete_adapter(env_id, dict(env_kwargs or {}))
-    if env_id in POINTMAZE_IDS:
+    if env_id in POINTMAZE_IDS or env_id in ROBOT_IDS:
         if env_kwargs:
             raise ConfigError(f"env_kwargs are not supported for {env_id}, got {env_kwargs}")
-        return _pointmaze_adapter(env_id)
+        return _pointmaze_adapter(env_id) if env_id in POINTMAZE_IDS else _robot_adapter(env_id)
     raise ConfigError(f"unknown env {env_id!r}; allowed: {', '.join(SUPPORTED_IDS)}")

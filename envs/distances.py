@@ -17,6 +17,9 @@ radius of a goal, as a lower bound that every family can compute (issue "value t
   radius, divided by the most the ball can move in one step (its velocity is clipped to 5 per axis
   before each step, the largest push adds ``gear/mass·dt``; ``dt = 0.01``): a lower bound on steps.
   The ball's own radius (0.1) is ignored, which only shortens paths, so the bound stays a bound.
+* **FetchReach**: the gripper follows a mocap target that moves at most 0.05 per axis per step, so the
+  3-D form of the grid's bound (:func:`cube_steps`). FetchPush and AntMaze have none
+  (:mod:`envs.robots` says why).
 """
 
 from __future__ import annotations
@@ -42,6 +45,20 @@ def box_steps(delta: np.ndarray, radius: float, max_step: float = 1.0, strict: b
     steps = np.floor(n_star) + 1 if strict else np.ceil(n_star)
     inside = np.hypot(a, b) < r if strict else np.hypot(a, b) <= r
     return np.where(inside, 0, np.maximum(steps, 0)).astype(np.int64)
+
+
+def cube_steps(delta: np.ndarray, radius: float, max_step: float = 1.0, strict: bool = True) -> np.ndarray:
+    """:func:`box_steps` in any dimension (FetchReach's 3-D gripper): the fewest ``n ≥ 0`` with the cube
+    ``p ± n·max_step`` within ``radius`` of the goal, ``‖max(|δ| − n·max_step, 0)‖ < radius`` (``≤`` if
+    not ``strict``), found by trying every ``n`` up to the largest gap (the distance is decreasing in
+    ``n``)."""
+    g = np.abs(np.asarray(delta, dtype=np.float64))
+    top = int(np.ceil(g.max(initial=0.0) / max_step)) + 1
+    n = np.arange(top + 1, dtype=np.float64)
+    left = np.maximum(g[..., None, :] - n[:, None] * max_step, 0.0)
+    dist = np.sqrt((left * left).sum(-1))
+    ok = dist < radius if strict else dist <= radius
+    return ok.argmax(axis=-1).astype(np.int64)
 
 
 def _segments_hit_boxes(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

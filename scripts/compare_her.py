@@ -46,6 +46,7 @@ from coe_mj.sweep import Job, run_jobs  # noqa: E402
 from coe_mj.train import EVAL_SEED, Trainer, evaluate_fixed_set, run_fixed_set  # noqa: E402
 from coe_mj.variants import VARIANTS  # noqa: E402
 from envs.adapter import make_adapter  # noqa: E402
+from envs.robots import FETCH_IDS  # noqa: E402
 
 #: our variants (:mod:`coe_mj.variants`) with HER: the algorithm and config overrides on top of the
 #: preset (``--set`` applies to all)
@@ -128,7 +129,11 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
     opts = sb3_options(args, variant)
     # SB3's HerReplayBuffer keeps a relabelled transition's stored done; on an episodic PointMaze it
     # then bootstraps through relabelled successes, so its users train on the continuing task
-    env = adapter.make_env(**({"continuing_task": True} if opts.get("continuing_task") else {}))
+    # (Fetch: its native task, never terminal, is how SB3's users run it, so SB3 always gets that there)
+    if args.env in FETCH_IDS:
+        env = adapter.make_env(episodic=False)
+    else:
+        env = adapter.make_env(**({"continuing_task": True} if opts.get("continuing_task") else {}))
     cls = TD3 if variant == "sb3-td3+her" else SAC
     extra = {}
     if "action_noise_std" in opts:
@@ -255,13 +260,16 @@ def min_after(curve: list[tuple[int, float]], level: float) -> float | None:
     return None if first is None else float(min(r for _, r in curve[first:]))
 
 
-def straight_line_success(args) -> float:
-    """A reference that learns nothing: push straight at the goal, ``clip(g - achieved, -1, 1)``, on
+def straight_line_success(args) -> float | None:
+    """A reference that learns nothing: push straight at the goal (the adapter's ``straight_action``;
+    None where the action does not move the goal, e.g. FetchPush), ``clip(g - achieved, -1, 1)``, on
     the same evaluation set. On a maze it fails exactly where a wall is in the way."""
     cfg = preset_config(args.preset, env=args.env)
     adapter = make_adapter(args.env)
-    return evaluate_fixed_set(adapter, adapter.make_batch(cfg.eval_episodes),
-                              lambda states, goals: np.clip(goals - adapter.state_to_goal(states), -1.0, 1.0))
+    probe = np.zeros((1, adapter.state_dim)), np.zeros((1, adapter.goal_dim))
+    if adapter.straight_action(*probe) is None:
+        return None
+    return evaluate_fixed_set(adapter, adapter.make_batch(cfg.eval_episodes), adapter.straight_action)
 
 
 def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: str,
@@ -374,8 +382,9 @@ def main(argv: list[str] | None = None) -> int:
         md.append(f"| {v} | {r['final_success_mean']:.2f} | {r['final_success_per_seed']} | {det} | "
                   f"{r['mean_over_evals']:.2f} | {r['steps_to_50']} | {r['steps_to_90']} | "
                   f"{r['min_after_90']} | {wall} |")
-    md += ["", f"Reference, no learning: pushing straight at the goal succeeds on {straight:.2f} of the same "
-               f"evaluation set."]
+    if straight is not None:
+        md += ["", f"Reference, no learning: pushing straight at the goal succeeds on {straight:.2f} of the "
+                   f"same evaluation set."]
     if video:
         md += ["", f"Video: `{Path(video['out']).name}`, {video['variant']} seed {video['seed']} "
                    f"(the best run), {video['successes']}/{video['episodes']} episodes reached the goal."]

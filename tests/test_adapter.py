@@ -1,4 +1,5 @@
-"""The shared state-goal adapter on all five env ids."""
+"""The shared state-goal adapter on the families whose state starts with the goal (the grids, PointMaze);
+the robot families have their own tests (tests/test_robots.py)."""
 
 import numpy as np
 import pytest
@@ -6,9 +7,12 @@ import torch
 
 from coe_mj.errors import ConfigError
 from envs.adapter import SUPPORTED_IDS, make_adapter
+from envs.robots import ROBOT_IDS
+
+GOAL_IS_STATE = [i for i in SUPPORTED_IDS if i not in ROBOT_IDS]
 
 
-@pytest.fixture(scope="module", params=SUPPORTED_IDS)
+@pytest.fixture(scope="module", params=GOAL_IS_STATE)
 def adapter_env(request):
     adapter = make_adapter(request.param)
     env = adapter.make_env()
@@ -73,10 +77,10 @@ def test_batches_step_all_families(env_id):
     adapter = make_adapter(env_id)
     batch = adapter.make_batch(3)
     obs = batch.reset(seed=0)
-    assert obs["observation"].shape == (3, adapter.state_dim)
+    assert adapter.state(obs).shape == (3, adapter.state_dim)
     obs, r, term, trunc, info = batch.step(np.zeros((3, adapter.action_dim)))
     assert r.shape == term.shape == trunc.shape == (3,)
-    assert info["final_observation"]["achieved_goal"].shape == (3, 2)
+    assert info["final_observation"]["achieved_goal"].shape == (3, adapter.goal_dim)
 
 
 def test_unknown_env_id():

@@ -15,6 +15,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from envs.adapter import POINTMAZE_IDS, POINTMAZE_RADIUS, SUPPORTED_IDS, make_adapter
+from envs.robots import ROBOT_IDS
+
+#: the families whose state starts with the goal (the robots': tests/test_robots.py)
+GOAL_IS_STATE = [i for i in SUPPORTED_IDS if i not in ROBOT_IDS]
 
 # derandomize: the same examples on every run, so CI is never red by chance (set COE_MJ_FUZZ_EXAMPLES
 # high to search further by hand)
@@ -48,7 +52,7 @@ def rollout(env, seed, action_seed, steps):
     return out
 
 
-@pytest.mark.parametrize("env_id", SUPPORTED_IDS)
+@pytest.mark.parametrize("env_id", GOAL_IS_STATE)
 @FAST
 @given(seed=SEEDS, action_seed=SEEDS)
 def test_env_invariants(env_id, seed, action_seed):
@@ -74,7 +78,7 @@ def test_env_invariants(env_id, seed, action_seed):
         assert a[1:4] == b[1:4]
 
 
-@pytest.mark.parametrize("env_id", [i for i in SUPPORTED_IDS if i not in POINTMAZE_IDS])
+@pytest.mark.parametrize("env_id", [i for i in GOAL_IS_STATE if i not in POINTMAZE_IDS])
 @FAST
 @given(seed=st.integers(0, 10_000), n=st.integers(1, 4), action_seed=SEEDS)
 def test_a_batch_slot_equals_the_single_env(env_id, seed, n, action_seed):
@@ -97,7 +101,7 @@ def test_a_batch_slot_equals_the_single_env(env_id, seed, n, action_seed):
             break
 
 
-@pytest.mark.parametrize("env_id", SUPPORTED_IDS)
+@pytest.mark.parametrize("env_id", GOAL_IS_STATE)
 @settings(max_examples=30, deadline=None, derandomize=True)
 @given(data=st.data())
 def test_goal_to_state_round_trip(env_id, data):

@@ -128,7 +128,8 @@ def first_epoch_under(metrics: list[dict[str, Any]], threshold: float = 1.0) -> 
 
 def value_maps(agent, adapter, goals: np.ndarray, resolution: int = 61) -> dict[str, Any]:
     """Learned and true steps ``log_γ V(x, g)`` over a grid of positions ``x`` at rest, for each goal:
-    arrays ``[goals, resolution, resolution]`` (NaN inside walls) and the grid's extent."""
+    arrays ``[goals, resolution, resolution]`` (NaN inside walls) and the grid's extent. A 3-D goal
+    (FetchReach) is pictured in the horizontal plane through it."""
     xs = np.linspace(adapter.goal_low[0], adapter.goal_high[0], resolution)
     ys = np.linspace(adapter.goal_low[1], adapter.goal_high[1], resolution)
     px, py = np.meshgrid(xs, ys)
@@ -137,8 +138,9 @@ def value_maps(agent, adapter, goals: np.ndarray, resolution: int = 61) -> dict[
     learned, true = [], []
     for g in goals:
         gg = np.tile(g, (len(pos), 1))
-        est = learned_steps(agent.value(adapter.goal_to_state(pos), gg), agent.gamma).astype(float)
-        d = np.where(blocked, 0.0, adapter.true_steps(np.where(blocked[:, None], g, pos), gg)).astype(float)
+        at = np.concatenate([pos, gg[:, 2:]], axis=1)  # the goal's own height for a 3-D goal
+        est = learned_steps(agent.value(adapter.goal_to_state(at), gg), agent.gamma).astype(float)
+        d = np.where(blocked, 0.0, adapter.true_steps(np.where(blocked[:, None], g, at), gg)).astype(float)
         est[blocked], d[blocked] = np.nan, np.nan
         learned.append(est.reshape(px.shape))
         true.append(d.reshape(px.shape))
@@ -153,4 +155,6 @@ def map_goals(adapter, n: int = 3) -> np.ndarray:
         return adapter.free_cells[idx]
     c = (adapter.goal_low + adapter.goal_high) / 2
     h = (adapter.goal_high - adapter.goal_low) / 2
-    return np.array([c + f * h for f in ([-0.6, -0.6], [0.0, 0.0], [0.6, 0.3])][:n])
+    spots = np.zeros((3, len(c)))
+    spots[:, :2] = [[-0.6, -0.6], [0.0, 0.0], [0.6, 0.3]]
+    return (c + spots * h)[:n]

@@ -4,6 +4,9 @@ same run. Random actions are drawn before timing; episodes reset as they end.
 
     .venv/bin/python scripts/bench_envs.py                     # writes results/bench_envs.json
     .venv/bin/python scripts/bench_envs.py --seconds 1 --json /tmp/b.json
+    # the same measurements under another MuJoCo build, in the same run (this one against that one):
+    .venv/bin/pip install --no-deps --target /tmp/mj401 mujoco==4.0.1 mujoco-core==4.0.1
+    .venv/bin/python scripts/bench_envs.py --against /tmp/mj401 --json results/bench_envs_mujoco.json
 
 Targets: the batched numpy grid >= 1,000,000 steps/s at batch 1,024; the single MuJoCo grid at least
 as fast as PointMaze in the same run.
@@ -12,7 +15,11 @@ as fast as PointMaze in the same run.
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -56,7 +63,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=3.0, help="time per measurement (default 3)")
     ap.add_argument("--json", type=Path, default=Path("results/bench_envs.json"))
+    ap.add_argument("--against", type=Path, default=None,
+                    help="a folder holding another MuJoCo build (pip install --target DIR mujoco==X): the "
+                         "same measurements run under it in a child process, and the ratios this/that")
     args = ap.parse_args()
+    if args.against is not None:
+        return compare_builds(args)
     rows = []
 
     def add(name: str, env_id: str, mode: str, batch: int, rate: float) -> None:
@@ -79,7 +91,43 @@ def main() -> int:
     }
     for k, v in ratios.items():
         print(f"{k:<34} {v:>14,.2f}")
-    atomic_write_json(args.json, {"rows": rows, "ratios": ratios, **provenance()})
+    import mujoco
+
+    atomic_write_json(args.json, {"rows": rows, "ratios": ratios, "mujoco": mujoco.__version__,
+                                  **provenance()})
+    print(f"wrote {args.json}")
+    return 0
+
+
+def measure_under(path: Path | None, seconds: float) -> dict:
+    """This script's measurements in a child process, with ``path`` (a MuJoCo build) first on the path."""
+    if path is not None and not (path / "mujoco").is_dir():
+        raise SystemExit(f"bench_envs: error: --against {path} holds no mujoco package "
+                         f"(make one with: pip install --no-deps --target {path} mujoco==VERSION)")
+    env = dict(os.environ)
+    if path is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(path.resolve()), env.get("PYTHONPATH", "")])
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "b.json"
+        subprocess.run([sys.executable, __file__, "--seconds", str(seconds), "--json", str(out)],
+                       env=env, check=True)
+        return json.loads(out.read_text())
+
+
+def compare_builds(args) -> int:
+    """The installed MuJoCo against ``--against``, each measured in its own child, one after the other in
+    this run; each row's steps/s under both and the ratio (installed / against)."""
+    here = measure_under(None, args.seconds)
+    there = measure_under(args.against, args.seconds)
+    rows = []
+    for a, b in zip(here["rows"], there["rows"], strict=True):
+        ratio = a["steps_per_second"] / b["steps_per_second"]
+        rows.append({"name": a["name"], f"steps_per_second_mujoco_{here['mujoco']}": a["steps_per_second"],
+                     f"steps_per_second_mujoco_{there['mujoco']}": b["steps_per_second"], "ratio": ratio})
+        print(f"{a['name']:<34} {here['mujoco']}: {a['steps_per_second']:>12,.0f}  {there['mujoco']}: "
+              f"{b['steps_per_second']:>12,.0f}  ratio {ratio:.2f}")
+    atomic_write_json(args.json, {"installed": here["mujoco"], "against": there["mujoco"], "rows": rows,
+                                  "runs": {"installed": here, "against": there}, **provenance()})
     print(f"wrote {args.json}")
     return 0
 

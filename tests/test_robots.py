@@ -214,3 +214,17 @@ def test_video_of_a_fetch_policy(tmp_path):
 
     out = record_video("FetchReach-v4", "random", episodes=1, out=tmp_path / "fetch.mp4", progress=False)
     assert (tmp_path / "fetch.mp4").stat().st_size > 0 and out["frames"] >= 2
+
+
+def test_value_pictures_of_a_3d_goal():
+    """`coe-mj values` pictures FetchReach's 3-D goals in the horizontal plane through each goal."""
+    from agents import make_agent
+    from coe_mj.values import map_goals, value_maps
+
+    adapter = make_adapter("FetchReach-v4")
+    agent = make_agent(preset_config("smoke", env="FetchReach-v4"), adapter)
+    goals = map_goals(adapter)
+    assert goals.shape == (3, 3) and np.all((goals >= adapter.goal_low) & (goals <= adapter.goal_high))
+    maps = value_maps(agent, adapter, goals, resolution=7)
+    assert maps["learned"].shape == maps["true"].shape == (3, 7, 7)
+    assert np.all(maps["true"] >= 0) and np.nanmin(maps["true"][1]) == 0  # the goal's own spot: 0 steps

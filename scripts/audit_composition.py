@@ -1,0 +1,162 @@
+#!/usr/bin/env python
+"""Where an in-sample COE critic's over-estimation comes from, read off its own targets.
+
+For a finished run (any agent; the in-sample part for ``subgoals=in-sample`` runs such as
+``coe-ddpg-insample+her``, the Bellman part for every run, DDPG+HER's as the reference), this restores
+the run's checkpoint (networks and replay buffer), draws training batches as the run did, and for every
+row that has an in-sample subgoal ``m`` (the achieved goal of ``s'_k``, ``k`` between the transition and its
+relabelled goal) compares, in steps (``log_γ``), against the ground truth of ``envs.distances`` (a lower
+bound on steps, so a value above ``γ^bound`` is impossible):
+
+* the Bellman target ``γ·V_t(s', g)`` against ``γ^(1 + d(s', g))``;
+* the first factor ``Q_t(s, a, m)`` against ``γ^(1 + d(s', m))`` and the second ``V_t(s'_k, g)`` against
+  ``γ^d(s'_k, g)``;
+* the composed value ``Q_t(s, a, m)·V_t(s'_k, g)`` and the target ``max(Bellman, composed)`` against the
+  Bellman bound.
+
+Since ``d(s', m) + d(s'_k, g) ≥ d(s', g)`` (the triangle inequality of the true distance), a composed
+value can only be impossible when one of its factors is; and the max with Bellman can only raise the
+target. The audit says how often the composition wins the max, how often the value it brings is
+impossible where the Bellman target was not, and which factor carries the excess.
+
+    .venv/bin/python scripts/audit_composition.py \\
+        results/her_umaze_insample/runs/{ddpg+her,coe-ddpg-insample+her}-seed{0,1,2,3,4} \\
+        --batches 20 --json results/her_umaze_insample/composition_audit.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from agents.targets import bellman_target  # noqa: E402
+from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
+from coe_mj.checkpoint import read_config  # noqa: E402
+from coe_mj.config import TrainConfig  # noqa: E402
+from coe_mj.errors import ConfigError  # noqa: E402
+from coe_mj.train import Trainer  # noqa: E402
+from coe_mj.values import learned_steps  # noqa: E402
+
+
+def summary(learned: np.ndarray, bound: np.ndarray) -> dict[str, float]:
+    """Mean signed error in steps (learned − bound: negative = over-estimated) and the fraction over the
+    bound (a value no policy reaches)."""
+    return {"mean_error_steps": float(np.mean(learned - bound)),
+            "over_bound_fraction": float(np.mean(learned < bound - 1e-6))}
+
+
+def share(flags: np.ndarray, rows: np.ndarray) -> float | None:
+    """The fraction of ``rows`` with ``flags`` (None when there are no rows)."""
+    return float(flags[rows].mean()) if rows.any() else None
+
+
+def audit(run_dir: Path, batches: int, seed: int) -> dict[str, Any]:
+    cfg = TrainConfig.from_dict(read_config(run_dir))
+    tr = Trainer(cfg, run_dir)
+    tr.restore()
+    tr.rng = np.random.default_rng(seed)
+    agent, a, gamma = tr.agent, tr.adapter, cfg.gamma
+    cols: dict[str, list[np.ndarray]] = {}
+    every: list[np.ndarray] = []
+    for _ in range(batches):
+        b = tr.sample()
+        with torch.no_grad():
+            bell = bellman_target(b["terminal"], agent.v_t(b["next_state"], b["goal"]), gamma)
+        live = (~b["terminal"]).numpy()
+        every.append(learned_steps(bell.numpy()[live], gamma)
+                     - (1.0 + a.true_steps(b["next_achieved"].numpy()[live], b["goal"].numpy()[live])))
+        if "subgoal" not in b:
+            continue
+        with torch.no_grad():
+            to_m, from_m = agent.compose(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"])
+        keep = (b["has_subgoal"] & ~b["terminal"]).numpy()
+        np_ = {k: v.numpy()[keep] for k, v in {"bell": bell, "to_m": to_m, "from_m": from_m}.items()}
+        nxt, goal, m = (b[k].numpy()[keep] for k in ("next_achieved", "goal", "subgoal"))
+        k_pos = a.state_to_goal(b["subgoal_state"].numpy()[keep])
+        parts = {
+            "bellman": learned_steps(np_["bell"], gamma), "first": learned_steps(np_["to_m"], gamma),
+            "second": learned_steps(np_["from_m"], gamma),
+            "composed": learned_steps(np_["to_m"] * np_["from_m"], gamma),
+            "target": learned_steps(np.maximum(np_["bell"], np_["to_m"] * np_["from_m"]), gamma),
+            "bound_target": 1.0 + a.true_steps(nxt, goal), "bound_first": 1.0 + a.true_steps(nxt, m),
+            "bound_second": a.true_steps(k_pos, goal).astype(float),
+        }
+        for k, v in parts.items():
+            cols.setdefault(k, []).append(np.asarray(v, dtype=np.float64))
+    err = np.concatenate(every)
+    out: dict[str, Any] = {"run": str(run_dir), "env": cfg.env, "algo": cfg.algo, "seed": cfg.seed,
+                           "subgoals": cfg.subgoals, "epoch": tr.state.epoch,
+                           "bellman_target_all_rows": {"rows": int(len(err)),
+                                                       "mean_error_steps": float(err.mean()),
+                                                       "over_bound_fraction": float(np.mean(err < -1e-6))}}
+    if not cols:
+        return out
+    c = {k: np.concatenate(v) for k, v in cols.items()}
+    wins = c["composed"] < c["bellman"] - 1e-6  # the composition raises the target
+    bell_ok = c["bellman"] >= c["bound_target"] - 1e-6
+    impossible = c["composed"] < c["bound_target"] - 1e-6
+    new_impossible = wins & bell_ok & impossible
+    first_over = c["first"] < c["bound_first"] - 1e-6
+    second_over = c["second"] < c["bound_second"] - 1e-6
+    return {
+        **out, "rows": int(len(wins)),
+        "bellman_target": summary(c["bellman"], c["bound_target"]),
+        "composed": summary(c["composed"], c["bound_target"]),
+        "target": summary(c["target"], c["bound_target"]),
+        "first_factor": summary(c["first"], c["bound_first"]),
+        "second_factor": summary(c["second"], c["bound_second"]),
+        "composition_wins_fraction": float(wins.mean()),
+        "composition_makes_impossible_fraction": float(new_impossible.mean()),
+        "of_those_first_factor_over": share(first_over, new_impossible),
+        "of_those_second_factor_over": share(second_over, new_impossible),
+        "mean_gain_steps_where_composition_wins": float(np.mean(c["bellman"][wins] - c["composed"][wins]))
+        if wins.any() else None,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs", nargs="+", type=Path, help="run folders of subgoals=in-sample runs")
+    ap.add_argument("--batches", type=int, default=20, help="training batches drawn per run (default 20)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the batch sampling (default 0)")
+    ap.add_argument("--json", type=Path, default=None, help="write the rows and provenance here")
+    args = ap.parse_args(argv)
+    if args.batches < 1:
+        ap.error(f"--batches must be >= 1, got {args.batches}")
+    torch.set_num_threads(1)
+    try:
+        rows = [audit(r, args.batches, args.seed) for r in args.runs]
+    except ConfigError as e:
+        print(f"audit_composition: error: {e}", file=sys.stderr)
+        return 2
+    for r in rows:
+        e = r["bellman_target_all_rows"]
+        print(f"{r['run']} (epoch {r['epoch']}): Bellman target on every non-terminal row ({e['rows']}): "
+              f"mean error {e['mean_error_steps']:+.2f} steps, over the bound {e['over_bound_fraction']:.2f}")
+        if "rows" not in r:
+            continue
+        print(f"  {r['rows']} rows with an in-sample subgoal:")
+        for k in ("bellman_target", "first_factor", "second_factor", "composed", "target"):
+            print(f"  {k:<15} mean error {r[k]['mean_error_steps']:+7.2f} steps, "
+                  f"over the bound {r[k]['over_bound_fraction']:.2f}")
+        print(f"  the composition wins the max on {r['composition_wins_fraction']:.2f} of rows "
+              f"(by {r['mean_gain_steps_where_composition_wins'] or 0:.2f} steps on average); it makes an "
+              f"impossible target where Bellman's was possible on "
+              f"{r['composition_makes_impossible_fraction']:.2f}; "
+              f"of those, first factor over its bound {r['of_those_first_factor_over']}, "
+              f"second {r['of_those_second_factor_over']}")
+    if args.json:
+        atomic_write_json(args.json, {"rows": rows, **provenance()})
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""scripts/audit_composition.py: where an in-sample critic's over-estimation comes from."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+from coe_mj.config import preset_config
+from coe_mj.train import train
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def load_script():
+    path = ROOT / "scripts" / "audit_composition.py"
+    spec = importlib.util.spec_from_file_location("audit_composition", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("audit")
+    small = dict(env="coe_mj/ContinuousGrid-v0", her="future", epochs=1, tensorboard=False,
+                 env_kwargs={"half_size": 5.0})
+    train(preset_config("smoke", algo="ddpg", **small), base / "ddpg")
+    train(preset_config("smoke", algo="coe-ddpg", subgoals="in-sample", composition="max", **small),
+          base / "insample")
+    return base
+
+
+def test_audit_of_an_in_sample_run_and_a_bellman_run(runs, tmp_path, capsys):
+    audit = load_script()
+    out = tmp_path / "audit.json"
+    assert audit.main([str(runs / "ddpg"), str(runs / "insample"), "--batches", "3", "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    ddpg, coe = rows
+    assert "rows" not in ddpg and ddpg["bellman_target_all_rows"]["rows"] > 0  # no subgoals: Bellman only
+    assert coe["rows"] > 0
+    for key in ("bellman_target", "first_factor", "second_factor", "composed", "target"):
+        assert 0.0 <= coe[key]["over_bound_fraction"] <= 1.0
+    # the max can only raise the target: never further from over-estimating than Bellman's own
+    assert coe["target"]["mean_error_steps"] <= coe["bellman_target"]["mean_error_steps"] + 1e-9
+    assert 0.0 <= coe["composition_wins_fraction"] <= 1.0
+    assert "the composition wins the max" in capsys.readouterr().out
+
+
+def test_audit_refuses_bad_input(runs, tmp_path, capsys):
+    audit = load_script()
+    assert audit.main([str(tmp_path / "nothing"), "--batches", "2"]) == 2
+    assert "error" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        audit.main([str(runs / "ddpg"), "--batches", "0"])

@@ -60,11 +60,12 @@ SCALE_STEPS = 2_000
 
 
 class TerminateOnSuccess(gym.Wrapper):
-    """``terminated = info["is_success"]``: Fetch's goals become episodic, like the paper's tasks."""
+    """``terminated = info["is_success"]``: Fetch's goals become episodic, like the paper's tasks.
+    ``info["success"]`` is set from Fetch's ``is_success`` (AntMaze reports ``success`` itself)."""
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        success = bool(info.get("is_success", 0.0))
+        success = bool(info.get("is_success", info.get("success", False)))
         info["success"] = success
         return obs, reward, terminated or success, truncated, info
 

@@ -75,6 +75,23 @@ def test_reaching_the_goal_terminates_the_episode():
     assert info["is_success"] == 1.0
 
 
+def test_antmaze_success_terminates_and_is_reported():
+    adapter = make_adapter("AntMaze_UMaze-v5")
+    env = adapter.make_env()
+    obs, _ = env.reset(seed=0)
+    ant = env.unwrapped.ant_env
+    qpos, qvel = ant.data.qpos.copy(), ant.data.qvel.copy()
+    qpos[:2] = obs["desired_goal"]  # the torso onto the goal
+    ant.set_state(qpos, qvel * 0)
+    obs, r, term, _, info = env.step(np.zeros(adapter.action_dim))
+    assert adapter.success(adapter.achieved(obs), adapter.goal(obs))
+    assert term and info["success"] and r == 1.0
+    batch = adapter.make_batch(1)
+    batch.reset(seed=0)
+    _, _, bterm, _, binfo = batch.step(np.zeros((1, adapter.action_dim)))
+    assert binfo["success"].tolist() == bterm.tolist()
+
+
 def test_subgoal_state_is_valid(robot):
     adapter, env = robot
     rng = np.random.default_rng(0)

@@ -55,3 +55,15 @@ def test_audit_refuses_bad_input(runs, tmp_path, capsys):
     assert "error" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         audit.main([str(runs / "ddpg"), "--batches", "0"])
+
+
+def test_cap_gap_per_bucket(runs, capsys):
+    path = ROOT / "scripts" / "cap_gap.py"
+    spec = importlib.util.spec_from_file_location("cap_gap", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    learned, true, edges = mod.cap_gaps(runs / "ddpg")
+    assert len(learned) == len(true) == len(edges) - 1
+    # the cap is a lower bound on steps: the truth never sits below it (beyond the slack of one step)
+    assert any(t is not None for t in true) and all(t >= -1.0 for t in true if t is not None)
+    assert mod.main([str(runs / "ddpg")]) == 0 and "learned − cap" in capsys.readouterr().out

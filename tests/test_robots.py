@@ -177,9 +177,8 @@ def test_no_truth_families_refuse_diagnostics_and_the_speed_cap():
             make_adapter(env_id).true_steps(np.zeros(2), np.ones(2))
 
 
-@pytest.mark.parametrize("env_id,algo", [("FetchReach-v4", "ddpg"), ("FetchReach-v4", "coe-ddpg"),
-                                         ("FetchPush-v4", "coe-ddpg"), ("AntMaze_UMaze-v5", "ddpg"),
-                                         ("AntMaze_UMaze-v5", "coe-ddpg")])
+@pytest.mark.parametrize("env_id", ROBOT_IDS)
+@pytest.mark.parametrize("algo", ["ddpg", "coe-ddpg"])
 def test_smoke_training_runs(tmp_path, env_id, algo):
     cfg = preset_config("smoke", env=env_id, algo=algo, epochs=1, tensorboard=False)
     summary = train(cfg, tmp_path / "run")
@@ -226,11 +225,16 @@ def test_subgoal_marker_is_drawn_offscreen(env_id):
     env.close()
 
 
-def test_video_of_a_fetch_policy(tmp_path):
+@pytest.mark.parametrize("env_id", ROBOT_IDS)
+def test_video_renders_offscreen(tmp_path, env_id, monkeypatch):
+    import envs.robots
     from coe_mj.video import record_video
 
-    out = record_video("FetchReach-v4", "random", episodes=1, out=tmp_path / "fetch.mp4", progress=False)
-    assert (tmp_path / "fetch.mp4").stat().st_size > 0 and out["frames"] >= 2
+    if env_id in ANTMAZE_IDS:  # a 700-step episode renders for ~40 s: 30 steps show the same path
+        raw = envs.robots.make_raw
+        monkeypatch.setattr(envs.robots, "make_raw", lambda *a, **k: raw(*a, max_episode_steps=30, **k))
+    out = record_video(env_id, "random", episodes=1, out=tmp_path / "robot.mp4", progress=False)
+    assert (tmp_path / "robot.mp4").stat().st_size > 0 and out["frames"] >= 2
 
 
 def test_value_pictures_of_a_3d_goal():

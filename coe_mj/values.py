@@ -71,8 +71,11 @@ class ValueProbe:
     def report(self, agent, adapter) -> list[dict[str, Any]]:
         """One row per bucket: ``distance_low``, ``distance_high`` (exclusive), ``pairs``,
         ``mean_error_steps``, ``mean_abs_error_steps``, ``over_bound_fraction``."""
-        value = agent.value(adapter.goal_to_state(self.starts), self.goals)
-        return value_rows(value, self.steps, self.edges, agent.gamma)
+        return value_rows(self.values(agent, adapter), self.steps, self.edges, agent.gamma)
+
+    def values(self, agent, adapter) -> np.ndarray:
+        """``V(s, g) = Q(s, π(s, g), g)`` of every pair, the start at rest."""
+        return agent.value(adapter.goal_to_state(self.starts), self.goals)
 
 
 def learned_steps(value: np.ndarray, gamma: float) -> np.ndarray:

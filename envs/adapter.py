@@ -205,16 +205,21 @@ class StateGoalAdapter:
                               "target_cap=speed need one; envs/robots.py says why); set "
                               "value_diagnostics=false and target_cap=none")
 
+    @property
+    def action_moves_goal(self) -> bool:
+        """Whether an action is a move of the achieved goal, so that :meth:`straight_action` exists
+        (not on FetchPush, AntMaze, the discrete grids)."""
+        return self.env_id == "FetchReach-v4" or (self.rest_state is None and not self.n_actions)
+
     def straight_action(self, states: np.ndarray, goals: np.ndarray) -> np.ndarray | None:
         """A policy that learns nothing: push the achieved goal straight at the goal at full speed
-        (the no-learning reference of compare_her); None where the action is not a move of the goal
-        (FetchPush, AntMaze, the discrete grids)."""
+        (the no-learning reference of compare_her); None where not :attr:`action_moves_goal`."""
+        if not self.action_moves_goal:
+            return None
         delta = goals - self.state_to_goal(states)
-        if self.env_id in FETCH_IDS[:1]:
+        if self.env_id == "FetchReach-v4":  # the mocap moves step_length per unit of action
             move = np.clip(delta / self.step_length, -1.0, 1.0)
             return np.concatenate([move, np.zeros((*move.shape[:-1], 1))], axis=-1)
-        if self.rest_state is not None or self.n_actions:
-            return None
         return np.clip(delta, self.action_low, self.action_high)
 
     def in_wall(self, position: np.ndarray) -> np.ndarray:
@@ -255,7 +260,9 @@ class StateGoalAdapter:
             env = make_raw(self.env_id, render_mode=render_mode, **{**self.make_kwargs, **kwargs})
             if episodic:
                 env = TerminateOnSuccess(env)
-            return SubgoalMarker(env, lift=0.5 if self.env_id in ANTMAZE_IDS else 0.0)
+            if self.env_id in FETCH_IDS:
+                return SubgoalMarker(env, lift=0.0, size=0.03)
+            return SubgoalMarker(env, lift=0.5)
         env = gym.make(self.env_id, render_mode=render_mode, **{**self.make_kwargs, **kwargs})
         if self.env_id in POINTMAZE_IDS:
             env = SubgoalMarker(env, lift=0.3)
@@ -278,12 +285,13 @@ class StateGoalAdapter:
 
 class SubgoalMarker(gym.Wrapper):
     """Adds :meth:`set_subgoal` to a gymnasium-robotics env: an orange sphere added to the scene at each
-    render, at the subgoal (a 2-D subgoal ``lift`` above the floor; Fetch's are 3-D)."""
+    render, at the subgoal (a 2-D subgoal ``lift`` above the floor; Fetch's are 3-D), of radius ``size``."""
 
-    def __init__(self, env: gym.Env, lift: float = 0.3):
+    def __init__(self, env: gym.Env, lift: float = 0.3, size: float = 0.15):
         super().__init__(env)
         self.subgoal: np.ndarray | None = None
         self.lift = lift
+        self.size = size
 
     def set_subgoal(self, subgoal) -> None:
         if subgoal is None:
@@ -307,9 +315,8 @@ class SubgoalMarker(gym.Wrapper):
         if self.subgoal is not None and self.env.unwrapped.render_mode == "rgb_array":
             import mujoco
 
-            size = 0.03 if self.env.unwrapped.spec.id in FETCH_IDS else 0.15
             viewer = self._renderer()._get_viewer("rgb_array")
-            viewer.add_marker(pos=self.subgoal, size=np.full(3, size),
+            viewer.add_marker(pos=self.subgoal, size=np.full(3, self.size),
                               rgba=np.array([0.94, 0.55, 0.08, 0.9]), type=mujoco.mjtGeom.mjGEOM_SPHERE,
                               label="")
         return self.env.render()

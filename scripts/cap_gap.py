@@ -35,7 +35,7 @@ def cap_gaps(run: Path) -> tuple[list[float | None], list[float | None], tuple[i
     agent, cfg = agent_from_checkpoint(run)
     a = agent.adapter
     probe = ValueProbe.for_adapter(a)
-    learned = learned_steps(agent.value(a.goal_to_state(probe.starts), probe.goals), agent.gamma)
+    learned = learned_steps(probe.values(agent, a), agent.gamma)
     cap = 1 + np.maximum(a.reach_steps(probe.starts, probe.goals) - cfg.target_cap_slack, 0)
     b = bucket_of(probe.steps, probe.edges)
     n = len(probe.edges) - 1

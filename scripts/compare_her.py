@@ -261,13 +261,12 @@ def min_after(curve: list[tuple[int, float]], level: float) -> float | None:
 
 
 def straight_line_success(args) -> float | None:
-    """A reference that learns nothing: push straight at the goal (the adapter's ``straight_action``;
-    None where the action does not move the goal, e.g. FetchPush), ``clip(g - achieved, -1, 1)``, on
-    the same evaluation set. On a maze it fails exactly where a wall is in the way."""
+    """A reference that learns nothing: push straight at the goal at full speed (the adapter's
+    ``straight_action``; None where the action does not move the goal, e.g. FetchPush), on the same
+    evaluation set. On a maze it fails exactly where a wall is in the way."""
     cfg = preset_config(args.preset, env=args.env)
     adapter = make_adapter(args.env)
-    probe = np.zeros((1, adapter.state_dim)), np.zeros((1, adapter.goal_dim))
-    if adapter.straight_action(*probe) is None:
+    if not adapter.action_moves_goal:
         return None
     return evaluate_fixed_set(adapter, adapter.make_batch(cfg.eval_episodes), adapter.straight_action)
 

@@ -55,6 +55,15 @@ def adam(net: nn.Module, lr: float, fused: bool = True) -> torch.optim.Optimizer
     return torch.optim.Adam(net.parameters(), lr=lr, fused=fused)
 
 
+def squared_error(q: torch.Tensor, y: torch.Tensor, w: torch.Tensor | None = None) -> torch.Tensor:
+    """The (``w``-weighted) mean squared error of each critic's estimates ``q`` against ``y``, summed
+    over critics: ``q`` is ``(batch,)`` for one critic, ``(k, batch)`` for k (``critics=2``)."""
+    if w is None and q.dim() == 1:
+        return F.mse_loss(q, y)
+    e = (q - y) ** 2 if w is None else w * (q - y) ** 2
+    return e.mean(dim=-1).sum()
+
+
 def step(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
     opt.zero_grad(set_to_none=True)
     loss.backward()
@@ -74,6 +83,11 @@ class GoalAgent:
         self.critic_bound = self.gamma if cfg.critic_bound == "gamma" else 1.0
 
     # to provide: q, q_t, v_t, v, features, act, policy_step, target_pairs, modules
+    def q_fit(self, s: torch.Tensor, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        """What the critic loss fits: ``Q(s, a, g)``, or every critic's estimate (``(k, batch)``) where
+        there are k (DDPG with ``critics=2``)."""
+        return self.q(s, a, g)
+
     def tensors(self, *arrays) -> list[torch.Tensor]:
         """float32 tensors on the agent's device."""
         return [torch.as_tensor(x, dtype=torch.float32, device=self.device) for x in arrays]
@@ -97,8 +111,12 @@ class GoalAgent:
         with torch.no_grad():
             return bellman_target(b["terminal"], self.v_t(b["next_state"], b["goal"]), self.gamma)
 
+    def critic_loss(self, q: torch.Tensor, y: torch.Tensor, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Mean squared error against the target (per critic, summed over critics)."""
+        return squared_error(q, y)
+
     def critic_step(self, b: dict[str, torch.Tensor], y: torch.Tensor) -> dict[str, float]:
-        loss = F.mse_loss(self.q(b["state"], b["action"], b["goal"]), y)
+        loss = self.critic_loss(self.q_fit(b["state"], b["action"], b["goal"]), y, b)
         step(self.critic_opt, loss)
         return {"critic_loss": loss.item()}
 

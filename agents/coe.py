@@ -29,7 +29,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from agents.base import adam, polyak, step, target_copy
+from agents.base import adam, polyak, squared_error, step, target_copy
 from agents.ddpg import DDPG
 from agents.dqn import DQN
 from agents.networks import Generator, InputScales
@@ -82,9 +82,9 @@ class COEMixin:
         ``expectile_rows``, set by :meth:`critic_target`) are weighted by the expectile loss."""
         rows = b.get("expectile_rows")
         if rows is None:
-            return F.mse_loss(q, y)
-        w = torch.where(rows, expectile_weights(q.detach(), y, self.cfg.expectile), torch.ones_like(y))
-        return (w * (q - y) ** 2).mean()
+            return squared_error(q, y)
+        w = torch.where(rows, expectile_weights(q.detach(), y, self.cfg.expectile), torch.ones_like(q))
+        return squared_error(q, y, w)
 
     # ---- learning ----------------------------------------------------------------------------------
     def prepare(self, sample) -> dict[str, float]:
@@ -105,14 +105,14 @@ class COEMixin:
 
     def critic_step(self, b: dict[str, torch.Tensor], y: torch.Tensor) -> dict[str, float]:
         if self.cfg.grounding == "joint":
-            q = self.q(torch.cat([b["state"], b["state"]]), torch.cat([b["action"], b["action"]]),
-                       torch.cat([b["goal"], b["next_achieved"]]))
+            q = self.q_fit(torch.cat([b["state"], b["state"]]), torch.cat([b["action"], b["action"]]),
+                           torch.cat([b["goal"], b["next_achieved"]]))
             n = len(y)
-            critic_loss = self.critic_loss(q[:n], y, b)
-            grounding_loss = F.mse_loss(q[n:], torch.full_like(y, self.gamma))
+            critic_loss = self.critic_loss(q[..., :n], y, b)
+            grounding_loss = squared_error(q[..., n:], torch.full_like(y, self.gamma))
             step(self.critic_opt, critic_loss + grounding_loss)
         else:
-            critic_loss = self.critic_loss(self.q(b["state"], b["action"], b["goal"]), y, b)
+            critic_loss = self.critic_loss(self.q_fit(b["state"], b["action"], b["goal"]), y, b)
             step(self.critic_opt, critic_loss)
             if self.cfg.grounding == "none":
                 return {"critic_loss": critic_loss.item()}
@@ -121,8 +121,8 @@ class COEMixin:
 
     def grounding_step(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
         """Q(s, a, achieved goal of s') → γ (§5.3)."""
-        q = self.q(b["state"], b["action"], b["next_achieved"])
-        loss = F.mse_loss(q, torch.full_like(q, self.gamma))
+        q = self.q_fit(b["state"], b["action"], b["next_achieved"])
+        loss = squared_error(q, torch.full(q.shape[-1:], self.gamma, dtype=q.dtype, device=q.device))
         step(self.critic_opt, loss)
         return loss
 

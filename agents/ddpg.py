@@ -3,6 +3,9 @@
 Actor μ(s, g), critic Q(s, a, g) ∈ (0, 1), target networks with Polyak averaging, Gaussian exploration
 noise. The critic regresses on :func:`agents.targets.bellman_target`; COE-DDPG
 (:class:`agents.coe.COEDDPG`) changes the target and adds the Generator and the grounding update.
+With ``critics=2`` (not the paper's) the critic is a pair whose smaller estimate is every value read:
+the target, the actor's objective and, in COE, both factors of the composition (clipped double Q
+learning, TD3's answer to maximisation bias).
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import numpy as np
 import torch
 
 from agents.base import GoalAgent, adam, frozen, step, target_copy
-from agents.networks import Actor, Critic, InputScales
+from agents.networks import Actor, Critic, InputScales, TwinCritic
 
 
 class DDPG(GoalAgent):
@@ -26,7 +29,8 @@ class DDPG(GoalAgent):
         scales = InputScales(adapter)
         self.actor = Actor(scales, adapter.action_low, adapter.action_high, cfg.hidden,
                            cfg.actor_layers).to(self.device)
-        self.critic = Critic(scales, cfg.hidden, cfg.critic_layers, self.critic_bound).to(self.device)
+        critic = TwinCritic if cfg.critics == 2 else Critic
+        self.critic = critic(scales, cfg.hidden, cfg.critic_layers, self.critic_bound).to(self.device)
         self.actor_t, self.critic_t = target_copy(self.actor), target_copy(self.critic)
         self.actor_opt = adam(self.actor, cfg.lr_actor, cfg.fused_adam)
         self.critic_opt = adam(self.critic, cfg.lr_critic, cfg.fused_adam)
@@ -43,6 +47,10 @@ class DDPG(GoalAgent):
 
     def q(self, s, a, g):
         return self.critic(s, a, g)
+
+    def q_fit(self, s, a, g):
+        """Both critics' estimates with ``critics=2`` (each fits the target), else ``Q(s, a, g)``."""
+        return self.critic.each(s, a, g) if self.cfg.critics == 2 else self.critic(s, a, g)
 
     def q_t(self, s, a, g):
         return self.critic_t(s, a, g)

@@ -76,6 +76,23 @@ class Critic(nn.Module):
         return self.bound * torch.sigmoid(self.net(torch.cat([s, a, g], dim=-1))).squeeze(-1)
 
 
+class TwinCritic(nn.Module):
+    """Two critics ``Q_1, Q_2`` (``critics=2``): clipped double Q learning (TD3, Fujimoto et al. 2018).
+    ``forward`` is the pessimistic value ``min(Q_1, Q_2)``, what every target, the actor and the
+    Generator read; :meth:`each` is both estimates, stacked, for the loss (both fit the same target)."""
+
+    def __init__(self, scales: InputScales, hidden: int, layers: int, bound: float = 1.0):
+        super().__init__()
+        self.members = nn.ModuleList([Critic(scales, hidden, layers, bound) for _ in range(2)])
+
+    def each(self, s: torch.Tensor, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        """``(2, batch)``: both critics' estimates."""
+        return torch.stack([c(s, a, g) for c in self.members])
+
+    def forward(self, s: torch.Tensor, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        return self.each(s, a, g).min(dim=0).values
+
+
 class QNetwork(nn.Module):
     """Q(s, ·, g) ∈ (0, bound)^n for n discrete actions (DQN, paper appendix A)."""
 

@@ -87,6 +87,12 @@ class TrainConfig:
     critic_bound: str = "one"
     """Upper bound of the critic's sigmoid head: ``one`` (paper §6.2, Q ∈ (0, 1)) or ``gamma``
     (Q ∈ (0, γ): every goal is at least one step away; :mod:`agents.networks`)."""
+    critics: int = 1
+    """DDPG and COE-DDPG: ``1`` (the paper's one critic) or ``2``: clipped double Q learning (TD3,
+    Fujimoto et al. 2018) — both critics fit the same target, and every value read from the critic is
+    the smaller estimate: the Bellman target, the actor's objective and, under COE, both factors of
+    ``Q_t(s, a, m)·V_t(m, g)`` and the Generator's objective. Against the maximisation bias that the
+    composition audit measures (README, "where the in-sample over-estimation comes from")."""
     subgoals: str = "generator"
     """COE agents: where the critic's target takes its subgoal m. ``generator`` — ``m = G_t(s, a, g)``
     on every row (Algorithms 2-3); ``in-sample`` — for a row whose goal was relabelled to the achieved
@@ -144,6 +150,8 @@ class TrainConfig:
         _choice("her", self.her, HER_STRATEGIES)
         _choice("critic_bound", self.critic_bound, CRITIC_BOUNDS)
         _choice("subgoals", self.subgoals, SUBGOAL_SOURCES)
+        if self.critics not in (1, 2):
+            raise ConfigError(f"critics must be 1 or 2, got {self.critics!r}")
         _choice("composition", self.composition, COMPOSITIONS)
         _choice("target_cap", self.target_cap, TARGET_CAPS)
         if not isinstance(self.target_cap_slack, int) or self.target_cap_slack < 0:
@@ -194,6 +202,9 @@ class TrainConfig:
             kind = "a discrete-action env (…Discrete-v0)" if self.algo in DISCRETE_ALGOS else \
                 "a continuous-action env"
             raise ConfigError(f"algo {self.algo!r} needs {kind}, got env {self.env!r}")
+        if self.critics == 2 and self.algo in DISCRETE_ALGOS:
+            raise ConfigError(f"critics=2 (clipped double Q) is built for the DDPG family; "
+                              f"algo {self.algo!r} takes critics=1")
         if self.exploration_steps < self.batch_size:
             raise ConfigError(f"exploration_steps ({self.exploration_steps}) must be at least batch_size "
                               f"({self.batch_size}) so the first update has a batch")

@@ -12,6 +12,10 @@ place the comparison scripts take them from (``scripts/reproduce_table2.py``, ``
   is their own next state already train ``Q(s, a, s') → γ``; with the grounding step on top, COE with
   HER k = 4 failed on the small grid where it learned without it — README). It needs relabelling;
 * ``…-insample-expectile``: the same with TRL's expectile (τ = 0.7) in place of the max;
+* ``…-insample-twin``: ``…-insample`` with clipped double critics (``critics=2``): every factor of
+  the composition and the Bellman target read as the smaller of two estimates, against the
+  maximisation bias the composition audit measured (README); ``ddpg-twin`` is DDPG given the same,
+  the control that says whether the pessimism helps COE or any agent;
 * ``…-anchored``: the consistent objective with both trivial fixed points of the composition ruled
   out (README, "why seed 2 defeats every COE form"): targets capped by a speed limit
   ``γ^(1 + L(s', g))`` (``target_cap=speed``, against ``Q ≡ 1``) and never below Bellman's
@@ -32,7 +36,9 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "coe-ddpg-bounded": ("coe-ddpg", BOUNDED),
     "coe-ddpg-insample": ("coe-ddpg", INSAMPLE),
     "coe-ddpg-insample-expectile": ("coe-ddpg", [*INSAMPLE, "composition=expectile"]),
+    "coe-ddpg-insample-twin": ("coe-ddpg", [*INSAMPLE, "critics=2"]),
     "coe-ddpg-anchored": ("coe-ddpg", ANCHORED),
+    "ddpg-twin": ("ddpg", ["critics=2"]),
     "dqn": ("dqn", []),
     "coe-dqn": ("coe-dqn", []),
     "coe-dqn-consistent": ("coe-dqn", ["generator_objective=consistent"]),

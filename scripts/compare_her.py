@@ -51,8 +51,9 @@ from envs.robots import FETCH_IDS  # noqa: E402
 #: our variants (:mod:`coe_mj.variants`) with HER: the algorithm and config overrides on top of the
 #: preset (``--set`` applies to all)
 OURS: dict[str, tuple[str, list[str]]] = {
-    f"{v}+her": VARIANTS[v] for v in ("ddpg", "coe-ddpg", "coe-ddpg-consistent", "coe-ddpg-insample",
-                                      "coe-ddpg-insample-expectile", "coe-ddpg-anchored")}
+    f"{v}+her": VARIANTS[v] for v in ("ddpg", "ddpg-twin", "coe-ddpg", "coe-ddpg-consistent",
+                                      "coe-ddpg-insample", "coe-ddpg-insample-expectile",
+                                      "coe-ddpg-insample-twin", "coe-ddpg-anchored")}
 SB3 = ("sb3-td3+her", "sb3-sac+her")
 
 

@@ -177,3 +177,89 @@ def test_anchored_variant_validates():
     assert (cfg.target_cap, cfg.composition) == ("speed", "max")
     with pytest.raises(ConfigError, match="unknown target_cap 'x'"):
         apply_overrides(preset_config("smoke"), ["target_cap=x"]).validate()
+
+
+# ---- clipped double critics (critics=2) ---------------------------------------------------------------
+def _twin(tmp_path):
+    tr = _filled(tmp_path, critics=2, subgoals="in-sample", composition="max")
+    tr.agent.prepare(tr.sample)
+    return tr
+
+
+def test_twin_critic_reads_the_smaller_estimate_everywhere(tmp_path):
+    """Every value read (online, target, both COE factors) is ``min(Q_1, Q_2)``; the Bellman target
+    is ``γ·min`` of the two target critics' values of ``s'``."""
+    from agents.targets import bellman_target
+
+    tr = _twin(tmp_path)
+    ag = tr.agent
+    with torch.no_grad():  # make the two target critics disagree
+        for p in ag.critic_t.members[1].parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    b = tr.sample()
+    s, a, g = b["state"], b["action"], b["goal"]
+    each = ag.critic_t.each(s, a, g)
+    assert each.shape == (2, len(g)) and (each[0] != each[1]).any()
+    torch.testing.assert_close(ag.q_t(s, a, g), each.min(dim=0).values)
+    torch.testing.assert_close(ag.q(s, a, g), ag.critic.each(s, a, g).min(dim=0).values)
+    with torch.no_grad():
+        a_next = ag.actor_t(b["next_state"], g)
+        v_next = ag.critic_t.each(b["next_state"], a_next, g).min(dim=0).values
+        to_m, from_m = ag.compose(s, a, b["subgoal"], g, b["subgoal_state"])
+        torch.testing.assert_close(to_m, ag.critic_t.each(s, a, b["subgoal"]).min(dim=0).values)
+        am = ag.actor_t(b["subgoal_state"], g)
+        torch.testing.assert_close(from_m, ag.critic_t.each(b["subgoal_state"], am, g).min(dim=0).values)
+        bell = bellman_target(b["terminal"], v_next, tr.cfg.gamma)
+        y = ag.critic_target(b)
+    assert torch.all(y >= bell - 1e-7)  # composition=max: never below the (pessimistic) Bellman target
+    single = bellman_target(b["terminal"], ag.critic_t.members[0](b["next_state"], a_next, g), tr.cfg.gamma)
+    assert torch.all(bell <= single + 1e-7)  # pessimism: never above one critic's own target
+
+
+def test_both_twin_critics_fit_the_target(tmp_path):
+    """One update moves both critics, and the loss is the sum of their squared errors."""
+    from agents.base import squared_error
+
+    tr = _twin(tmp_path)
+    ag = tr.agent
+    b = tr.sample()
+    with torch.no_grad():
+        y = ag.capped(ag.critic_target(b), b)
+        q = ag.critic.each(b["state"], b["action"], b["goal"])
+    expected = sum(float(((q[i] - y) ** 2).mean()) for i in range(2))
+    assert float(squared_error(q, y)) == pytest.approx(expected, rel=1e-5)
+    before = [[p.detach().clone() for p in c.parameters()] for c in ag.critic.members]
+    losses = ag.update(b)
+    assert losses["critic_loss"] == pytest.approx(expected, rel=1e-5)
+    for c, old in zip(ag.critic.members, before, strict=True):
+        assert any(not torch.equal(p, o) for p, o in zip(c.parameters(), old, strict=True))
+
+
+def test_twin_critic_checkpoint_round_trip(tmp_path):
+    tr = _twin(tmp_path)
+    for _ in range(5):
+        tr.update()
+    b = tr.sample()
+    fresh = Trainer(tr.cfg, tmp_path / "other").agent
+    fresh.load_state_dict(tr.agent.state_dict())
+    with torch.no_grad():
+        torch.testing.assert_close(fresh.v(b["state"], b["goal"]), tr.agent.v(b["state"], b["goal"]))
+        torch.testing.assert_close(fresh.v_t(b["state"], b["goal"]), tr.agent.v_t(b["state"], b["goal"]))
+
+
+def test_critics_is_checked():
+    with pytest.raises(ConfigError, match="critics must be 1 or 2, got 3"):
+        apply_overrides(preset_config("smoke"), ["critics=3"]).validate()
+    with pytest.raises(ConfigError, match="critics=2 .* algo 'coe-dqn'"):
+        preset_config("smoke", env="coe_mj/ContinuousGridDiscrete-v0", algo="coe-dqn", critics=2).validate()
+    assert preset_config("fast").critics == 1  # the paper's one critic by default
+
+
+@pytest.mark.parametrize("variant", ["coe-ddpg-insample-twin", "ddpg-twin"])
+def test_twin_variants_train(tmp_path, variant):
+    algo, overrides = VARIANTS[variant]
+    cfg = preset_config("smoke", algo=algo, her="future", epochs=1, updates_per_epoch=50, steps_per_epoch=500)
+    tr = Trainer(apply_overrides(cfg, overrides), tmp_path)
+    tr.run()
+    row = tr.state.metrics[-1]
+    assert tr.cfg.critics == 2 and np.isfinite(row["critic_loss"]) and len(row["values"]) == 5

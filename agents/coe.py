@@ -7,6 +7,8 @@
   ``max_a' Q_t(m, a', g)`` (DQN), the subgoal ``m = G_t(s, a, g)`` from the *target* Generator,
   evaluated as a state through the adapter's ``goal_to_state`` (position = m, velocity = 0) —
   :func:`agents.targets.coe_target` (a transition that reaches ``g`` keeps the value ``γ``);
+* ``junction=radius`` (not the paper's): each composed value times ``γ^c``, the steps a junction at a
+  region goal can skip (:attr:`envs.adapter.StateGoalAdapter.junction_steps`);
 * the Generator ``G(s, a, g)`` (§5.2), trained by gradient ascent on
   ``(1 − d) · Q_t(x, a, m) · V_t(m, g)``, ``m = G(s, a, g)`` (Algorithm 3 line 19, Algorithm 2 line 18),
   where the paper writes ``x = s'``; ``generator_objective="consistent"`` uses ``x = s``, the first
@@ -45,6 +47,8 @@ class COEMixin:
         self.generator_t = target_copy(self.generator)
         self.generator_opt = adam(self.generator, cfg.lr_generator, cfg.fused_adam)
         self.generator_ready = False
+        #: ``γ^c`` for ``junction=radius`` (c: :attr:`envs.adapter.StateGoalAdapter.junction_steps`), else 1
+        self.join = self.gamma ** adapter.junction_steps if cfg.junction == "radius" else 1.0
 
     # ---- the composition ---------------------------------------------------------------------------
     def compose(self, first_state: torch.Tensor, a: torch.Tensor, m: torch.Tensor, g: torch.Tensor,
@@ -64,11 +68,11 @@ class COEMixin:
             if cfg.subgoals in ("generator", "mixed"):
                 m = self.generator_t(b["state"], self.features(b["action"]), b["goal"])
                 to_m, from_m = self.compose(b["state"], b["action"], m, b["goal"])
-                composed.append((to_m * from_m, None))
+                composed.append((self.join * to_m * from_m, None))
             if cfg.subgoals in ("in-sample", "mixed"):
                 to_m, from_m = self.compose(b["state"], b["action"], b["subgoal"], b["goal"],
                                             b["subgoal_state"])
-                composed.append((to_m * from_m, b["has_subgoal"]))
+                composed.append((self.join * to_m * from_m, b["has_subgoal"]))
             bellman = None
             if cfg.composition == "max" or cfg.subgoals == "in-sample":
                 bellman = bellman_target(b["terminal"], self.v_t(b["next_state"], b["goal"]), self.gamma)

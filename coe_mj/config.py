@@ -21,6 +21,7 @@ CRITIC_BOUNDS = ("one", "gamma")
 SUBGOAL_SOURCES = ("generator", "in-sample", "mixed")
 COMPOSITIONS = ("replace", "max", "expectile")
 TARGET_CAPS = ("none", "speed")
+JUNCTIONS = ("free", "radius")
 
 
 @dataclass
@@ -104,6 +105,14 @@ class TrainConfig:
     ``max`` — ``max(Bellman target, composed values)``, never below the Bellman target;
     ``expectile`` — the composed value is the target, fitted with the expectile loss of level
     ``expectile`` on composed rows (TRL's soft max over in-sample subgoals)."""
+    junction: str = "free"
+    """COE agents: what joining two legs at a subgoal costs. ``free`` — nothing (paper §4:
+    ``V(s, g) = max_m V(s, m)·V(m, g)``, exact for point goals); ``radius`` — every composed value is
+    multiplied by ``γ^c``, ``c`` = the success radius over the most one step covers
+    (:attr:`envs.adapter.StateGoalAdapter.junction_steps`). Goals are regions: the first leg ends
+    anywhere within the radius of m, the second starts from m's own state, so a free junction can
+    skip up to ``c`` steps, and the max over subgoals finds those that do (README, "the junction
+    gap"). Open in the paper."""
     expectile: float = 0.7
     """COE agents with ``composition=expectile``: the expectile level τ in (0.5, 1): under-estimates
     are weighted τ, over-estimates 1 − τ (a τ of 0.5 would be the plain mean)."""
@@ -153,6 +162,7 @@ class TrainConfig:
         if self.critics not in (1, 2):
             raise ConfigError(f"critics must be 1 or 2, got {self.critics!r}")
         _choice("composition", self.composition, COMPOSITIONS)
+        _choice("junction", self.junction, JUNCTIONS)
         _choice("target_cap", self.target_cap, TARGET_CAPS)
         if not isinstance(self.target_cap_slack, int) or self.target_cap_slack < 0:
             raise ConfigError(f"target_cap_slack must be an integer >= 0, got {self.target_cap_slack!r}")
@@ -191,10 +201,12 @@ class TrainConfig:
                               f"({self.num_envs})")
         from envs.robots import NO_TRUTH_IDS
 
-        if self.env in NO_TRUTH_IDS and (self.value_diagnostics or self.target_cap != "none"):
+        if self.env in NO_TRUTH_IDS and (self.value_diagnostics or self.target_cap != "none"
+                                         or self.junction != "free"):
             raise ConfigError(f"{self.env} has no ground-truth distance (envs/robots.py says why), so "
                               f"value_diagnostics={self.value_diagnostics} / target_cap={self.target_cap!r} "
-                              f"cannot run; set value_diagnostics=false and target_cap=none")
+                              f"/ junction={self.junction!r} cannot run; set value_diagnostics=false, "
+                              f"target_cap=none and junction=free")
         from agents import DISCRETE_ALGOS
         from envs import DISCRETE_IDS
 

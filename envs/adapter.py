@@ -177,15 +177,18 @@ class StateGoalAdapter:
             return steps(goal - position, self.success_radius, self.step_length, strict=not self.inclusive)
         left = np.maximum(self.path_length(position, goal) - self.success_radius, 0.0)
         reachable = np.isfinite(left)
-        left = np.where(reachable, left, 0.0)
+        return np.where(reachable, self.path_steps(np.where(reachable, left, 0.0)), -1)
+
+    def path_steps(self, length: np.ndarray) -> np.ndarray:
+        """PointMaze: the fewest steps from rest to cover a path of ``length`` (the top speed is
+        ``step_length`` per step, reached over ``ramp_steps`` steps of growing speed)."""
+        length = np.asarray(length, np.float64)
         if self.ramp_steps <= 0:
-            steps = np.ceil(left / self.step_length - 1e-9).astype(np.int64)
-        else:
-            n = int(np.ceil(left.max(initial=0.0) / self.step_length + self.ramp_steps)) + 2
-            reach = np.concatenate([[0.0], np.cumsum(
-                self.step_length * np.minimum(1.0, np.arange(1, n + 1) / self.ramp_steps))])
-            steps = np.searchsorted(reach, left - 1e-9, side="left").astype(np.int64)
-        return np.where(reachable, steps, -1)
+            return np.ceil(length / self.step_length - 1e-9).astype(np.int64)
+        n = int(np.ceil(length.max(initial=0.0) / self.step_length + self.ramp_steps)) + 2
+        reach = np.concatenate([[0.0], np.cumsum(
+            self.step_length * np.minimum(1.0, np.arange(1, n + 1) / self.ramp_steps))])
+        return np.searchsorted(reach, length - 1e-9, side="left").astype(np.int64)
 
     def reach_steps(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """A speed limit, and nothing more: the straight-line distance to within the success radius
@@ -197,6 +200,18 @@ class StateGoalAdapter:
         left = np.maximum(np.linalg.norm(np.asarray(goal, np.float64) - position, axis=-1)
                           - self.success_radius, 0.0)
         return np.ceil(left / (np.sqrt(self.goal_dim) * self.step_length) - 1e-9).astype(np.int64)
+
+    @property
+    def junction_steps(self) -> float:
+        """What a junction of two legs at a subgoal can skip, in env steps: the first leg ends anywhere
+        within the success radius of the subgoal, the second starts from the subgoal itself, and the
+        radius takes at least this many steps at top speed (``junction=radius``): the radius over the
+        most a step covers — ``step_length`` along a maze path (6.1 in PointMaze), ``√k·step_length``
+        diagonally on the per-axis grids (0.35) and FetchReach (0.58). From rest the ball covers the
+        radius more slowly still (up to ~16 steps in PointMaze), so this is the least a skip costs."""
+        self.check_truth("the junction cost")
+        per_step = self.step_length if self.walls is not None else np.sqrt(self.goal_dim) * self.step_length
+        return float(self.success_radius / per_step)
 
     def check_truth(self, what: str) -> None:
         """A clear error where the family has no ground truth (FetchPush, AntMaze)."""

@@ -14,10 +14,16 @@ bound on steps, so a value above ``γ^bound`` is impossible):
 * the composed value ``Q_t(s, a, m)·V_t(s'_k, g)`` and the target ``max(Bellman, composed)`` against the
   Bellman bound.
 
-Since ``d(s', m) + d(s'_k, g) ≥ d(s', g)`` (the triangle inequality of the true distance), a composed
-value can only be impossible when one of its factors is; and the max with Bellman can only raise the
-target. The audit says how often the composition wins the max, how often the value it brings is
-impossible where the Bellman target was not, and which factor carries the excess.
+The true distance is to a *region*, within the success radius ``r`` of a goal, so its triangle
+inequality has a gap: the first leg ends anywhere within ``r`` of ``m``, the second starts at ``s'_k``
+itself, and the composition joins them for free — up to ``r`` over the most a step covers, per
+junction (in PointMaze ``0.45 / 0.074 ≈ 6`` steps; on the numpy grid under half a step). The audit
+measures that gap on the ground truth itself: ``truth_junction_gap`` is ``d(s', g) − d(s', m) −
+d(s'_k, g)`` per row (positive: composing the true values already claims the goal nearer than it can
+be). Beyond that, a composed value is impossible only when one of its factors is, and the max with
+Bellman can only raise the target. The audit says how often the composition wins the max, how often
+the value it brings is impossible where the Bellman target was not, and which factor carries the
+excess.
 
     .venv/bin/python scripts/audit_composition.py \\
         results/her_umaze_insample/runs/{ddpg+her,coe-ddpg-insample+her}-seed{0,1,2,3,4} \\
@@ -83,8 +89,8 @@ def audit(run_dir: Path, batches: int, seed: int) -> dict[str, Any]:
         parts = {
             "bellman": learned_steps(np_["bell"], gamma), "first": learned_steps(np_["to_m"], gamma),
             "second": learned_steps(np_["from_m"], gamma),
-            "composed": learned_steps(np_["to_m"] * np_["from_m"], gamma),
-            "target": learned_steps(np.maximum(np_["bell"], np_["to_m"] * np_["from_m"]), gamma),
+            "composed": learned_steps(agent.join * np_["to_m"] * np_["from_m"], gamma),
+            "target": learned_steps(np.maximum(np_["bell"], agent.join * np_["to_m"] * np_["from_m"]), gamma),
             "bound_target": 1.0 + a.true_steps(nxt, goal), "bound_first": 1.0 + a.true_steps(nxt, m),
             "bound_second": a.true_steps(k_pos, goal).astype(float),
         }
@@ -118,7 +124,16 @@ def audit(run_dir: Path, batches: int, seed: int) -> dict[str, Any]:
         "of_those_second_factor_over": share(second_over, new_impossible),
         "mean_gain_steps_where_composition_wins": float(np.mean(c["bellman"][wins] - c["composed"][wins]))
         if wins.any() else None,
+        "truth_junction_gap": junction_gap(c["bound_target"] - c["bound_first"] - c["bound_second"]),
     }
+
+
+def junction_gap(gap: np.ndarray) -> dict[str, float]:
+    """The ground truth's own composition gap ``d(s', g) − d(s', m) − d(s'_k, g)`` (steps): the fraction
+    of rows where it is positive, its mean there, and its largest value."""
+    pos = gap > 0
+    return {"positive_fraction": float(pos.mean()), "mean_steps_where_positive": float(gap[pos].mean())
+            if pos.any() else 0.0, "max_steps": float(gap.max())}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -152,6 +167,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['composition_makes_impossible_fraction']:.2f}; "
               f"of those, first factor over its bound {r['of_those_first_factor_over']}, "
               f"second {r['of_those_second_factor_over']}")
+        j = r["truth_junction_gap"]
+        print(f"  the true distances composed: nearer than the truth on {j['positive_fraction']:.2f} of rows "
+              f"(by {j['mean_steps_where_positive']:.2f} steps there, at most {j['max_steps']:.0f})")
     if args.json:
         atomic_write_json(args.json, {"rows": rows, **provenance()})
         print(f"wrote {args.json}")

@@ -9,7 +9,7 @@ all measured in this one process on the same filled replay buffer size.
 stable-baselines3 is optional (``pip install -e '.[sb3]'``); without it that row is skipped.
 Targets: our DDPG update at least 1.5x SB3's; a COE-DDPG update at most 2.0x the cost of ours. The
 stabilised COE forms of :mod:`coe_mj.variants` are timed too (the in-sample ones against DDPG+HER,
-since they need relabelling).
+since they need relabelling), and the clipped double critics (``critics=2``) on both.
 """
 
 from __future__ import annotations
@@ -97,6 +97,8 @@ def main() -> int:
     rows["coe_ddpg_insample"] = ours("coe-ddpg", args.updates, args.batch, insample)
     rows["coe_ddpg_insample_expectile"] = ours("coe-ddpg", args.updates, args.batch,
                                                {**insample, "composition": "expectile"})
+    rows["ddpg_twin_her"] = ours("ddpg", args.updates, args.batch, {"her": "future", "critics": 2})
+    rows["coe_ddpg_insample_twin"] = ours("coe-ddpg", args.updates, args.batch, {**insample, "critics": 2})
     for k, v in rows.items():
         shown = "skipped (stable-baselines3 not installed)" if v is None else f"{v:8.1f} updates/s"
         print(f"{k:<26} {shown}")
@@ -108,6 +110,8 @@ def main() -> int:
         "coe_bounded_cost_vs_ddpg": rows["ddpg"] / rows["coe_ddpg_bounded"],
         "coe_insample_cost_vs_ddpg_her": rows["ddpg_her"] / rows["coe_ddpg_insample"],
         "coe_insample_expectile_cost_vs_ddpg_her": rows["ddpg_her"] / rows["coe_ddpg_insample_expectile"],
+        "ddpg_twin_cost_vs_ddpg_her": rows["ddpg_her"] / rows["ddpg_twin_her"],
+        "coe_insample_twin_cost_vs_ddpg_her": rows["ddpg_her"] / rows["coe_ddpg_insample_twin"],
     }
     for k, v in ratios.items():
         print(f"{k:<26} " + ("—" if v is None else f"{v:8.2f}x"))

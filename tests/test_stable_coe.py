@@ -263,3 +263,45 @@ def test_twin_variants_train(tmp_path, variant):
     tr.run()
     row = tr.state.metrics[-1]
     assert tr.cfg.critics == 2 and np.isfinite(row["critic_loss"]) and len(row["values"]) == 5
+
+
+# ---- the junction cost (junction=radius) ---------------------------------------------------------------
+@pytest.mark.parametrize("env", ["coe_mj/ContinuousGrid-v0", "PointMaze_UMaze-v3"])
+def test_the_true_distance_to_a_region_has_a_junction_gap_of_at_most_c(env):
+    """Composing the ground truth itself through a subgoal m (second leg from m) undercuts it: the
+    junction skips up to the success radius, at least ``c = junction_steps`` steps at top speed (what
+    ``junction=radius`` pays) and at most the steps to cover the radius from rest (PointMaze's ramp)."""
+    from envs.adapter import make_adapter
+
+    a = make_adapter(env)
+    rng = np.random.default_rng(0)
+    s, g = a.sample_positions(rng, 3000), a.sample_positions(rng, 3000)
+    m = s + rng.uniform(0, 1, (3000, 1)) * (g - s)  # subgoals on the segment (all free on the grid)
+    free = a.true_steps(m, g) >= 0
+    gap = (a.true_steps(s, g) - a.true_steps(s, m) - a.true_steps(m, g))[free]
+    c = a.junction_steps
+    if env.startswith("PointMaze"):
+        assert c == pytest.approx(a.success_radius / a.step_length) and c > 6
+        from_rest = int(a.path_steps(np.array([a.success_radius]))[0])
+        assert gap.max() <= from_rest + 1 and from_rest > c
+        assert np.mean(gap > 1) > 0.2 and gap.max() > c  # a free junction skips steps here
+    else:
+        assert c == pytest.approx(a.success_radius / (np.sqrt(2) * a.step_length)) and c < 0.5
+        assert gap.max() <= 1  # under a step of rounding on the grid
+
+
+def test_junction_radius_discounts_every_composed_value(tmp_path):
+    from agents.targets import bellman_target
+
+    tr = _filled(tmp_path, subgoals="in-sample", composition="max", junction="radius")
+    tr.agent.prepare(tr.sample)
+    ag, b = tr.agent, tr.sample()
+    assert ag.join == pytest.approx(tr.cfg.gamma ** tr.adapter.junction_steps) and ag.join < 1
+    with torch.no_grad():
+        to_m, from_m = ag.compose(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"])
+        bell = bellman_target(b["terminal"], ag.v_t(b["next_state"], b["goal"]), tr.cfg.gamma)
+        rows = b["has_subgoal"] & ~b["terminal"]
+        want = torch.where(rows, torch.maximum(bell, ag.join * to_m * from_m), bell)
+        torch.testing.assert_close(ag.critic_target(b), want)
+    with pytest.raises(ConfigError, match="unknown junction 'x'"):
+        apply_overrides(preset_config("smoke"), ["junction=x"]).validate()

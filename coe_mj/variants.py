@@ -18,6 +18,7 @@ place the comparison scripts take them from (``scripts/reproduce_table2.py``, ``
   the control that says whether the pessimism helps COE or any agent;
 * ``…-insample-junction``: ``…-insample`` with ``junction=radius``: each composed value pays the
   steps a junction at a region goal can skip (the gap the audit found in the ground truth itself);
+* ``…-insample-twin-junction``: both;
 * ``…-anchored``: the consistent objective with both trivial fixed points of the composition ruled
   out (README, "why seed 2 defeats every COE form"): targets capped by a speed limit
   ``γ^(1 + L(s', g))`` (``target_cap=speed``, against ``Q ≡ 1``) and never below Bellman's
@@ -40,6 +41,7 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "coe-ddpg-insample-expectile": ("coe-ddpg", [*INSAMPLE, "composition=expectile"]),
     "coe-ddpg-insample-twin": ("coe-ddpg", [*INSAMPLE, "critics=2"]),
     "coe-ddpg-insample-junction": ("coe-ddpg", [*INSAMPLE, "junction=radius"]),
+    "coe-ddpg-insample-twin-junction": ("coe-ddpg", [*INSAMPLE, "critics=2", "junction=radius"]),
     "coe-ddpg-anchored": ("coe-ddpg", ANCHORED),
     "ddpg-twin": ("ddpg", ["critics=2"]),
     "dqn": ("dqn", []),

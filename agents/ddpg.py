@@ -50,7 +50,7 @@ class DDPG(GoalAgent):
 
     def q_fit(self, s, a, g):
         """Both critics' estimates with ``critics=2`` (each fits the target), else ``Q(s, a, g)``."""
-        return self.critic.each(s, a, g) if self.cfg.critics == 2 else self.critic(s, a, g)
+        return self.critic.each(s, a, g)
 
     def q_t(self, s, a, g):
         return self.critic_t(s, a, g)

@@ -75,6 +75,10 @@ class Critic(nn.Module):
     def forward(self, s: torch.Tensor, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
         return self.bound * torch.sigmoid(self.net(torch.cat([s, a, g], dim=-1))).squeeze(-1)
 
+    def each(self, s: torch.Tensor, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        """The estimate(s) the loss fits: for one critic, its value (``(batch,)``)."""
+        return self(s, a, g)
+
 
 class TwinCritic(nn.Module):
     """Two critics ``Q_1, Q_2`` (``critics=2``): clipped double Q learning (TD3, Fujimoto et al. 2018).

@@ -58,6 +58,13 @@ class COEMixin:
         ms = self.adapter.goal_to_state(m, toward=g) if m_state is None else m_state
         return self.q_t(first_state, a, m), self.v_t(ms, g)
 
+    def composed(self, first_state: torch.Tensor, a: torch.Tensor, m: torch.Tensor, g: torch.Tensor,
+                 m_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Both factors of :meth:`compose` and the composed value ``γ^c·Q_t(s, a, m)·V_t(m, g)`` that the
+        critic's target uses (``γ^c`` = :attr:`join`, 1 unless ``junction=radius``)."""
+        to_m, from_m = self.compose(first_state, a, m, g, m_state)
+        return to_m, from_m, self.join * to_m * from_m
+
     def critic_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
         """The paper's target through the target Generator; with ``subgoals``/``composition`` set, the
         stabilised forms of :func:`agents.targets.combine_targets` (in-sample subgoals from the
@@ -67,12 +74,10 @@ class COEMixin:
             composed = []
             if cfg.subgoals in ("generator", "mixed"):
                 m = self.generator_t(b["state"], self.features(b["action"]), b["goal"])
-                to_m, from_m = self.compose(b["state"], b["action"], m, b["goal"])
-                composed.append((self.join * to_m * from_m, None))
+                composed.append((self.composed(b["state"], b["action"], m, b["goal"])[2], None))
             if cfg.subgoals in ("in-sample", "mixed"):
-                to_m, from_m = self.compose(b["state"], b["action"], b["subgoal"], b["goal"],
-                                            b["subgoal_state"])
-                composed.append((self.join * to_m * from_m, b["has_subgoal"]))
+                value = self.composed(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"])[2]
+                composed.append((value, b["has_subgoal"]))
             bellman = None
             if cfg.composition == "max" or cfg.subgoals == "in-sample":
                 bellman = bellman_target(b["terminal"], self.v_t(b["next_state"], b["goal"]), self.gamma)

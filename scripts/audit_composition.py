@@ -81,10 +81,12 @@ def audit(run_dir: Path, batches: int, seed: int) -> dict[str, Any]:
         if "subgoal" not in b:
             continue
         with torch.no_grad():
-            to_m, from_m = agent.compose(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"])
+            to_m, from_m, composed = agent.composed(b["state"], b["action"], b["subgoal"], b["goal"],
+                                                    b["subgoal_state"])
         keep = (b["has_subgoal"] & ~b["terminal"]).numpy()
-        np_ = {k: v.numpy()[keep] for k, v in {"bell": bell, "to_m": to_m, "from_m": from_m}.items()}
-        composed = agent.join * np_["to_m"] * np_["from_m"]  # the agent's composed target value
+        np_ = {k: v.numpy()[keep] for k, v in {"bell": bell, "to_m": to_m, "from_m": from_m,
+                                                "composed": composed}.items()}
+        composed = np_["composed"]  # the agent's composed target value
         nxt, goal, m = (b[k].numpy()[keep] for k in ("next_achieved", "goal", "subgoal"))
         k_pos = a.state_to_goal(b["subgoal_state"].numpy()[keep])
         parts = {

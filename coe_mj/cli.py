@@ -431,7 +431,8 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     p.add_argument("dirs", nargs="+", type=Path, help="sweep folders or folders of run folders")
     p.add_argument("--out", type=Path, default=None, help="where to write (default: the first DIR)")
     p.add_argument("--baseline", default=None,
-                   help="variant to compare the others with, e.g. ddpg or ddpg+her")
+                   help="variant to compare the others with, e.g. ddpg or ddpg+her; several, comma-separated "
+                        "(ddpg+her,ddpg-twin+her): a probability-of-improvement table for each")
     p.add_argument("--env", default=None, help="only the runs of this env id")
     p.add_argument("--reps", type=int, default=2000, help="bootstrap draws (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")

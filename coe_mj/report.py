@@ -160,8 +160,10 @@ def _interval(scores: dict[str, np.ndarray], func, reps: int, seed: int):
         return rly.get_interval_estimates(scores, func, reps=reps, random_state=np.random.RandomState(seed))
 
 
-def summarise_env(env: str, groups: dict[str, list[Run]], baseline: str | None, reps: int,
+def summarise_env(env: str, groups: dict[str, list[Run]], baselines: list[str], reps: int,
                   seed: int) -> dict[str, Any]:
+    """IQMs with intervals per variant; the probability of improvement over the first of ``baselines``
+    (``baseline``, ``probability_of_improvement``) and over each further one (``more_baselines``)."""
     from rliable import metrics
 
     per_variant: dict[str, Any] = {}
@@ -185,24 +187,35 @@ def summarise_env(env: str, groups: dict[str, list[Run]], baseline: str | None, 
                 "iqm": float(point[v][0]), "ci": [float(ci[v][0, 0]), float(ci[v][1, 0])],
                 "mean": float(scores[v][name].mean()), "per_run": scores[v][name].tolist(),
                 "higher_is_better": better[name]}
-    improvement: dict[str, Any] = {}
-    if baseline is not None:
-        if baseline not in scores:
-            raise ConfigError(f"baseline {baseline!r} has no runs on {env}; variants there: "
+    for b in baselines:
+        if b not in scores:
+            raise ConfigError(f"baseline {b!r} has no runs on {env}; variants there: "
                               f"{', '.join(sorted(scores))}")
-        for v in scores:
-            if v == baseline:
-                continue
-            improvement[v] = {}
-            for name in metric_names:
-                sign = 1.0 if better[name] else -1.0
-                pair = {v: [sign * scores[v][name][:, None], sign * scores[baseline][name][:, None]]}
-                point, ci = _interval(pair, metrics.probability_of_improvement, reps, seed)
-                c = np.asarray(ci[v], dtype=float).reshape(-1)
-                improvement[v][name] = {"p": float(np.asarray(point[v]).reshape(-1)[0]),
-                                        "ci": [float(c[0]), float(c[-1])]}
-    return {"env": env, "baseline": baseline, "variants": per_variant,
-            "probability_of_improvement": improvement}
+    by_base = {b: improvement_over(b, scores, better, metric_names, reps, seed) for b in baselines}
+    first = baselines[0] if baselines else None
+    return {"env": env, "baseline": first, "variants": per_variant,
+            "probability_of_improvement": by_base.get(first, {}),
+            "more_baselines": {b: p for b, p in by_base.items() if b != first}}
+
+
+def improvement_over(baseline: str, scores: dict[str, dict[str, np.ndarray]], better: dict[str, bool],
+                     metric_names: list[str], reps: int, seed: int) -> dict[str, Any]:
+    """Per variant other than ``baseline`` and metric: rliable's probability of improvement over it."""
+    from rliable import metrics
+
+    improvement: dict[str, Any] = {}
+    for v in scores:
+        if v == baseline:
+            continue
+        improvement[v] = {}
+        for name in metric_names:
+            sign = 1.0 if better[name] else -1.0
+            pair = {v: [sign * scores[v][name][:, None], sign * scores[baseline][name][:, None]]}
+            point, ci = _interval(pair, metrics.probability_of_improvement, reps, seed)
+            c = np.asarray(ci[v], dtype=float).reshape(-1)
+            improvement[v][name] = {"p": float(np.asarray(point[v]).reshape(-1)[0]),
+                                    "ci": [float(c[0]), float(c[-1])]}
+    return improvement
 
 
 def curve_estimates(groups: dict[str, list[Run]], summary: dict[str, Any], reps: int,
@@ -260,12 +273,15 @@ def markdown(report: dict[str, Any]) -> str:
             cells = [f"{_fmt(n, d['metrics'][n]['iqm'])} [{_fmt(n, d['metrics'][n]['ci'][0])}, "
                      f"{_fmt(n, d['metrics'][n]['ci'][1])}]" for n in names]
             lines.append(f"| {v} | {d['runs']} | " + " | ".join(cells) + " |")
-        if s["probability_of_improvement"]:
-            lines += ["", f"Probability of improvement over {s['baseline']} (95% CI; improvement = lower for "
+        tables = {s["baseline"]: s["probability_of_improvement"], **s.get("more_baselines", {})}
+        for base, table in tables.items():
+            if not table:
+                continue
+            lines += ["", f"Probability of improvement over {base} (95% CI; improvement = lower for "
                           f"epochs and env steps):", "",
                       "| variant | " + " | ".join(LABELS[n] for n in names) + " |",
                       "| --- | " + " | ".join("---:" for _ in names) + " |"]
-            for v, d in s["probability_of_improvement"].items():
+            for v, d in table.items():
                 cells = [f"{d[n]['p']:.2f} [{d[n]['ci'][0]:.2f}, {d[n]['ci'][1]:.2f}]" for n in names]
                 lines.append(f"| {v} | " + " | ".join(cells) + " |")
         lines.append("")
@@ -285,10 +301,12 @@ def runs_from_curves(env: str, curves: dict[str, list[list[tuple[int, float]]]],
             for v, per_run in curves.items() for i, curve in enumerate(per_run) if curve]
 
 
-def build_report(roots: list[Path], out: Path, baseline: str | None = None, env: str | None = None,
-                 reps: int = 2000, seed: int = 0, plots: bool = True, runs: list[Run] | None = None,
-                 stem: str = "report") -> dict[str, Any]:
-    """Write ``OUT/STEM.{md,json}`` and ``OUT/STEM_ENV.png`` for the runs under ``roots`` (or ``runs``)."""
+def build_report(roots: list[Path], out: Path, baseline: str | list[str] | None = None,
+                 env: str | None = None, reps: int = 2000, seed: int = 0, plots: bool = True,
+                 runs: list[Run] | None = None, stem: str = "report") -> dict[str, Any]:
+    """Write ``OUT/STEM.{md,json}`` and ``OUT/STEM_ENV.png`` for the runs under ``roots`` (or ``runs``);
+    ``baseline``: one variant, a list of them or a comma-separated string (the probability of
+    improvement over each; the first is the primary one)."""
     from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
 
     try:
@@ -306,16 +324,19 @@ def build_report(roots: list[Path], out: Path, baseline: str | None = None, env:
     by_env: dict[str, dict[str, list[Run]]] = {}
     for r in runs:
         by_env.setdefault(r.env, {}).setdefault(r.variant, []).append(r)
-    if baseline is not None and not any(baseline in g for g in by_env.values()):
-        raise ConfigError(f"baseline {baseline!r} is not among the variants "
-                          f"{', '.join(sorted({v for g in by_env.values() for v in g}))}")
+    baselines = [b for b in baseline.split(",") if b] if isinstance(baseline, str) else list(baseline or [])
+    for b in baselines:
+        if not any(b in g for g in by_env.values()):
+            raise ConfigError(f"baseline {b!r} is not among the variants "
+                              f"{', '.join(sorted({v for g in by_env.values() for v in g}))}")
     out = Path(out)
     report: dict[str, Any] = {"envs": {}, "reps": reps, "seed": seed, **provenance()}
     for e, groups in sorted(by_env.items()):
-        base = baseline if baseline is not None and baseline in groups else None
-        if baseline is not None and base is None and len(by_env) == 1:
-            raise ConfigError(f"baseline {baseline!r} has no runs on {e}")
-        report["envs"][e] = summarise_env(e, dict(sorted(groups.items())), base, reps, seed)
+        missing = [b for b in baselines if b not in groups]
+        if missing and len(by_env) == 1:
+            raise ConfigError(f"baseline {missing[0]!r} has no runs on {e}")
+        report["envs"][e] = summarise_env(e, dict(sorted(groups.items())),
+                                          [b for b in baselines if b in groups], reps, seed)
     for e, groups in sorted(by_env.items()):
         report["envs"][e]["curves"] = curve_estimates(dict(sorted(groups.items())), report["envs"][e], reps,
                                                       seed)

@@ -393,7 +393,7 @@ def main(argv: list[str] | None = None) -> int:
     from coe_mj.report import build_report, runs_from_curves
     from coe_mj.report import markdown as report_markdown
 
-    base = "ddpg+her" if "ddpg+her" in variants else None
+    base = [v for v in ("ddpg+her", "ddpg-twin+her") if v in variants]  # DDPG+HER, then its twin-critic form
     report = build_report([], args.out, baseline=base, reps=args.report_reps, stem="her_report",
                           runs=runs_from_curves(args.env, curves, args.eval_every, name=str(args.out)))
     md += ["", "## As the field reports it (rliable)", "", report_markdown(report).split("\nMade by")[0]]

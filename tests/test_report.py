@@ -76,6 +76,24 @@ def test_probability_of_improvement_is_one_when_always_better_and_half_when_iden
     assert lo <= 1.0 <= hi
 
 
+def test_several_baselines_give_one_table_each_the_first_primary(tmp_path, capsys):
+    for i in range(4):
+        make_run(tmp_path / "runs", f"base-seed{i}", 0.2 + 0.01 * i)
+        make_run(tmp_path / "runs", f"twin-seed{i}", 0.5 + 0.01 * i)
+        make_run(tmp_path / "runs", f"best-seed{i}", 0.9 + 0.01 * i)
+    r = report(tmp_path, baseline="base,twin")["envs"][ENV]
+    assert r["baseline"] == "base" and set(r["probability_of_improvement"]) == {"twin", "best"}
+    assert set(r["more_baselines"]) == {"twin"}
+    over_twin = r["more_baselines"]["twin"]
+    assert set(over_twin) == {"base", "best"}
+    assert over_twin["best"]["final_success"]["p"] == 1.0 and over_twin["base"]["final_success"]["p"] == 0.0
+    assert main(["report", str(tmp_path / "runs"), "--baseline", "base,twin", "--reps", "100"]) == 0
+    out = capsys.readouterr().out
+    assert "Probability of improvement over base" in out and "Probability of improvement over twin" in out
+    with pytest.raises(ConfigError, match="baseline 'nope'"):
+        report(tmp_path, baseline="base,nope")
+
+
 def test_table2_runs_report_epochs_to_solve_lower_is_better(tmp_path):
     for i in range(4):
         make_run(tmp_path / "runs", f"slow-seed{i}", 1.0, table2=True, solved_at=8 + i, epochs=30)

@@ -163,7 +163,8 @@ def _interval(scores: dict[str, np.ndarray], func, reps: int, seed: int):
 def summarise_env(env: str, groups: dict[str, list[Run]], baselines: list[str], reps: int,
                   seed: int) -> dict[str, Any]:
     """IQMs with intervals per variant; the probability of improvement over the first of ``baselines``
-    (``baseline``, ``probability_of_improvement``) and over each further one (``more_baselines``)."""
+    (``baseline``, ``probability_of_improvement``) and over each further one (``more_baselines``).
+    ``baselines``: variants of ``groups`` (:func:`build_report` checks the names)."""
     from rliable import metrics
 
     per_variant: dict[str, Any] = {}
@@ -187,10 +188,6 @@ def summarise_env(env: str, groups: dict[str, list[Run]], baselines: list[str], 
                 "iqm": float(point[v][0]), "ci": [float(ci[v][0, 0]), float(ci[v][1, 0])],
                 "mean": float(scores[v][name].mean()), "per_run": scores[v][name].tolist(),
                 "higher_is_better": better[name]}
-    for b in baselines:
-        if b not in scores:
-            raise ConfigError(f"baseline {b!r} has no runs on {env}; variants there: "
-                              f"{', '.join(sorted(scores))}")
     by_base = {b: improvement_over(b, scores, better, metric_names, reps, seed) for b in baselines}
     first = baselines[0] if baselines else None
     return {"env": env, "baseline": first, "variants": per_variant,
@@ -332,9 +329,6 @@ def build_report(roots: list[Path], out: Path, baseline: str | list[str] | None 
     out = Path(out)
     report: dict[str, Any] = {"envs": {}, "reps": reps, "seed": seed, **provenance()}
     for e, groups in sorted(by_env.items()):
-        missing = [b for b in baselines if b not in groups]
-        if missing and len(by_env) == 1:
-            raise ConfigError(f"baseline {missing[0]!r} has no runs on {e}")
         report["envs"][e] = summarise_env(e, dict(sorted(groups.items())),
                                           [b for b in baselines if b in groups], reps, seed)
     for e, groups in sorted(by_env.items()):

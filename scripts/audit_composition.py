@@ -84,16 +84,16 @@ def audit(run_dir: Path, batches: int, seed: int) -> dict[str, Any]:
             to_m, from_m, composed = agent.composed(b["state"], b["action"], b["subgoal"], b["goal"],
                                                     b["subgoal_state"])
         keep = (b["has_subgoal"] & ~b["terminal"]).numpy()
+        # "composed": the agent's own composed target value (junction cost included)
         np_ = {k: v.numpy()[keep] for k, v in {"bell": bell, "to_m": to_m, "from_m": from_m,
                                                 "composed": composed}.items()}
-        composed = np_["composed"]  # the agent's composed target value
         nxt, goal, m = (b[k].numpy()[keep] for k in ("next_achieved", "goal", "subgoal"))
         k_pos = a.state_to_goal(b["subgoal_state"].numpy()[keep])
         parts = {
             "bellman": learned_steps(np_["bell"], gamma), "first": learned_steps(np_["to_m"], gamma),
             "second": learned_steps(np_["from_m"], gamma),
-            "composed": learned_steps(composed, gamma),
-            "target": learned_steps(np.maximum(np_["bell"], composed), gamma),
+            "composed": learned_steps(np_["composed"], gamma),
+            "target": learned_steps(np.maximum(np_["bell"], np_["composed"]), gamma),
             "bound_target": 1.0 + a.true_steps(nxt, goal), "bound_first": 1.0 + a.true_steps(nxt, m),
             "bound_second": a.true_steps(k_pos, goal).astype(float),
         }

@@ -162,6 +162,20 @@ class StateGoalAdapter:
             self._geodesic = MazeGeodesic(*self.walls)
         return self._geodesic(position, goal)
 
+    def path_direction(self, position: np.ndarray, goal: np.ndarray, h: float = 1e-4) -> np.ndarray:
+        """The unit direction in which the shortest free path from ``position`` to ``goal`` leaves
+        ``position`` (``[..., goal_dim]``): the straight line when nothing is in the way, else toward the
+        first wall corner of the geodesic — minus the gradient of :meth:`path_length` in the position,
+        by central differences of width ``h`` (the path length is smooth away from the corners and
+        the goal). Zero where the position is at the goal."""
+        p = np.asarray(position, np.float64)[..., : self.goal_dim]
+        g = np.broadcast_to(np.asarray(goal, np.float64), p.shape)
+        steps = h * np.eye(self.goal_dim)
+        grad = np.stack([(self.path_length(p + e, g) - self.path_length(p - e, g)) / (2 * h) for e in steps],
+                        axis=-1)
+        norm = np.linalg.norm(grad, axis=-1, keepdims=True)
+        return np.where(norm > 1e-9, -grad / np.maximum(norm, 1e-12), 0.0)
+
     def true_steps(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """The fewest env steps from ``position`` to within the success radius of ``goal``, the
         ground truth ``d(s, g)`` of ``V* = γ^d`` (a lower bound; :mod:`envs.distances` says how

@@ -132,3 +132,16 @@ def test_positions_inside_walls(umaze):
     steps = umaze.true_steps(pos, np.array([[1.0, -1.0]] * 3))
     assert steps[0] > 0 and steps[1] == -1
     assert not make_adapter("coe_mj/ContinuousGrid-v0").in_wall(pos).any()
+
+
+def test_the_path_leaves_toward_the_goal_or_the_first_corner(umaze):
+    # in sight: straight at the goal; behind the inner wall: toward its corner (0.5, 0.5) first
+    p = np.array([[-1.0, 1.0], [-1.0, 1.0]])
+    g = np.array([[1.0, 1.0], [-1.0, -1.0]])
+    u = umaze.path_direction(p, g)
+    np.testing.assert_allclose(u[0], [1.0, 0.0], atol=1e-6)
+    # the corners sit 2e-6 out from the walls (MazeGeodesic.EPS)
+    np.testing.assert_allclose(u[1], np.array([1.5, -0.5]) / np.hypot(1.5, 0.5), atol=1e-5)
+    open_grid = make_adapter("coe_mj/ContinuousGrid-v0")
+    np.testing.assert_allclose(open_grid.path_direction(np.array([[0.0, 0.0]]), np.array([[3.0, 4.0]])),
+                               [[0.6, 0.8]], atol=1e-6)

@@ -1,0 +1,317 @@
+#!/usr/bin/env python
+"""Does the policy head the right way, and does its critic rank actions by how far they get?
+
+The value diagnostics (``coe-mj values``) measure the *level* of a critic: ``log_γ Q`` against the true
+number of steps. A deterministic policy only needs the critic's *ranking* of actions to be right, and
+in PointMaze_Large the agent with the most accurate values was not the one that succeeded most. This
+audit measures the ranking and the heading on PointMaze. For a finished run it restores the checkpoint
+and, on the env's fixed value-probe pairs (:class:`coe_mj.values.ValueProbe`, starts at rest), scores
+each action by the **progress** it makes: hold it for ``hold`` env steps from the start in the maze's
+own physics, and take how much shorter the shortest free path to the goal has become
+(:meth:`envs.adapter.StateGoalAdapter.path_length`, the geodesic through the maze). That counts walls
+(a push into a wall makes none) and the ball's per-axis speed limit (a diagonal push goes further).
+The candidates are ``directions`` full-force actions at equal angles on the boundary of the action box.
+
+* ``actor_progress``: the policy's own action ``π(s, g)``, its progress over the best candidate's
+  (1: as good as the best direction; negative: it moves away from the goal);
+* ``critic_argmax_progress``: the same for the critic's best candidate, ``argmax_k Q(s, a_k, g)``;
+* ``critic_rank_corr``: Spearman's rank correlation, per pair, between ``Q(s, a_k, g)`` and the
+  candidates' progress, averaged (1: the critic orders every direction by how far it gets; 0: no
+  relation);
+* ``actor_cos_path`` and ``actor_cos_straight``: cosine between ``π(s, g)`` and the direction in which
+  the shortest path leaves the start (:meth:`~envs.adapter.StateGoalAdapter.path_direction`), and
+  the straight line to the goal — which of the two the policy follows.
+
+Pairs are split by whether they must go around a wall (:meth:`~envs.adapter.StateGoalAdapter.detour`),
+where the path and the straight line part ways, and by true distance bucket. The straight push
+(``adapter.straight_action``) is scored on the same pairs, the no-learning reference. It is a
+first-steps measure from rest, not a whole-trajectory one.
+
+    .venv/bin/python scripts/audit_policy.py results/her_large_twin/runs/*+her-seed? \\
+        --json results/her_large_twin/policy_audit.json --md results/her_large_twin/policy_audit.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
+from coe_mj.checkpoint import agent_from_checkpoint, read_config  # noqa: E402
+from coe_mj.config import TrainConfig  # noqa: E402
+from coe_mj.errors import ConfigError  # noqa: E402
+from coe_mj.values import ValueProbe, bucket_of  # noqa: E402
+from envs.adapter import make_adapter  # noqa: E402
+
+METRICS = ("actor_progress", "critic_argmax_progress", "critic_rank_corr", "actor_cos_path",
+           "actor_cos_straight")
+
+
+def unit(x: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(x, axis=-1, keepdims=True)
+    return np.where(n > 1e-12, x / np.maximum(n, 1e-12), 0.0)
+
+
+def rank_corr(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Spearman's correlation of each row of ``x`` with the same row of ``y`` (ties share their mean
+    rank; a row of constant ranks gives 0)."""
+    from scipy.stats import rankdata
+
+    rx, ry = rankdata(x, axis=-1), rankdata(y, axis=-1)
+    rx, ry = rx - rx.mean(-1, keepdims=True), ry - ry.mean(-1, keepdims=True)
+    den = np.sqrt((rx * rx).sum(-1) * (ry * ry).sum(-1))
+    return np.where(den > 0, (rx * ry).sum(-1) / np.maximum(den, 1e-12), 0.0)
+
+
+def candidates(directions: int) -> np.ndarray:
+    """``[K, 2]``: full-force actions at equal angles, on the boundary of the box ``[-1, 1]²``."""
+    theta = 2 * np.pi * np.arange(directions) / directions
+    d = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    return d / np.abs(d).max(axis=-1, keepdims=True)
+
+
+class Progress:
+    """How much shorter the free path to the goal gets when an action is held for ``hold`` steps from
+    rest, in PointMaze's own physics (``point_env``: its action clip and velocity clip included)."""
+
+    def __init__(self, adapter, hold: int = 10):
+        env = adapter.make_env()
+        env.reset(seed=0)
+        self.point = getattr(env.unwrapped, "point_env", None)
+        if self.point is None:
+            raise ConfigError(f"{adapter.env_id}: the policy audit needs PointMaze's ball (point_env)")
+        self.adapter, self.hold, self.env = adapter, hold, env
+
+    def end_positions(self, positions: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        out = np.empty_like(positions, dtype=np.float64)
+        for i, (p, a) in enumerate(zip(positions, actions, strict=True)):
+            self.point.set_state(np.asarray(p, np.float64), np.zeros(2))
+            for _ in range(self.hold):
+                self.point.step(a)
+            out[i] = self.point.data.qpos[:2]
+        return out
+
+    def __call__(self, positions: np.ndarray, goals: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        end = self.end_positions(positions, actions)
+        return self.adapter.path_length(positions, goals) - self.adapter.path_length(end, goals)
+
+
+def candidate_gains(progress: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+                    positions: np.ndarray, goals: np.ndarray, directions: int) -> np.ndarray:
+    """``[n, K]``: the progress of each candidate action (:func:`candidates`) from each position."""
+    cand = candidates(directions)
+    n, k = len(positions), len(cand)
+    return progress(np.repeat(positions, k, axis=0), np.repeat(goals, k, axis=0),
+                    np.tile(cand, (n, 1))).reshape(n, k)
+
+
+def headings(act: Callable[[np.ndarray, np.ndarray], np.ndarray],
+             q: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None,
+             progress: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+             starts: np.ndarray, positions: np.ndarray, goals: np.ndarray, path_dir: np.ndarray,
+             directions: int = 16, gains: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Per pair: the measures of the module docstring. ``starts`` are the start states, ``positions``
+    their achieved goals; ``act(starts, goals)`` gives the actions, ``q(starts[n·K], actions[n·K],
+    goals[n·K])`` the critic's values (None: no critic measures), ``progress(positions, goals,
+    actions)`` what an action gains; ``gains`` the candidates' (``[n, K]``, computed when None)."""
+    a = np.asarray(act(starts, goals))[..., : path_dir.shape[-1]]
+    cand = candidates(directions)
+    n, k = len(starts), len(cand)
+    if gains is None:
+        gains = candidate_gains(progress, positions, goals, directions)
+    best = np.maximum(gains.max(-1), 1e-9)
+    out = {"actor_progress": progress(positions, goals, a) / best,
+           "actor_cos_path": (unit(a) * path_dir).sum(-1),
+           "actor_cos_straight": (unit(a) * unit(goals - positions)).sum(-1)}
+    if q is not None:
+        values = q(np.repeat(starts, k, axis=0), np.tile(cand, (n, 1)),
+                   np.repeat(goals, k, axis=0)).reshape(n, k)
+        out["critic_argmax_progress"] = gains[np.arange(n), values.argmax(-1)] / best
+        out["critic_rank_corr"] = rank_corr(values, gains)
+    return out
+
+
+def group_rows(per_pair: dict[str, np.ndarray], detour: np.ndarray, steps: np.ndarray,
+               edges: tuple[int, ...]) -> list[dict[str, Any]]:
+    """Means of each measure over pair groups: every pair, the line-of-sight pairs, the detour pairs,
+    then each distance bucket."""
+    groups: list[tuple[str, np.ndarray]] = [("all", np.ones_like(detour)), ("line of sight", ~detour),
+                                            ("around a wall", detour)]
+    b = bucket_of(steps, edges)
+    groups += [(f"{edges[i]}-{edges[i + 1] - 1} steps", b == i) for i in range(len(edges) - 1)]
+    rows = []
+    for name, sel in groups:
+        row: dict[str, Any] = {"group": name, "pairs": int(sel.sum())}
+        for k, v in per_pair.items():
+            row[k] = float(v[sel].mean()) if sel.any() else None
+        rows.append(row)
+    return rows
+
+
+def agent_callables(agent) -> tuple[Callable, Callable]:
+    def act(s: np.ndarray, g: np.ndarray) -> np.ndarray:
+        return agent.act(s, g)
+
+    def q(s: np.ndarray, a: np.ndarray, g: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            st, at, gt = agent.tensors(s, a, g)
+            return agent.q(st, at, gt).cpu().numpy()
+
+    return act, q
+
+
+class Reference:
+    """What every run of one env shares: the probe pairs, the path's directions, which pairs go around
+    a wall, the candidates' progress and the straight push's rows (computed once per env)."""
+
+    def __init__(self, adapter, directions: int, hold: int):
+        self.adapter, self.directions, self.hold = adapter, directions, hold
+        self.probe = ValueProbe.for_adapter(adapter)
+        self.starts = adapter.goal_to_state(self.probe.starts)
+        self.path_dir = adapter.path_direction(self.probe.starts, self.probe.goals)
+        self.detour = adapter.detour(self.probe.starts, self.probe.goals)
+        self.progress = Progress(adapter, hold)
+        self.gains = candidate_gains(self.progress, self.probe.starts, self.probe.goals, directions)
+        self.straight_push = self.rows(adapter.straight_action, None)
+
+    def rows(self, act, q) -> list[dict[str, Any]]:
+        per_pair = headings(act, q, self.progress, self.starts, self.probe.starts, self.probe.goals,
+                            self.path_dir, self.directions, self.gains)
+        return group_rows(per_pair, self.detour, self.probe.steps, self.probe.edges)
+
+
+def audit(run_dir: Path, ref: Reference) -> dict[str, Any]:
+    agent, cfg = agent_from_checkpoint(run_dir, ref.adapter)
+    return {"run": str(run_dir), "variant": re.sub(r"-seed\d+$", "", run_dir.name), "env": cfg.env,
+            "seed": cfg.seed, "rows": ref.rows(*agent_callables(agent)), "curve": curve_facts(run_dir)}
+
+
+def curve_facts(run_dir: Path) -> dict[str, float] | None:
+    """From a compare_her run's ``curve.json`` (None without one): the final evaluation success, the
+    final success on the pairs around a wall, and the largest drop of evaluation success from its
+    running best over the second half of the evaluations (how unstable the policy is late on)."""
+    path = Path(run_dir) / "curve.json"
+    if not path.is_file():
+        return None
+    c = json.loads(path.read_text())
+    y = np.array([p[1] for p in c["curve"]], dtype=np.float64)
+    late = y[len(y) // 2:]
+    detour = c.get("detour_curve") or []
+    return {"final_success": float(y[-1]),
+            "final_detour_success": float(detour[-1][1]) if detour else None,
+            "drawdown_second_half": float((np.maximum.accumulate(late) - late).max())}
+
+
+def correlations(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Across runs: Spearman's ρ (and its p-value) of each measure with the run's final success — the
+    measure on every pair against success on the evaluation set, on the pairs around a wall against
+    success around the wall."""
+    from scipy.stats import spearmanr
+
+    out = []
+    for group, key in (("all", "final_success"), ("around a wall", "final_detour_success")):
+        runs = [r for r in results if r.get("curve") and r["curve"].get(key) is not None]
+        for m in METRICS:
+            pairs = [(next(x[m] for x in r["rows"] if x["group"] == group), r["curve"][key]) for r in runs]
+            pairs = [(a, b) for a, b in pairs if a is not None]
+            if len(pairs) < 3:
+                continue
+            rho, p = spearmanr(*zip(*pairs, strict=True))
+            out.append({"group": group, "measure": m, "against": key, "runs": len(pairs),
+                        "spearman": float(rho), "p_value": float(p)})
+    return out
+
+
+def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]]) -> str:
+    """Markdown: per variant, the seed means of each measure on each pair group, and the straight push."""
+    variants = list(dict.fromkeys(r["variant"] for r in results))
+    lines = []
+    for i, group in enumerate(straight_push):
+        lines += [f"**{group['group']}** ({group['pairs']} pairs)", "",
+                  "| variant | runs | " + " | ".join(METRICS) + " |",
+                  "| --- | ---: |" + " ---: |" * len(METRICS)]
+        sources = [(v, [r["rows"] for r in results if r["variant"] == v]) for v in variants]
+        for name, src in sources + [("straight push", [straight_push])]:
+            cells = []
+            for m in METRICS:
+                vals = [rows[i][m] for rows in src if rows[i].get(m) is not None]
+                cells.append(f"{np.mean(vals):.2f}" if vals else "—")
+            runs = "—" if name == "straight push" else str(len(src))
+            lines.append(f"| {name} | {runs} | " + " | ".join(cells) + " |")
+        lines.append("")
+    facts = [(v, [r["curve"] for r in results if r["variant"] == v and r.get("curve")]) for v in variants]
+    if any(f for _, f in facts):
+        lines += ["**The runs' own curves** (seed means; `curve.json`)", "",
+                  "| variant | runs | final success | final success around a wall | largest drop, 2nd half |",
+                  "| --- | ---: | ---: | ---: | ---: |"]
+        for v, f in facts:
+            if f:
+                cells = [np.mean([x[k] for x in f if x[k] is not None] or [np.nan])
+                         for k in ("final_success", "final_detour_success", "drawdown_second_half")]
+                lines.append(f"| {v} | {len(f)} | " + " | ".join(f"{c:.2f}" for c in cells) + " |")
+        lines.append("")
+    corr = correlations(results)
+    if corr:
+        lines += ["**Across runs: each measure against the run's final success** (Spearman's ρ, p-value)", "",
+                  "| pairs | against | runs | " + " | ".join(METRICS) + " |",
+                  "| --- | --- | ---: |" + " ---: |" * len(METRICS)]
+        for group in dict.fromkeys(c["group"] for c in corr):
+            got = {c["measure"]: c for c in corr if c["group"] == group}
+            first = next(iter(got.values()))
+            cells = [f"{got[m]['spearman']:+.2f} ({got[m]['p_value']:.2f})" if m in got else "—"
+                     for m in METRICS]
+            lines.append(f"| {group} | {first['against']} | {first['runs']} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs", nargs="+", type=Path, help="finished run folders (one env)")
+    ap.add_argument("--directions", type=int, default=16,
+                    help="full-length actions at equal angles that the critic ranks (default 16)")
+    ap.add_argument("--hold", type=int, default=10,
+                    help="env steps an action is held from rest to measure its progress (default 10)")
+    ap.add_argument("--json", type=Path, default=None, help="write the rows and provenance here")
+    ap.add_argument("--md", type=Path, default=None, help="write the seed-mean tables here")
+    args = ap.parse_args(argv)
+    if args.directions < 2:
+        ap.error(f"--directions must be >= 2, got {args.directions}")
+    if args.hold < 1:
+        ap.error(f"--hold must be >= 1, got {args.hold}")
+    torch.set_num_threads(1)
+    try:
+        cfgs = [TrainConfig.from_dict(read_config(r)) for r in args.runs]
+        envs = sorted({c.env for c in cfgs})
+        if len(envs) > 1:
+            raise ConfigError(f"the runs are of several envs {envs}; pass one env's runs")
+        ref = Reference(make_adapter(cfgs[0].env, cfgs[0].env_kwargs), args.directions, args.hold)
+        results = [audit(r, ref) for r in args.runs]
+    except ConfigError as e:
+        print(f"audit_policy: error: {e}", file=sys.stderr)
+        return 2
+    md = table(results, ref.straight_push)
+    print(md)
+    if args.json:
+        atomic_write_json(args.json, {"env": envs[0], "directions": args.directions, "hold": args.hold,
+                                      "results": results, "straight_push": ref.straight_push,
+                                      "correlations": correlations(results), **provenance()})
+        print(f"wrote {args.json}")
+    if args.md:
+        atomic_write_bytes(args.md, (md + "\n").encode())
+        print(f"wrote {args.md}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

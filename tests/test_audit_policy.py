@@ -1,0 +1,134 @@
+"""scripts/audit_policy.py: does the policy head the right way, does the critic rank actions by progress."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coe_mj.config import preset_config
+from coe_mj.train import train
+from envs.adapter import make_adapter
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def audit():
+    path = ROOT / "scripts" / "audit_policy.py"
+    spec = importlib.util.spec_from_file_location("audit_policy", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_rank_correlation_and_candidates(audit):
+    x = np.array([[1.0, 2.0, 3.0, 4.0], [1.0, 2.0, 3.0, 4.0], [5.0, 5.0, 5.0, 5.0]])
+    y = np.array([[10.0, 20.0, 30.0, 40.0], [4.0, 3.0, 2.0, 1.0], [1.0, 2.0, 3.0, 4.0]])
+    np.testing.assert_allclose(audit.rank_corr(x, y), [1.0, -1.0, 0.0])
+    c = audit.candidates(16)
+    assert c.shape == (16, 2)
+    np.testing.assert_allclose(np.abs(c).max(axis=1), 1.0)  # full force: on the box's boundary
+    assert len(np.unique(np.round(c, 9), axis=0)) == 16
+
+
+def test_an_oracle_scores_one_and_its_mirror_minus_one(audit):
+    """With progress = how far an action goes along a fixed direction u, an actor that takes the best
+    candidate and a critic that is the progress itself score exactly 1; the critic's negation scores
+    rank correlation −1 and picks the worst candidate."""
+    rng = np.random.default_rng(0)
+    n, k = 30, 16
+    pos, goals = rng.normal(size=(n, 2)), rng.normal(size=(n, 2))
+    u = audit.unit(goals - pos)
+
+    def progress(p, g, a):
+        return (a * audit.unit(g - p)).sum(-1)
+
+    cand = audit.candidates(k)
+    gains = audit.candidate_gains(progress, pos, goals, k)
+
+    def best(s, g):
+        return cand[gains.argmax(-1)]
+
+    def q(s, a, g):
+        return progress(s, g, a)
+
+    out = audit.headings(best, q, progress, pos, pos, goals, u, k)
+    np.testing.assert_allclose(out["actor_progress"], 1.0)
+    np.testing.assert_allclose(out["critic_argmax_progress"], 1.0)
+    np.testing.assert_allclose(out["critic_rank_corr"], 1.0)
+    np.testing.assert_allclose(out["actor_cos_path"], out["actor_cos_straight"])  # the path is straight here
+    flip = audit.headings(best, lambda s, a, g: -q(s, a, g), progress, pos, pos, goals, u, k)
+    np.testing.assert_allclose(flip["critic_rank_corr"], -1.0)
+    np.testing.assert_allclose(flip["critic_argmax_progress"], gains.min(-1) / gains.max(-1))
+    rows = audit.group_rows(out, np.arange(n) % 3 == 0, np.arange(n) + 1, (1, 11, 21, 31))
+    assert [r["pairs"] for r in rows] == [30, 20, 10, 10, 10, 10]
+    assert all(r["critic_rank_corr"] == pytest.approx(1.0) for r in rows)
+
+
+def test_progress_in_the_umaze_counts_the_wall(audit):
+    """From (-1, 1), the goal (-1, -1) behind the inner wall: a push toward the wall's end gains the
+    most, a push straight at the goal runs into the wall and gains little, a push away loses."""
+    ad = make_adapter("PointMaze_UMaze-v3")
+    prog = audit.Progress(ad, hold=10)
+    p = np.tile([[-1.0, 1.0]], (3, 1))
+    g = np.tile([[-1.0, -1.0]], (3, 1))
+    toward_end, into_wall, away = ad.path_direction(p[:1], g[:1])[0], [0.0, -1.0], [-1.0, 0.0]
+    gain = prog(p, g, np.array([toward_end, into_wall, away]))
+    assert gain[0] > gain[1] > 0 > gain[2], gain
+    end = prog.end_positions(p[1:2], np.array([into_wall]))[0]
+    assert end[1] > 0.5  # stopped by the wall's face at y = 0.5
+
+
+def test_audit_of_a_pointmaze_run_and_a_clear_refusal_elsewhere(audit, tmp_path, capsys):
+    run = tmp_path / "maze"
+    train(preset_config("smoke", algo="ddpg", env="PointMaze_UMaze-v3", epochs=1, updates_per_epoch=20,
+                        steps_per_epoch=500, tensorboard=False), run)
+    out = tmp_path / "audit.json"
+    md = tmp_path / "a.md"
+    assert audit.main([str(run), "--directions", "8", "--json", str(out), "--md", str(md)]) == 0
+    got = json.loads(out.read_text())
+    assert got["env"] == "PointMaze_UMaze-v3" and got["directions"] == 8 and got["hold"] == 10
+    (res,) = got["results"]
+    rows = {r["group"]: r for r in res["rows"]}
+    assert rows["all"]["pairs"] == rows["line of sight"]["pairs"] + rows["around a wall"]["pairs"] > 0
+    for r in res["rows"]:
+        if r["pairs"]:
+            assert -1.0 <= r["critic_rank_corr"] <= 1.0 and r["critic_argmax_progress"] <= 1.0 + 1e-9
+    push = {r["group"]: r for r in got["straight_push"]}
+    assert push["line of sight"]["actor_cos_straight"] > 0.9 and "critic_rank_corr" not in push["all"]
+    assert "| straight push |" in md.read_text()
+
+    grid = tmp_path / "grid"
+    train(preset_config("smoke", algo="ddpg", epochs=1, updates_per_epoch=20, steps_per_epoch=500,
+                        tensorboard=False, env_kwargs={"half_size": 5.0}), grid)
+    capsys.readouterr()
+    assert audit.main([str(grid)]) == 2
+    assert "point_env" in capsys.readouterr().err
+    assert audit.main([str(run), str(grid)]) == 2
+    assert "several envs" in capsys.readouterr().err
+
+
+def test_curve_facts_and_correlations_across_runs(audit, tmp_path):
+    run = tmp_path / "r-seed0"
+    run.mkdir()
+    y = [0.1, 0.5, 0.4, 0.8, 0.6, 0.7]  # second half 0.8, 0.6, 0.7: the largest drop from the best is 0.2
+    (run / "curve.json").write_text(json.dumps({"curve": [[i, v] for i, v in enumerate(y)],
+                                                "detour_curve": [[5, 0.25]]}))
+    facts = audit.curve_facts(run)
+    assert facts == {"final_success": 0.7, "final_detour_success": 0.25,
+                     "drawdown_second_half": pytest.approx(0.2)}
+    assert audit.curve_facts(tmp_path) is None
+
+    def result(measure, success):
+        rows = [{"group": g, **{m: measure for m in audit.METRICS}} for g in ("all", "around a wall")]
+        return {"rows": rows, "curve": {"final_success": success, "final_detour_success": -success}}
+
+    corr = audit.correlations([result(x, s) for x, s in [(0.1, 0.2), (0.3, 0.5), (0.2, 0.4), (0.5, 0.9)]])
+    by = {(c["group"], c["measure"]): c for c in corr}
+    assert by[("all", "critic_rank_corr")]["spearman"] == pytest.approx(1.0)
+    assert by[("around a wall", "actor_progress")]["spearman"] == pytest.approx(-1.0)
+    assert all(c["runs"] == 4 for c in corr)

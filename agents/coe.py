@@ -7,6 +7,8 @@
   ``max_a' Q_t(m, a', g)`` (DQN), the subgoal ``m = G_t(s, a, g)`` from the *target* Generator,
   evaluated as a state through the adapter's ``goal_to_state`` (position = m, velocity = 0) —
   :func:`agents.targets.coe_target` (a transition that reaches ``g`` keeps the value ``γ``);
+  with in-sample subgoals and ``second_factor=stored`` the second factor is ``Q_t(s'_k, a_{k+1}, g)``,
+  the action the episode took next (Transitive RL);
 * ``junction=radius`` (not the paper's): each composed value times ``γ^c``, the steps a junction at a
   region goal can skip (:attr:`envs.adapter.StateGoalAdapter.junction_steps`);
 * the Generator ``G(s, a, g)`` (§5.2), trained by gradient ascent on
@@ -52,17 +54,21 @@ class COEMixin:
 
     # ---- the composition ---------------------------------------------------------------------------
     def compose(self, first_state: torch.Tensor, a: torch.Tensor, m: torch.Tensor, g: torch.Tensor,
-                m_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                m_state: torch.Tensor | None = None, m_action: torch.Tensor | None = None,
+                ) -> tuple[torch.Tensor, torch.Tensor]:
         """The two factors ``(Q_t(first_state, a, m), V_t(m_state, g))``; ``m_state`` defaults to the
-        subgoal as a state at rest (the adapter's ``goal_to_state``)."""
+        subgoal as a state at rest (the adapter's ``goal_to_state``). With ``m_action`` the second
+        factor is ``Q_t(m_state, m_action, g)`` instead (``second_factor=stored``)."""
         ms = self.adapter.goal_to_state(m, toward=g) if m_state is None else m_state
-        return self.q_t(first_state, a, m), self.v_t(ms, g)
+        from_m = self.v_t(ms, g) if m_action is None else self.q_t(ms, m_action, g)
+        return self.q_t(first_state, a, m), from_m
 
     def composed(self, first_state: torch.Tensor, a: torch.Tensor, m: torch.Tensor, g: torch.Tensor,
-                 m_state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+                 m_state: torch.Tensor | None = None, m_action: torch.Tensor | None = None,
+                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Both factors of :meth:`compose` and the composed value ``γ^c·Q_t(s, a, m)·V_t(m, g)`` that the
         critic's target uses (``γ^c`` = :attr:`join`, 1 unless ``junction=radius``)."""
-        to_m, from_m = self.compose(first_state, a, m, g, m_state)
+        to_m, from_m = self.compose(first_state, a, m, g, m_state, m_action)
         return to_m, from_m, self.join * to_m * from_m
 
     def critic_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -76,7 +82,8 @@ class COEMixin:
                 m = self.generator_t(b["state"], self.features(b["action"]), b["goal"])
                 composed.append((self.composed(b["state"], b["action"], m, b["goal"])[2], None))
             if cfg.subgoals in ("in-sample", "mixed"):
-                value = self.composed(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"])[2]
+                value = self.composed(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"],
+                                      b.get("subgoal_action"))[2]
                 composed.append((value, b["has_subgoal"]))
             bellman = None
             if cfg.composition == "max" or cfg.subgoals == "in-sample":
@@ -177,10 +184,10 @@ class COEDDPG(COEMixin, DDPG):
         super().__init__(cfg, adapter)
         self._init_generator(cfg, adapter)
 
-    def compose(self, first_state, a, m, g, m_state=None):
+    def compose(self, first_state, a, m, g, m_state=None, m_action=None):
         """Both factors in one pass of the target critic over the stacked inputs."""
         ms = self.adapter.goal_to_state(m, toward=g) if m_state is None else m_state
-        am = self.actor_t(ms, g)
+        am = self.actor_t(ms, g) if m_action is None else m_action
         q = self.critic_t(torch.cat([first_state, ms]), torch.cat([a, am]), torch.cat([m, g]))
         return q[: len(m)], q[len(m):]
 

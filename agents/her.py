@@ -93,6 +93,21 @@ def in_sample_subgoals(batch_idx: np.ndarray, chosen: np.ndarray, buffer, index:
     return out
 
 
+def following(indices: np.ndarray, buffer, index: EpisodeIndex) -> np.ndarray:
+    """The buffer index of the transition one step after each of ``indices`` in its episode, whose
+    action is the one the episode took from that transition's ``s'`` (``second_factor=stored``);
+    ``-1`` where there is none (the episode's last stored step, or an index of ``-1``)."""
+    out = np.full(len(indices), -1, dtype=np.int64)
+    steps = buffer.step
+    for r in np.flatnonzero(indices >= 0):
+        i = int(indices[r])
+        q = index.indices[int(buffer.episode[i])]
+        pos = int(steps[i] - steps[q[0]]) + 1
+        if pos < len(q):
+            out[r] = q[pos]
+    return out
+
+
 def apply_relabel(batch: dict[str, torch.Tensor], buffer, chosen: np.ndarray, mask: np.ndarray,
                   success) -> dict[str, torch.Tensor]:
     """Replace goals of the masked rows by ``next_achieved[chosen]`` and recompute ``terminal``."""

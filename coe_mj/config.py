@@ -22,6 +22,7 @@ SUBGOAL_SOURCES = ("generator", "in-sample", "mixed")
 COMPOSITIONS = ("replace", "max", "expectile")
 TARGET_CAPS = ("none", "speed")
 JUNCTIONS = ("free", "radius")
+SECOND_FACTORS = ("policy", "stored")
 
 
 @dataclass
@@ -113,6 +114,13 @@ class TrainConfig:
     anywhere within the radius of m, the second starts from m's own state, so a free junction can
     skip up to ``c`` steps, and the max over subgoals finds those that do (README, "the junction
     gap"). Open in the paper."""
+    second_factor: str = "policy"
+    """COE agents with in-sample subgoals: the value from the subgoal on. ``policy`` —
+    ``V_t(s'_k, g) = Q_t(s'_k, μ_t(s'_k, g), g)``, through the target policy (the paper's ``V_t(m, g)``);
+    ``stored`` — ``Q_t(s'_k, a_{k+1}, g)`` with the action the episode took next from ``s'_k``, as
+    Transitive RL does, so that no maximisation over actions enters the composed value (it is then
+    fully in-sample; the actor's maximum, and the over-estimate it can pick, stays in the Bellman
+    target). Rows with a Generator subgoal always use ``policy``. Open in the paper."""
     expectile: float = 0.7
     """COE agents with ``composition=expectile``: the expectile level τ in (0.5, 1): under-estimates
     are weighted τ, over-estimates 1 − τ (a τ of 0.5 would be the plain mean)."""
@@ -163,6 +171,10 @@ class TrainConfig:
             raise ConfigError(f"critics must be 1 or 2, got {self.critics!r}")
         _choice("composition", self.composition, COMPOSITIONS)
         _choice("junction", self.junction, JUNCTIONS)
+        _choice("second_factor", self.second_factor, SECOND_FACTORS)
+        if self.second_factor == "stored" and self.subgoals == "generator":
+            raise ConfigError("second_factor='stored' reads the action taken after an in-sample subgoal, so "
+                              "it needs subgoals='in-sample' or 'mixed' (got subgoals='generator')")
         _choice("target_cap", self.target_cap, TARGET_CAPS)
         if not isinstance(self.target_cap_slack, int) or self.target_cap_slack < 0:
             raise ConfigError(f"target_cap_slack must be an integer >= 0, got {self.target_cap_slack!r}")

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from agents import make_agent
-from agents.her import apply_relabel, in_sample_subgoals, relabel
+from agents.her import apply_relabel, following, in_sample_subgoals, relabel
 from agents.replay import ReplayBuffer
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, available_memory, provenance
 from coe_mj.checkpoint import (
@@ -303,6 +303,10 @@ class Trainer:
             batch["subgoal"] = torch.from_numpy(b.data["next_achieved"][kk]).to(dev)
             batch["subgoal_state"] = torch.from_numpy(b.data["next_state"][kk]).to(dev)
             batch["has_subgoal"] = torch.from_numpy(has & ~batch["terminal"].cpu().numpy()).to(dev)
+            if self.cfg.second_factor == "stored":  # the action the episode took from s'_k
+                nxt = following(k, b, b.episodes)
+                batch["subgoal_action"] = torch.from_numpy(b.data["action"][np.where(nxt >= 0, nxt, idx)]
+                                                           ).to(dev)
         return batch
 
     def update(self) -> dict[str, float]:

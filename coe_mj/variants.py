@@ -19,6 +19,10 @@ place the comparison scripts take them from (``scripts/reproduce_table2.py``, ``
 * ``…-insample-junction``: ``…-insample`` with ``junction=radius``: each composed value pays the
   steps a junction at a region goal can skip (the gap the audit found in the ground truth itself);
 * ``…-insample-twin-junction``: both;
+* ``…-insample-stored-junction``: ``…-insample-junction`` with ``second_factor=stored``: the value from
+  the subgoal on read with the action the episode took there, ``Q_t(s'_k, a_{k+1}, g)``, not through
+  the policy (Transitive RL), so the composed value holds no maximisation over actions — the
+  one-critic test of whether the policy's max in the second factor is what over-estimates;
 * ``…-anchored``: the consistent objective with both trivial fixed points of the composition ruled
   out (README, "why seed 2 defeats every COE form"): targets capped by a speed limit
   ``γ^(1 + L(s', g))`` (``target_cap=speed``, against ``Q ≡ 1``) and never below Bellman's
@@ -42,6 +46,7 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "coe-ddpg-insample-twin": ("coe-ddpg", [*INSAMPLE, "critics=2"]),
     "coe-ddpg-insample-junction": ("coe-ddpg", [*INSAMPLE, "junction=radius"]),
     "coe-ddpg-insample-twin-junction": ("coe-ddpg", [*INSAMPLE, "critics=2", "junction=radius"]),
+    "coe-ddpg-insample-stored-junction": ("coe-ddpg", [*INSAMPLE, "junction=radius", "second_factor=stored"]),
     "coe-ddpg-anchored": ("coe-ddpg", ANCHORED),
     "ddpg-twin": ("ddpg", ["critics=2"]),
     "dqn": ("dqn", []),

@@ -54,7 +54,8 @@ OURS: dict[str, tuple[str, list[str]]] = {
     f"{v}+her": VARIANTS[v] for v in ("ddpg", "ddpg-twin", "coe-ddpg", "coe-ddpg-consistent",
                                       "coe-ddpg-insample", "coe-ddpg-insample-expectile",
                                       "coe-ddpg-insample-twin", "coe-ddpg-insample-junction",
-                                      "coe-ddpg-insample-twin-junction", "coe-ddpg-anchored")}
+                                      "coe-ddpg-insample-twin-junction", "coe-ddpg-insample-stored-junction",
+                                      "coe-ddpg-anchored")}
 SB3 = ("sb3-td3+her", "sb3-sac+her")
 
 

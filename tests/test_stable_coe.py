@@ -305,3 +305,39 @@ def test_junction_radius_discounts_every_composed_value(tmp_path):
         torch.testing.assert_close(ag.critic_target(b), want)
     with pytest.raises(ConfigError, match="unknown junction 'x'"):
         apply_overrides(preset_config("smoke"), ["junction=x"]).validate()
+
+
+def test_stored_second_factor_reads_the_action_the_episode_took_next(tmp_path):
+    from agents.her import following
+    from agents.targets import bellman_target
+
+    tr = _filled(tmp_path, env="coe_mj/PointMassGrid-v0", subgoals="in-sample", composition="max",
+                 second_factor="stored")
+    b = tr.buffer
+    idx = np.arange(len(b))
+    nxt = following(idx, b, b.episodes)
+    ok = nxt >= 0
+    assert ok.any() and not ok.all()  # every episode's last stored step has none
+    # the next transition of the same episode: one step on, and it starts where this one ended
+    assert np.array_equal(b.episode[nxt[ok]], b.episode[idx[ok]])
+    assert np.array_equal(b.step[nxt[ok]], b.step[idx[ok]] + 1)
+    np.testing.assert_array_equal(b.data["state"][nxt[ok]], b.data["next_state"][idx[ok]])
+    assert np.array_equal(following(np.array([-1]), b, b.episodes), [-1])
+
+    tr.agent.prepare(tr.sample)
+    ag, batch = tr.agent, tr.sample()
+    rows = batch["has_subgoal"]
+    assert rows.any() and "subgoal_action" in batch
+    with torch.no_grad():
+        bell = bellman_target(batch["terminal"], ag.v_t(batch["next_state"], batch["goal"]), tr.cfg.gamma)
+        to_m = ag.q_t(batch["state"], batch["action"], batch["subgoal"])
+        from_m = ag.q_t(batch["subgoal_state"], batch["subgoal_action"], batch["goal"])  # not μ_t(s'_k, g)
+        want = torch.where(rows, torch.maximum(bell, to_m * from_m), bell)
+        torch.testing.assert_close(ag.critic_target(batch), want)
+        policy = ag.v_t(batch["subgoal_state"], batch["goal"])
+        assert not torch.allclose(from_m[rows], policy[rows])  # the two second factors differ
+    with pytest.raises(ConfigError, match="needs subgoals='in-sample' or 'mixed'"):
+        preset_config("smoke", algo="coe-ddpg", second_factor="stored").validate()
+    with pytest.raises(ConfigError, match="unknown second_factor 'x'"):
+        apply_overrides(preset_config("smoke"), ["second_factor=x"]).validate()
+    assert "second_factor=stored" in VARIANTS["coe-ddpg-insample-stored-junction"][1]

@@ -341,3 +341,15 @@ def test_stored_second_factor_reads_the_action_the_episode_took_next(tmp_path):
     with pytest.raises(ConfigError, match="unknown second_factor 'x'"):
         apply_overrides(preset_config("smoke"), ["second_factor=x"]).validate()
     assert "second_factor=stored" in VARIANTS["coe-ddpg-insample-stored-junction"][1]
+
+
+def test_stored_variant_trains_and_resumes_from_its_checkpoint(tmp_path):
+    from coe_mj.train import train
+
+    algo, overrides = VARIANTS["coe-ddpg-insample-stored-junction"]
+    cfg = apply_overrides(preset_config("smoke", algo=algo, her="future", epochs=2, updates_per_epoch=50,
+                                        steps_per_epoch=500, tensorboard=False), overrides)
+    assert cfg.second_factor == "stored" and cfg.junction == "radius" and cfg.critics == 1
+    train(cfg, tmp_path, stop_after=1)
+    s = train(cfg, tmp_path, resume=True)
+    assert s["epochs_run"] == 2 and s["updates"] == 100

@@ -22,6 +22,13 @@ The candidates are ``directions`` full-force actions at equal angles on the boun
   the shortest path leaves the start (:meth:`~envs.adapter.StateGoalAdapter.path_direction`), and
   the straight line to the goal — which of the two the policy follows.
 
+Beyond the first moves, ``episode ends`` follows the policy through whole episodes on the run's own
+fixed evaluation set (the 50 pairs and noise every evaluation used, :func:`coe_mj.train.run_fixed_set`)
+and says how the failing episodes fail: ``stalled`` — the ball moved less than ``STILL`` (a tenth of a
+cell) over the last ``WINDOW`` steps, pinned against a wall or resting (a fixed point of the policy);
+else still moving when time ran out (circling, oscillating, or too slow); with the true steps left at
+the end and at the closest approach (sampled every ``EVERY`` steps).
+
 Pairs are split by whether they must go around a wall (:meth:`~envs.adapter.StateGoalAdapter.detour`),
 where the path and the straight line part ways, and by true distance bucket. The straight push
 (``adapter.straight_action``) is scored on the same pairs, the no-learning reference. It is a
@@ -174,8 +181,9 @@ class Reference:
     """What every run of one env shares: the probe pairs, the path's directions, which pairs go around
     a wall, the candidates' progress and the straight push's rows (computed once per env)."""
 
-    def __init__(self, adapter, directions: int, hold: int):
+    def __init__(self, adapter, directions: int, hold: int, eval_episodes: int):
         self.adapter, self.directions, self.hold = adapter, directions, hold
+        self.batch = adapter.make_batch(eval_episodes)
         self.probe = ValueProbe.for_adapter(adapter)
         self.starts = adapter.goal_to_state(self.probe.starts)
         self.path_dir = adapter.path_direction(self.probe.starts, self.probe.goals)
@@ -183,17 +191,23 @@ class Reference:
         self.progress = Progress(adapter, hold)
         self.gains = candidate_gains(self.progress, self.probe.starts, self.probe.goals, directions)
         self.straight_push = self.rows(adapter.straight_action, None)
+        self.straight_push_ends = self.ends(adapter.straight_action)
 
     def rows(self, act, q) -> list[dict[str, Any]]:
         per_pair = headings(act, q, self.progress, self.starts, self.probe.starts, self.probe.goals,
                             self.path_dir, self.directions, self.gains)
         return group_rows(per_pair, self.detour, self.probe.steps, self.probe.edges)
 
+    def ends(self, act) -> list[dict[str, Any]]:
+        return end_rows(episode_ends(self.adapter, act, self.batch), self.adapter.cell_size)
+
 
 def audit(run_dir: Path, ref: Reference) -> dict[str, Any]:
     agent, cfg = agent_from_checkpoint(run_dir, ref.adapter)
+    act, q = agent_callables(agent)
     return {"run": str(run_dir), "variant": re.sub(r"-seed\d+$", "", run_dir.name), "env": cfg.env,
-            "seed": cfg.seed, "rows": ref.rows(*agent_callables(agent)), "curve": curve_facts(run_dir)}
+            "seed": cfg.seed, "rows": ref.rows(act, q), "episode_ends": ref.ends(act),
+            "curve": curve_facts(run_dir)}
 
 
 def curve_facts(run_dir: Path) -> dict[str, float] | None:
@@ -232,8 +246,67 @@ def correlations(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]]) -> str:
-    """Markdown: per variant, the seed means of each measure on each pair group, and the straight push."""
+WINDOW, STILL, EVERY = 50, 0.1, 10
+
+
+def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                 batch) -> dict[str, np.ndarray]:
+    """Per evaluation pair (slot ``i`` of ``batch`` reset with seed ``EVAL_SEED + i``, as every
+    evaluation): success, whether it must go around a wall, and for the episode's end how far the ball
+    moved over its last ``WINDOW`` steps, the true steps left, and the fewest true steps left at any
+    ``EVERY``-th step (the closest approach)."""
+    from coe_mj.train import EVAL_SEED
+
+    obs = batch.reset(seed=EVAL_SEED)
+    goals = adapter.goal(obs)
+    n = batch.num_envs
+    start = adapter.achieved(obs)
+    live, success = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
+    recent = np.repeat(start[None], WINDOW, axis=0)  # ring of the last WINDOW positions
+    end = start.copy()
+    closest = adapter.true_steps(start, goals).astype(np.float64)
+    moved = np.zeros(n)
+    for t in range(adapter.max_episode_steps):
+        obs, _, term, trunc, info = batch.step(act(adapter.state(obs), adapter.goal(obs)))
+        pos = adapter.achieved(info["final_observation"])
+        recent[t % WINDOW, live] = pos[live]
+        if (t + 1) % EVERY == 0 and live.any():
+            closest[live] = np.minimum(closest[live], adapter.true_steps(pos[live], goals[live]))
+        ended = live & (term | trunc)
+        end[ended] = pos[ended]
+        span = t + 1 if t + 1 < WINDOW else WINDOW  # the positions of this episode in the ring
+        for i in np.flatnonzero(ended):
+            moved[i] = np.linalg.norm(recent[:span, i] - pos[i], axis=-1).max()
+        success |= ended & term
+        live &= ~(term | trunc)
+        if not live.any():
+            break
+    left = adapter.true_steps(end, goals).astype(np.float64)
+    closest = np.minimum(closest, left)
+    return {"success": success, "detour": adapter.detour(start, goals), "moved": moved,
+            "steps_left": left, "closest_steps": closest}
+
+
+def end_rows(ends: dict[str, np.ndarray], cell: float) -> list[dict[str, Any]]:
+    """Over the failing episodes of each pair group: how many, the fraction ``stalled`` (moved less
+    than ``STILL`` cells over the last ``WINDOW`` steps), and the mean true steps left at the end and at
+    the closest approach."""
+    rows = []
+    fail = ~ends["success"]
+    for name, sel in (("all", np.ones_like(fail)), ("line of sight", ~ends["detour"]),
+                      ("around a wall", ends["detour"])):
+        f = fail & sel
+        rows.append({"group": name, "pairs": int(sel.sum()), "failures": int(f.sum()),
+                     "stalled_fraction": float((ends["moved"][f] < STILL * cell).mean()) if f.any() else None,
+                     "steps_left": float(ends["steps_left"][f].mean()) if f.any() else None,
+                     "closest_steps": float(ends["closest_steps"][f].mean()) if f.any() else None})
+    return rows
+
+
+def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
+          straight_push_ends: list[dict[str, Any]] | None = None) -> str:
+    """Markdown: per variant, the seed means of each measure on each pair group, and the straight push;
+    how the failing evaluation episodes end; the runs' curves and the correlations across runs."""
     variants = list(dict.fromkeys(r["variant"] for r in results))
     lines = []
     for i, group in enumerate(straight_push):
@@ -248,6 +321,22 @@ def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]]) ->
                 cells.append(f"{np.mean(vals):.2f}" if vals else "—")
             runs = "—" if name == "straight push" else str(len(src))
             lines.append(f"| {name} | {runs} | " + " | ".join(cells) + " |")
+        lines.append("")
+    if straight_push_ends is not None:
+        n = straight_push_ends[0]["pairs"]
+        lines += [f"**How the failing evaluation episodes end** (the runs' own {n} evaluation pairs; "
+                  f"stalled: moved under {STILL} cells in the last {WINDOW} steps; seed means)",
+                  "", "| variant | pairs | failures | stalled | true steps left | closest approach, steps |",
+                  "| --- | --- | ---: | ---: | ---: | ---: |"]
+        sources = [(v, [r["episode_ends"] for r in results if r["variant"] == v]) for v in variants]
+        for name, src in sources + [("straight push", [straight_push_ends])]:
+            for i, group in enumerate(straight_push_ends):
+                cells = []
+                for k in ("failures", "stalled_fraction", "steps_left", "closest_steps"):
+                    vals = [rows[i][k] for rows in src if rows[i][k] is not None]
+                    cells.append(("{:.1f}" if k != "stalled_fraction" else "{:.2f}").format(np.mean(vals))
+                                 if vals else "—")
+                lines.append(f"| {name} | {group['group']} ({group['pairs']}) | " + " | ".join(cells) + " |")
         lines.append("")
     facts = [(v, [r["curve"] for r in results if r["variant"] == v and r.get("curve")]) for v in variants]
     if any(f for _, f in facts):
@@ -295,16 +384,20 @@ def main(argv: list[str] | None = None) -> int:
         envs = sorted({c.env for c in cfgs})
         if len(envs) > 1:
             raise ConfigError(f"the runs are of several envs {envs}; pass one env's runs")
-        ref = Reference(make_adapter(cfgs[0].env, cfgs[0].env_kwargs), args.directions, args.hold)
+        sizes = sorted({c.eval_episodes for c in cfgs})
+        if len(sizes) > 1:
+            raise ConfigError(f"the runs have evaluation sets of several sizes {sizes}; pass runs of one")
+        ref = Reference(make_adapter(cfgs[0].env, cfgs[0].env_kwargs), args.directions, args.hold, sizes[0])
         results = [audit(r, ref) for r in args.runs]
     except ConfigError as e:
         print(f"audit_policy: error: {e}", file=sys.stderr)
         return 2
-    md = table(results, ref.straight_push)
+    md = table(results, ref.straight_push, ref.straight_push_ends)
     print(md)
     if args.json:
         atomic_write_json(args.json, {"env": envs[0], "directions": args.directions, "hold": args.hold,
                                       "results": results, "straight_push": ref.straight_push,
+                                      "straight_push_episode_ends": ref.straight_push_ends,
                                       "correlations": correlations(results), **provenance()})
         print(f"wrote {args.json}")
     if args.md:

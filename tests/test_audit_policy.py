@@ -98,6 +98,9 @@ def test_audit_of_a_pointmaze_run_and_a_clear_refusal_elsewhere(audit, tmp_path,
     for r in res["rows"]:
         if r["pairs"]:
             assert -1.0 <= r["critic_rank_corr"] <= 1.0 and r["critic_argmax_progress"] <= 1.0 + 1e-9
+    ends = {r["group"]: r for r in res["episode_ends"]}
+    assert ends["all"]["pairs"] == 20 and ends["all"]["failures"] <= 20  # the smoke preset's evaluation set
+    assert ends["all"]["pairs"] == ends["line of sight"]["pairs"] + ends["around a wall"]["pairs"]
     push = {r["group"]: r for r in got["straight_push"]}
     assert push["line of sight"]["actor_cos_straight"] > 0.9 and "critic_rank_corr" not in push["all"]
     assert "| straight push |" in md.read_text()
@@ -132,3 +135,24 @@ def test_curve_facts_and_correlations_across_runs(audit, tmp_path):
     assert by[("all", "critic_rank_corr")]["spearman"] == pytest.approx(1.0)
     assert by[("around a wall", "actor_progress")]["spearman"] == pytest.approx(-1.0)
     assert all(c["runs"] == 4 for c in corr)
+
+
+def test_episode_ends_of_a_still_ball_and_of_the_straight_push(audit):
+    from coe_mj.train import EVAL_SEED, run_fixed_set
+
+    ad = make_adapter("PointMaze_UMaze-v3")
+    batch = ad.make_batch(8)
+    still = audit.episode_ends(ad, lambda s, g: np.zeros((len(s), 2)), batch)
+    obs = batch.reset(seed=EVAL_SEED)
+    start_steps = ad.true_steps(ad.achieved(obs), ad.goal(obs))
+    assert not still["success"].any() and np.all(still["moved"] < 1e-6)  # nothing pushes it: it stays
+    np.testing.assert_array_equal(still["steps_left"], start_steps)
+    np.testing.assert_array_equal(still["closest_steps"], start_steps)
+    rows = {r["group"]: r for r in audit.end_rows(still, ad.cell_size)}
+    assert rows["all"]["failures"] == 8 and rows["all"]["stalled_fraction"] == 1.0
+
+    push = audit.episode_ends(ad, ad.straight_action, batch)
+    success, _, _ = run_fixed_set(ad, batch, ad.straight_action)
+    np.testing.assert_array_equal(push["success"], success)  # the same episodes as the run's evaluation
+    assert np.all(push["closest_steps"] <= push["steps_left"])
+    assert np.all(push["steps_left"][push["success"]] == 0)  # a success ends inside the goal's radius

@@ -99,7 +99,7 @@ def test_audit_of_a_pointmaze_run_and_a_clear_refusal_elsewhere(audit, tmp_path,
         if r["pairs"]:
             assert -1.0 <= r["critic_rank_corr"] <= 1.0 and r["critic_argmax_progress"] <= 1.0 + 1e-9
     ends = {r["group"]: r for r in res["episode_ends"]}
-    n_eval = json.loads((run / "config.json").read_text())["eval_episodes"]  # the run's evaluation set
+    n_eval = json.loads((run / "config.json").read_text())["config"]["eval_episodes"]  # the evaluation set
     assert ends["all"]["pairs"] == n_eval and ends["all"]["failures"] <= n_eval
     assert ends["all"]["pairs"] == ends["line of sight"]["pairs"] + ends["around a wall"]["pairs"]
     push = {r["group"]: r for r in got["straight_push"]}

@@ -57,7 +57,7 @@ from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  
 from coe_mj.checkpoint import agent_from_checkpoint, read_config  # noqa: E402
 from coe_mj.config import TrainConfig  # noqa: E402
 from coe_mj.errors import ConfigError  # noqa: E402
-from coe_mj.values import ValueProbe, bucket_of  # noqa: E402
+from coe_mj.values import ValueProbe, bucket_of, learned_steps  # noqa: E402
 from envs.adapter import make_adapter  # noqa: E402
 
 METRICS = ("actor_progress", "critic_argmax_progress", "critic_rank_corr", "actor_cos_path",
@@ -198,15 +198,15 @@ class Reference:
                             self.path_dir, self.directions, self.gains)
         return group_rows(per_pair, self.detour, self.probe.steps, self.probe.edges)
 
-    def ends(self, act) -> list[dict[str, Any]]:
-        return end_rows(episode_ends(self.adapter, act, self.batch), self.adapter.cell_size)
+    def ends(self, act, value=None, gamma: float = 0.99) -> list[dict[str, Any]]:
+        return end_rows(episode_ends(self.adapter, act, self.batch, value, gamma), self.adapter.cell_size)
 
 
 def audit(run_dir: Path, ref: Reference) -> dict[str, Any]:
     agent, cfg = agent_from_checkpoint(run_dir, ref.adapter)
     act, q = agent_callables(agent)
     return {"run": str(run_dir), "variant": re.sub(r"-seed\d+$", "", run_dir.name), "env": cfg.env,
-            "seed": cfg.seed, "rows": ref.rows(act, q), "episode_ends": ref.ends(act),
+            "seed": cfg.seed, "rows": ref.rows(act, q), "episode_ends": ref.ends(act, agent.value, cfg.gamma),
             "curve": curve_facts(run_dir)}
 
 
@@ -247,14 +247,18 @@ def correlations(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 WINDOW, STILL, EVERY = 50, 0.1, 10
+END_KEYS = ("failures", "stalled_fraction", "steps_left", "closest_steps", "value_error_at_end")
 
 
-def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray],
-                 batch) -> dict[str, np.ndarray]:
+def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray], batch,
+                 value: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+                 gamma: float = 0.99) -> dict[str, np.ndarray]:
     """Per evaluation pair (slot ``i`` of ``batch`` reset with seed ``EVAL_SEED + i``, as every
     evaluation): success, whether it must go around a wall, and for the episode's end how far the ball
     moved over its last ``WINDOW`` steps, the true steps left, and the fewest true steps left at any
-    ``EVERY``-th step (the closest approach)."""
+    ``EVERY``-th step (the closest approach). With ``value(states, goals)`` (the critic's ``V``), also
+    what it believes at the end: ``log_γ V`` minus the true steps left (negative: the goal seems nearer
+    than it can be from where the ball stopped)."""
     from coe_mj.train import EVAL_SEED
 
     obs = batch.reset(seed=EVAL_SEED)
@@ -264,6 +268,7 @@ def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray],
     live, success = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
     recent = np.repeat(start[None], WINDOW, axis=0)  # ring of the last WINDOW positions
     end = start.copy()
+    end_state = adapter.state(obs).copy()
     closest = adapter.true_steps(start, goals).astype(np.float64)
     moved = np.zeros(n)
     for t in range(adapter.max_episode_steps):
@@ -274,6 +279,7 @@ def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray],
             closest[live] = np.minimum(closest[live], adapter.true_steps(pos[live], goals[live]))
         ended = live & (term | trunc)
         end[ended] = pos[ended]
+        end_state[ended] = adapter.state(info["final_observation"])[ended]
         span = t + 1 if t + 1 < WINDOW else WINDOW  # the positions of this episode in the ring
         for i in np.flatnonzero(ended):
             moved[i] = np.linalg.norm(recent[:span, i] - pos[i], axis=-1).max()
@@ -283,8 +289,11 @@ def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray],
             break
     left = adapter.true_steps(end, goals).astype(np.float64)
     closest = np.minimum(closest, left)
-    return {"success": success, "detour": adapter.detour(start, goals), "moved": moved,
-            "steps_left": left, "closest_steps": closest}
+    out = {"success": success, "detour": adapter.detour(start, goals), "moved": moved,
+           "steps_left": left, "closest_steps": closest}
+    if value is not None:
+        out["value_error_at_end"] = learned_steps(value(end_state, goals), gamma) - left
+    return out
 
 
 def end_rows(ends: dict[str, np.ndarray], cell: float) -> list[dict[str, Any]]:
@@ -300,6 +309,8 @@ def end_rows(ends: dict[str, np.ndarray], cell: float) -> list[dict[str, Any]]:
                      "stalled_fraction": float((ends["moved"][f] < STILL * cell).mean()) if f.any() else None,
                      "steps_left": float(ends["steps_left"][f].mean()) if f.any() else None,
                      "closest_steps": float(ends["closest_steps"][f].mean()) if f.any() else None})
+        if "value_error_at_end" in ends:
+            rows[-1]["value_error_at_end"] = float(ends["value_error_at_end"][f].mean()) if f.any() else None
     return rows
 
 
@@ -326,14 +337,14 @@ def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
         n = straight_push_ends[0]["pairs"]
         lines += [f"**How the failing evaluation episodes end** (the runs' own {n} evaluation pairs; "
                   f"stalled: moved under {STILL} cells in the last {WINDOW} steps; seed means)",
-                  "", "| variant | pairs | failures | stalled | true steps left | closest approach, steps |",
-                  "| --- | --- | ---: | ---: | ---: | ---: |"]
+                  "", "| variant | pairs | failures | stalled | true steps left | closest approach, steps "
+                  "| value error at the end, steps |", "| --- | --- | ---: | ---: | ---: | ---: | ---: |"]
         sources = [(v, [r["episode_ends"] for r in results if r["variant"] == v]) for v in variants]
         for name, src in sources + [("straight push", [straight_push_ends])]:
             for i, group in enumerate(straight_push_ends):
                 cells = []
-                for k in ("failures", "stalled_fraction", "steps_left", "closest_steps"):
-                    vals = [rows[i][k] for rows in src if rows[i][k] is not None]
+                for k in END_KEYS:
+                    vals = [rows[i][k] for rows in src if rows[i].get(k) is not None]
                     cells.append(("{:.1f}" if k != "stalled_fraction" else "{:.2f}").format(np.mean(vals))
                                  if vals else "—")
                 lines.append(f"| {name} | {group['group']} ({group['pairs']}) | " + " | ".join(cells) + " |")

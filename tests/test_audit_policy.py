@@ -152,6 +152,13 @@ def test_episode_ends_of_a_still_ball_and_of_the_straight_push(audit):
     rows = {r["group"]: r for r in audit.end_rows(still, ad.cell_size)}
     assert rows["all"]["failures"] == 8 and rows["all"]["stalled_fraction"] == 1.0
 
+    # a critic that knows the truth exactly has no error where the ball stopped
+    def truth(s, g):
+        return 0.99 ** ad.true_steps(s[:, :2], g).astype(float)
+
+    exact = audit.episode_ends(ad, lambda s, g: np.zeros((len(s), 2)), batch, value=truth, gamma=0.99)
+    np.testing.assert_allclose(exact["value_error_at_end"], 0.0, atol=1e-9)
+    assert audit.end_rows(exact, ad.cell_size)[0]["value_error_at_end"] == pytest.approx(0.0, abs=1e-9)
     push = audit.episode_ends(ad, ad.straight_action, batch)
     success, _, _ = run_fixed_set(ad, batch, ad.straight_action)
     np.testing.assert_array_equal(push["success"], success)  # the same episodes as the run's evaluation

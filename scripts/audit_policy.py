@@ -165,16 +165,15 @@ def group_rows(per_pair: dict[str, np.ndarray], detour: np.ndarray, steps: np.nd
     return rows
 
 
-def agent_callables(agent) -> tuple[Callable, Callable]:
-    def act(s: np.ndarray, g: np.ndarray) -> np.ndarray:
-        return agent.act(s, g)
-
+def critic_values(agent) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """``Q(s, a, g)`` of the agent's online critic, numpy in and out (the smaller estimate with twin
+    critics, as the actor reads it)."""
     def q(s: np.ndarray, a: np.ndarray, g: np.ndarray) -> np.ndarray:
         with torch.no_grad():
             st, at, gt = agent.tensors(s, a, g)
             return agent.q(st, at, gt).cpu().numpy()
 
-    return act, q
+    return q
 
 
 class Reference:
@@ -204,9 +203,9 @@ class Reference:
 
 def audit(run_dir: Path, ref: Reference) -> dict[str, Any]:
     agent, cfg = agent_from_checkpoint(run_dir, ref.adapter)
-    act, q = agent_callables(agent)
     return {"run": str(run_dir), "variant": re.sub(r"-seed\d+$", "", run_dir.name), "env": cfg.env,
-            "seed": cfg.seed, "rows": ref.rows(act, q), "episode_ends": ref.ends(act, agent.value, cfg.gamma),
+            "seed": cfg.seed, "rows": ref.rows(agent.act, critic_values(agent)),
+            "episode_ends": ref.ends(agent.act, agent.value, cfg.gamma),
             "curve": curve_facts(run_dir)}
 
 

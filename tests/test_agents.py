@@ -169,6 +169,18 @@ def test_resume_ends_with_the_metrics_of_an_uninterrupted_run(tmp_path, algo):
     assert summary["epochs_run"] == 3 and (tmp_path / "cut" / "learning_curve.png").stat().st_size > 0
 
 
+def test_a_finished_run_extended_to_more_epochs_equals_a_longer_run(tmp_path):
+    """compare_her's longer budgets resume finished runs: training to 1 epoch and then on to 2 must give
+    the run that was trained to 2 from the start (nothing but the end depends on ``epochs``)."""
+    cfg = preset_config("smoke", algo="coe-ddpg", her="future", subgoals="in-sample", composition="max",
+                        epochs=2, **QUICK)
+    train(cfg, tmp_path / "full")
+    train(preset_config("smoke", algo="coe-ddpg", her="future", subgoals="in-sample", composition="max",
+                        epochs=1, **QUICK), tmp_path / "short")
+    train(cfg, tmp_path / "short", resume=True)
+    assert metrics(tmp_path / "short") == metrics(tmp_path / "full")
+
+
 def test_sigkill_loses_at_most_the_epoch_in_flight(tmp_path):
     run = tmp_path / "run"
     cmd = [sys.executable, "-m", "coe_mj.cli", "train", "--preset", "smoke", "--epochs", "40",

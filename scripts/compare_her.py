@@ -20,6 +20,12 @@ Writes ``OUT/her.json`` (curves per run, final success, env steps to 50% and 90%
 ``OUT/her_curves.png`` (mean and min-max over seeds, with the success of a policy that pushes straight at
 the goal as a no-learning reference), and an mp4 of the best COE-DDPG+HER run (highest
 final success) with its Generator subgoals drawn, on the first episodes of the evaluation set.
+
+Rerunning a command reuses every run whose ``curve.json`` holds the same settings. A run of ours made
+with other settings resumes from its checkpoint when the checkpoint fits the new config, and starts
+again otherwise. So a longer ``--steps`` into a folder of finished runs extends them: the epochs after
+the old end are added, and the result is the run trained to the longer budget from the start
+(tests/test_agents.py). SB3's runs keep no checkpoint and start again.
 """
 
 from __future__ import annotations

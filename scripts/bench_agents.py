@@ -99,6 +99,8 @@ def main() -> int:
                                                {**insample, "composition": "expectile"})
     rows["ddpg_twin_her"] = ours("ddpg", args.updates, args.batch, {"her": "future", "critics": 2})
     rows["coe_ddpg_insample_twin"] = ours("coe-ddpg", args.updates, args.batch, {**insample, "critics": 2})
+    rows["coe_ddpg_insample_stored"] = ours("coe-ddpg", args.updates, args.batch,
+                                            {**insample, "second_factor": "stored"})
     for k, v in rows.items():
         shown = "skipped (stable-baselines3 not installed)" if v is None else f"{v:8.1f} updates/s"
         print(f"{k:<26} {shown}")
@@ -112,6 +114,7 @@ def main() -> int:
         "coe_insample_expectile_cost_vs_ddpg_her": rows["ddpg_her"] / rows["coe_ddpg_insample_expectile"],
         "ddpg_twin_cost_vs_ddpg_her": rows["ddpg_her"] / rows["ddpg_twin_her"],
         "coe_insample_twin_cost_vs_ddpg_her": rows["ddpg_her"] / rows["coe_ddpg_insample_twin"],
+        "coe_insample_stored_cost_vs_ddpg_her": rows["ddpg_her"] / rows["coe_ddpg_insample_stored"],
     }
     for k, v in ratios.items():
         print(f"{k:<26} " + ("—" if v is None else f"{v:8.2f}x"))

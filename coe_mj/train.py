@@ -57,14 +57,18 @@ def evaluate_fixed_set(adapter, batch, act) -> float:
     return float(run_fixed_set(adapter, batch, act)[0].mean())
 
 
-def run_fixed_set(adapter, batch, act) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The episodes of :func:`evaluate_fixed_set`: per slot its success, start state and goal."""
+def run_fixed_set(adapter, batch, act, observe=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The episodes of :func:`evaluate_fixed_set`: per slot its success, start state and goal.
+    ``observe(t, obs, live, ended)``, if given, sees every step ``t``: the observation each slot reached
+    (before an auto-reset), the slots still in their first episode, and those whose episode ends now."""
     obs = batch.reset(seed=EVAL_SEED)
     starts, goals = adapter.state(obs), adapter.goal(obs)
     n = batch.num_envs
     live, success = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
-    for _ in range(adapter.max_episode_steps):
-        obs, _, term, trunc, _ = batch.step(act(adapter.state(obs), adapter.goal(obs)))
+    for t in range(adapter.max_episode_steps):
+        obs, _, term, trunc, info = batch.step(act(adapter.state(obs), adapter.goal(obs)))
+        if observe is not None:
+            observe(t, info["final_observation"], live, live & (term | trunc))
         success |= live & term
         live &= ~(term | trunc)
         if not live.any():

@@ -148,12 +148,15 @@ def headings(act: Callable[[np.ndarray, np.ndarray], np.ndarray],
     return out
 
 
+def sight_groups(detour: np.ndarray) -> list[tuple[str, np.ndarray]]:
+    """The pair groups every table splits by: all pairs, those in sight, those around a wall."""
+    return [("all", np.ones_like(detour)), ("line of sight", ~detour), ("around a wall", detour)]
+
+
 def group_rows(per_pair: dict[str, np.ndarray], detour: np.ndarray, steps: np.ndarray,
                edges: tuple[int, ...]) -> list[dict[str, Any]]:
-    """Means of each measure over pair groups: every pair, the line-of-sight pairs, the detour pairs,
-    then each distance bucket."""
-    groups: list[tuple[str, np.ndarray]] = [("all", np.ones_like(detour)), ("line of sight", ~detour),
-                                            ("around a wall", detour)]
+    """Means of each measure over pair groups: :func:`sight_groups`, then each distance bucket."""
+    groups = sight_groups(detour)
     b = bucket_of(steps, edges)
     groups += [(f"{edges[i]}-{edges[i + 1] - 1} steps", b == i) for i in range(len(edges) - 1)]
     rows = []
@@ -252,40 +255,32 @@ END_KEYS = ("failures", "stalled_fraction", "steps_left", "closest_steps", "valu
 def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray], batch,
                  value: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
                  gamma: float = 0.99) -> dict[str, np.ndarray]:
-    """Per evaluation pair (slot ``i`` of ``batch`` reset with seed ``EVAL_SEED + i``, as every
-    evaluation): success, whether it must go around a wall, and for the episode's end how far the ball
+    """Per evaluation pair (the episodes of :func:`coe_mj.train.run_fixed_set`, the evaluation's own):
+    success, whether it must go around a wall, and for the episode's end how far the ball
     moved over its last ``WINDOW`` steps, the true steps left, and the fewest true steps left at any
     ``EVERY``-th step (the closest approach). With ``value(states, goals)`` (the critic's ``V``), also
     what it believes at the end: ``log_γ V`` minus the true steps left (negative: the goal seems nearer
     than it can be from where the ball stopped)."""
-    from coe_mj.train import EVAL_SEED
+    from coe_mj.train import run_fixed_set
 
-    obs = batch.reset(seed=EVAL_SEED)
-    goals = adapter.goal(obs)
     n = batch.num_envs
-    start = adapter.achieved(obs)
-    live, success = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
-    recent = np.repeat(start[None], WINDOW, axis=0)  # ring of the last WINDOW positions
-    end = start.copy()
-    end_state = adapter.state(obs).copy()
-    closest = adapter.true_steps(start, goals).astype(np.float64)
-    moved = np.zeros(n)
-    for t in range(adapter.max_episode_steps):
-        obs, _, term, trunc, info = batch.step(act(adapter.state(obs), adapter.goal(obs)))
-        pos = adapter.achieved(info["final_observation"])
-        recent[t % WINDOW, live] = pos[live]
+    ring: list[np.ndarray] = []  # the positions of the last WINDOW steps, [n, goal_dim] each
+    end, end_state = np.zeros((n, adapter.goal_dim)), np.zeros((n, adapter.state_dim))
+    closest, moved = np.full(n, np.inf), np.zeros(n)
+
+    def observe(t: int, obs: dict[str, np.ndarray], live: np.ndarray, ended: np.ndarray) -> None:
+        pos = adapter.achieved(obs)
+        ring.append(pos)
+        del ring[:-WINDOW]
         if (t + 1) % EVERY == 0 and live.any():
-            closest[live] = np.minimum(closest[live], adapter.true_steps(pos[live], goals[live]))
-        ended = live & (term | trunc)
-        end[ended] = pos[ended]
-        end_state[ended] = adapter.state(info["final_observation"])[ended]
-        span = t + 1 if t + 1 < WINDOW else WINDOW  # the positions of this episode in the ring
+            closest[live] = np.minimum(closest[live], adapter.true_steps(pos[live], adapter.goal(obs)[live]))
+        end[ended], end_state[ended] = pos[ended], adapter.state(obs)[ended]
         for i in np.flatnonzero(ended):
-            moved[i] = np.linalg.norm(recent[:span, i] - pos[i], axis=-1).max()
-        success |= ended & term
-        live &= ~(term | trunc)
-        if not live.any():
-            break
+            moved[i] = np.linalg.norm(np.stack(ring)[:, i] - pos[i], axis=-1).max()
+
+    success, starts, goals = run_fixed_set(adapter, batch, act, observe)
+    start = adapter.state_to_goal(starts)
+    closest = np.minimum(closest, adapter.true_steps(start, goals).astype(np.float64))
     left = adapter.true_steps(end, goals).astype(np.float64)
     closest = np.minimum(closest, left)
     out = {"success": success, "detour": adapter.detour(start, goals), "moved": moved,
@@ -301,8 +296,7 @@ def end_rows(ends: dict[str, np.ndarray], cell: float) -> list[dict[str, Any]]:
     the closest approach."""
     rows = []
     fail = ~ends["success"]
-    for name, sel in (("all", np.ones_like(fail)), ("line of sight", ~ends["detour"]),
-                      ("around a wall", ends["detour"])):
+    for name, sel in sight_groups(ends["detour"]):
         f = fail & sel
         rows.append({"group": name, "pairs": int(sel.sum()), "failures": int(f.sum()),
                      "stalled_fraction": float((ends["moved"][f] < STILL * cell).mean()) if f.any() else None,
@@ -314,9 +308,11 @@ def end_rows(ends: dict[str, np.ndarray], cell: float) -> list[dict[str, Any]]:
 
 
 def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
-          straight_push_ends: list[dict[str, Any]] | None = None) -> str:
+          straight_push_ends: list[dict[str, Any]] | None = None,
+          corr: list[dict[str, Any]] | None = None) -> str:
     """Markdown: per variant, the seed means of each measure on each pair group, and the straight push;
-    how the failing evaluation episodes end; the runs' curves and the correlations across runs."""
+    how the failing evaluation episodes end; the runs' curves and the correlations across runs
+    (``corr``, :func:`correlations` of ``results`` when None)."""
     variants = list(dict.fromkeys(r["variant"] for r in results))
     lines = []
     for i, group in enumerate(straight_push):
@@ -359,7 +355,7 @@ def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
                          for k in ("final_success", "final_detour_success", "drawdown_second_half")]
                 lines.append(f"| {v} | {len(f)} | " + " | ".join(f"{c:.2f}" for c in cells) + " |")
         lines.append("")
-    corr = correlations(results)
+    corr = correlations(results) if corr is None else corr
     if corr:
         lines += ["**Across runs: each measure against the run's final success** (Spearman's ρ, p-value)", "",
                   "| pairs | against | runs | " + " | ".join(METRICS) + " |",
@@ -402,13 +398,14 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         print(f"audit_policy: error: {e}", file=sys.stderr)
         return 2
-    md = table(results, ref.straight_push, ref.straight_push_ends)
+    corr = correlations(results)
+    md = table(results, ref.straight_push, ref.straight_push_ends, corr)
     print(md)
     if args.json:
         atomic_write_json(args.json, {"env": envs[0], "directions": args.directions, "hold": args.hold,
                                       "results": results, "straight_push": ref.straight_push,
                                       "straight_push_episode_ends": ref.straight_push_ends,
-                                      "correlations": correlations(results), **provenance()})
+                                      "correlations": corr, **provenance()})
         print(f"wrote {args.json}")
     if args.md:
         atomic_write_bytes(args.md, (md + "\n").encode())

@@ -1,5 +1,6 @@
 """DDPG and COE-DDPG: targets, the COE-specific updates, determinism, resume, learning, config errors."""
 
+import dataclasses
 import json
 import math
 import os
@@ -175,8 +176,7 @@ def test_a_finished_run_extended_to_more_epochs_equals_a_longer_run(tmp_path):
     cfg = preset_config("smoke", algo="coe-ddpg", her="future", subgoals="in-sample", composition="max",
                         epochs=2, **QUICK)
     train(cfg, tmp_path / "full")
-    train(preset_config("smoke", algo="coe-ddpg", her="future", subgoals="in-sample", composition="max",
-                        epochs=1, **QUICK), tmp_path / "short")
+    train(dataclasses.replace(cfg, epochs=1), tmp_path / "short")
     train(cfg, tmp_path / "short", resume=True)
     assert metrics(tmp_path / "short") == metrics(tmp_path / "full")
 

@@ -2,24 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
 from coe_mj.config import preset_config
 from coe_mj.train import train
-
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def load_script():
-    path = ROOT / "scripts" / "audit_composition.py"
-    spec = importlib.util.spec_from_file_location("audit_composition", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.fixture(scope="module")
@@ -33,8 +21,8 @@ def runs(tmp_path_factory):
     return base
 
 
-def test_audit_of_an_in_sample_run_and_a_bellman_run(runs, tmp_path, capsys):
-    audit = load_script()
+def test_audit_of_an_in_sample_run_and_a_bellman_run(runs, tmp_path, capsys, load_script):
+    audit = load_script("audit_composition")
     out = tmp_path / "audit.json"
     assert audit.main([str(runs / "ddpg"), str(runs / "insample"), "--batches", "3", "--json", str(out)]) == 0
     rows = json.loads(out.read_text())["rows"]
@@ -49,19 +37,16 @@ def test_audit_of_an_in_sample_run_and_a_bellman_run(runs, tmp_path, capsys):
     assert "the composition wins the max" in capsys.readouterr().out
 
 
-def test_audit_refuses_bad_input(runs, tmp_path, capsys):
-    audit = load_script()
+def test_audit_refuses_bad_input(runs, tmp_path, capsys, load_script):
+    audit = load_script("audit_composition")
     assert audit.main([str(tmp_path / "nothing"), "--batches", "2"]) == 2
     assert "error" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         audit.main([str(runs / "ddpg"), "--batches", "0"])
 
 
-def test_cap_gap_per_bucket(runs, capsys):
-    path = ROOT / "scripts" / "cap_gap.py"
-    spec = importlib.util.spec_from_file_location("cap_gap", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+def test_cap_gap_per_bucket(runs, capsys, load_script):
+    mod = load_script("cap_gap")
     learned, true, edges = mod.cap_gaps(runs / "ddpg")
     assert len(learned) == len(true) == len(edges) - 1
     # the cap is a lower bound on steps: the truth never sits below it (beyond the slack of one step)

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,16 +11,10 @@ from coe_mj.config import preset_config
 from coe_mj.train import train
 from envs.adapter import make_adapter
 
-ROOT = Path(__file__).resolve().parent.parent
-
 
 @pytest.fixture(scope="module")
-def audit():
-    path = ROOT / "scripts" / "audit_policy.py"
-    spec = importlib.util.spec_from_file_location("audit_policy", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def audit(load_script):
+    return load_script("audit_policy")
 
 
 def test_rank_correlation_and_candidates(audit):

@@ -1,21 +1,14 @@
 """scripts/compare_her.py end to end on a tiny grid budget: aligned evaluation points, outputs, the SB3
 update schedule, and an interrupted comparison resuming run by run."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "compare_her.py"
-
 
 @pytest.fixture(scope="module")
-def compare_her():
-    spec = importlib.util.spec_from_file_location("compare_her", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def compare_her(load_script):
+    return load_script("compare_her")
 
 
 @pytest.mark.parametrize("ratio, schedule", [(0.25, (4, 1)), (0.6, (5, 3)), (1.0, (1, 1)), (2.0, (1, 2))])

@@ -27,7 +27,9 @@ fixed evaluation set (the 50 pairs and noise every evaluation used, :func:`coe_m
 and says how the failing episodes fail: ``stalled`` — the ball moved less than ``STILL`` (a tenth of a
 cell) over the last ``WINDOW`` steps, pinned against a wall or resting (a fixed point of the policy);
 else still moving when time ran out (circling, oscillating, or too slow); with the true steps left at
-the end and at the closest approach (sampled every ``EVERY`` steps).
+the end and at the closest approach (sampled every ``EVERY`` steps). At each stall point the
+first-move measures are taken again (``stalls``, :func:`stall_points`): whether a way out exists,
+whether the critic points to it, and whether the actor follows its own critic there.
 
 Pairs are split by whether they must go around a wall (:meth:`~envs.adapter.StateGoalAdapter.detour`),
 where the path and the straight line part ways, and by true distance bucket. The straight push
@@ -206,9 +208,12 @@ class Reference:
 
 def audit(run_dir: Path, ref: Reference) -> dict[str, Any]:
     agent, cfg = agent_from_checkpoint(run_dir, ref.adapter)
+    q = critic_values(agent)
+    ends = episode_ends(ref.adapter, agent.act, ref.batch, agent.value, cfg.gamma)
     return {"run": str(run_dir), "variant": re.sub(r"-seed\d+$", "", run_dir.name), "env": cfg.env,
-            "seed": cfg.seed, "rows": ref.rows(agent.act, critic_values(agent)),
-            "episode_ends": ref.ends(agent.act, agent.value, cfg.gamma),
+            "seed": cfg.seed, "rows": ref.rows(agent.act, q),
+            "episode_ends": end_rows(ends, ref.adapter.cell_size),
+            "stalls": stall_rows(stall_points(ends, agent.act, q, ref.progress, ref.directions, cfg.gamma)),
             "curve": curve_facts(run_dir)}
 
 
@@ -284,7 +289,7 @@ def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray], b
     left = adapter.true_steps(end, goals).astype(np.float64)
     closest = np.minimum(closest, left)
     out = {"success": success, "detour": adapter.detour(start, goals), "moved": moved,
-           "steps_left": left, "closest_steps": closest}
+           "steps_left": left, "closest_steps": closest, "end": end, "end_state": end_state, "goals": goals}
     if value is not None:
         out["value_error_at_end"] = learned_steps(value(end_state, goals), gamma) - left
     return out
@@ -304,6 +309,59 @@ def end_rows(ends: dict[str, np.ndarray], cell: float) -> list[dict[str, Any]]:
                      "closest_steps": float(ends["closest_steps"][f].mean()) if f.any() else None})
         if "value_error_at_end" in ends:
             rows[-1]["value_error_at_end"] = float(ends["value_error_at_end"][f].mean()) if f.any() else None
+    return rows
+
+
+STALL_KEYS = ("stalls", "best_gain_cells", "actor_progress", "critic_argmax_progress", "critic_knows_way",
+              "critic_rank_corr", "q_spread_steps", "actor_gap_steps", "action_size")
+KNOWS_WAY = 0.5
+
+
+def stall_points(ends: dict[str, np.ndarray], act: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                 q: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray], progress: Progress,
+                 directions: int, gamma: float) -> dict[str, np.ndarray]:
+    """Why a stalled episode stays stalled: the first-move measures of :func:`headings`, taken where
+    each stalled failure ended (:func:`episode_ends`; the ball is at rest there, so the audit's moves
+    from rest apply) instead of at a probe start. Per stall point, beside them:
+
+    * ``best_gain_cells``: the best candidate's progress in cells (a way out exists when it is > 0);
+    * ``critic_knows_way``: 1 where the critic's best candidate makes at least ``KNOWS_WAY`` of the
+      best progress — the critic points out of the stall and the actor does not follow;
+    * ``q_spread_steps``: the spread of ``log_γ Q(s, a_k, g)`` over the candidates, in steps (near 0:
+      a flat critic, which gives the actor no gradient to follow);
+    * ``actor_gap_steps``: ``log_γ Q(s, π(s, g), g)`` minus the best candidate's ``log_γ Q`` (> 0: the
+      critic itself rates a full push in another direction above the actor's action, so the actor has
+      not found the maximum of its own critic);
+    * ``action_size``: ``max |π(s, g)|`` per axis (1: pushing at full force, pinned against a wall;
+      near 0: resting at a fixed point of the policy)."""
+    sel = ~ends["success"] & (ends["moved"] < STILL * progress.adapter.cell_size)
+    s, p, g = ends["end_state"][sel], ends["end"][sel], ends["goals"][sel]
+    out: dict[str, np.ndarray] = {"detour": ends["detour"][sel]}
+    if not sel.any():
+        return out
+    cand = candidates(directions)
+    n, k = len(s), len(cand)
+    gains = candidate_gains(progress, p, g, directions)
+    out |= headings(act, q, progress, s, p, g, progress.adapter.path_direction(p, g), directions, gains)
+    steps = learned_steps(q(np.repeat(s, k, axis=0), np.tile(cand, (n, 1)), np.repeat(g, k, axis=0))
+                          .reshape(n, k), gamma)
+    a = np.asarray(act(s, g))[..., : g.shape[-1]]
+    out["best_gain_cells"] = gains.max(-1) / progress.adapter.cell_size
+    out["critic_knows_way"] = (out["critic_argmax_progress"] >= KNOWS_WAY).astype(np.float64)
+    out["q_spread_steps"] = steps.max(-1) - steps.min(-1)
+    out["actor_gap_steps"] = learned_steps(q(s, a, g), gamma) - steps.min(-1)
+    out["action_size"] = np.abs(a).max(-1)
+    return out
+
+
+def stall_rows(points: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+    """Means of :func:`stall_points`' measures over the stalls of each :func:`sight_groups` group."""
+    rows = []
+    for name, sel in sight_groups(points["detour"]):
+        row: dict[str, Any] = {"group": name, "stalls": int(sel.sum())}
+        for key in STALL_KEYS[1:]:
+            row[key] = float(points[key][sel].mean()) if sel.any() and key in points else None
+        rows.append(row)
     return rows
 
 
@@ -343,6 +401,21 @@ def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
                     cells.append(("{:.1f}" if k != "stalled_fraction" else "{:.2f}").format(np.mean(vals))
                                  if vals else "—")
                 lines.append(f"| {name} | {group['group']} ({group['pairs']}) | " + " | ".join(cells) + " |")
+        lines.append("")
+    if any(r.get("stalls") for r in results):
+        lines += ["**Where the failing episodes stall: does the critic know the way out?** (the first-move "
+                  f"measures at each stall point, `stall_points`; knows the way: its best direction makes "
+                  f"at least {KNOWS_WAY} of the best progress; seed means)", "",
+                  "| variant | pairs | " + " | ".join(STALL_KEYS) + " |",
+                  "| --- | --- |" + " ---: |" * len(STALL_KEYS)]
+        for v in variants:
+            src = [r["stalls"] for r in results if r["variant"] == v and r.get("stalls")]
+            for i, group in enumerate(src[0] if src else []):
+                cells = []
+                for k in STALL_KEYS:
+                    vals = [rows[i][k] for rows in src if rows[i].get(k) is not None]
+                    cells.append(f"{np.mean(vals):.2f}" if vals else "—")
+                lines.append(f"| {v} | {group['group']} | " + " | ".join(cells) + " |")
         lines.append("")
     facts = [(v, [r["curve"] for r in results if r["variant"] == v and r.get("curve")]) for v in variants]
     if any(f for _, f in facts):

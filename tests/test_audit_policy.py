@@ -90,6 +90,7 @@ def test_audit_of_a_pointmaze_run_and_a_clear_refusal_elsewhere(audit, tmp_path,
     for r in res["rows"]:
         if r["pairs"]:
             assert -1.0 <= r["critic_rank_corr"] <= 1.0 and r["critic_argmax_progress"] <= 1.0 + 1e-9
+    assert [r["group"] for r in res["stalls"]] == ["all", "line of sight", "around a wall"]
     ends = {r["group"]: r for r in res["episode_ends"]}
     n_eval = json.loads((run / "config.json").read_text())["config"]["eval_episodes"]  # the evaluation set
     assert ends["all"]["pairs"] == n_eval and ends["all"]["failures"] <= n_eval
@@ -156,3 +157,39 @@ def test_episode_ends_of_a_still_ball_and_of_the_straight_push(audit):
     np.testing.assert_array_equal(push["success"], success)  # the same episodes as the run's evaluation
     assert np.all(push["closest_steps"] <= push["steps_left"])
     assert np.all(push["steps_left"][push["success"]] == 0)  # a success ends inside the goal's radius
+
+
+def test_stall_points_tell_a_critic_that_knows_the_way_from_a_flat_one(audit):
+    """A ball pinned against the U-maze's inner wall by an actor pushing straight at the goal behind
+    it: only the stalled failure is measured; the actor's own push makes no progress at full force; a
+    critic that scores actions by their progress knows the way out and rates it above the actor's
+    push, while a flat critic has no spread, no gap and no rank order."""
+    ad = make_adapter("PointMaze_UMaze-v3")
+    prog = audit.Progress(ad, hold=10)
+    into_wall = np.array([[0.0, -1.0]])
+    pinned = audit.Progress(ad, hold=60).end_positions(np.array([[-1.0, 1.0]]), into_wall)
+    pos = np.concatenate([pinned, [[1.0, 1.0]], [[0.0, 1.0]]])
+    goals = np.tile([[-1.0, -1.0]], (3, 1))
+    ends = {"success": np.array([False, False, True]), "moved": np.array([0.0, 1.0, 0.0]),
+            "detour": ad.detour(pos, goals), "end": pos, "end_state": ad.goal_to_state(pos), "goals": goals}
+
+    def push(s, g):
+        return np.tile(into_wall, (len(s), 1))
+
+    def knows(s, a, g):  # in (0, 1): more progress, higher value
+        return 0.5 + 0.1 * np.tanh(prog(s[:, :2], g, a))
+
+    got = audit.stall_points(ends, push, knows, prog, 16, 0.99)
+    assert len(got["detour"]) == 1 and got["detour"][0]  # the moving failure and the success are left out
+    assert got["best_gain_cells"][0] > 0.05 and abs(got["actor_progress"][0]) < 0.05
+    assert got["critic_knows_way"][0] == 1.0 and got["critic_rank_corr"][0] > 0.9
+    assert got["action_size"][0] == 1.0 and got["actor_gap_steps"][0] > 0 and got["q_spread_steps"][0] > 0
+    flat = audit.stall_points(ends, push, lambda s, a, g: np.full(len(s), 0.3), prog, 16, 0.99)
+    assert flat["q_spread_steps"][0] == 0 and flat["actor_gap_steps"][0] == 0
+    assert flat["critic_rank_corr"][0] == 0
+    rows = {r["group"]: r for r in audit.stall_rows(got)}
+    assert rows["around a wall"]["stalls"] == 1 and rows["line of sight"]["stalls"] == 0
+    assert rows["line of sight"]["critic_knows_way"] is None
+    assert rows["all"]["critic_knows_way"] == 1.0
+    none = audit.stall_points({**ends, "success": np.ones(3, bool)}, push, knows, prog, 16, 0.99)
+    assert [r["stalls"] for r in audit.stall_rows(none)] == [0, 0, 0]

@@ -29,7 +29,9 @@ cell) over the last ``WINDOW`` steps, pinned against a wall or resting (a fixed 
 else still moving when time ran out (circling, oscillating, or too slow); with the true steps left at
 the end and at the closest approach (sampled every ``EVERY`` steps). At each stall point the
 first-move measures are taken again (``stalls``, :func:`stall_points`): whether a way out exists,
-whether the critic points to it, and whether the actor follows its own critic there.
+whether the critic points to it, and whether the actor follows its own critic there. And the critic
+is run as a policy (:func:`greedy_actor`, its best-rated action at every step) through the same
+evaluation episodes: what the critic knows, apart from how well the actor climbs it.
 
 Pairs are split by whether they must go around a wall (:meth:`~envs.adapter.StateGoalAdapter.detour`),
 where the path and the straight line part ways, and by true distance bucket. The straight push
@@ -214,6 +216,8 @@ def audit(run_dir: Path, ref: Reference) -> dict[str, Any]:
             "seed": cfg.seed, "rows": ref.rows(agent.act, q),
             "episode_ends": end_rows(ends, ref.adapter.cell_size),
             "stalls": stall_rows(stall_points(ends, agent.act, q, ref.progress, ref.directions, cfg.gamma)),
+            "greedy_episode_ends": ref.ends(greedy_actor(agent.act, q, ref.directions), agent.value,
+                                            cfg.gamma),
             "curve": curve_facts(run_dir)}
 
 
@@ -354,6 +358,28 @@ def stall_points(ends: dict[str, np.ndarray], act: Callable[[np.ndarray, np.ndar
     return out
 
 
+def greedy_actor(act: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                 q: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+                 directions: int) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """The critic's own choice as a policy: at each state, of the actor's action ``π(s, g)`` and the
+    ``directions`` full-force candidates, the one with the highest ``Q(s, a, g)``. Run through the
+    evaluation episodes beside the actor, it separates what the critic knows from how well the actor
+    climbs it: where it succeeds and the actor stalls, the critic knew the way and the actor did not
+    find it."""
+    cand = candidates(directions)
+
+    def greedy(s: np.ndarray, g: np.ndarray) -> np.ndarray:
+        a = np.asarray(act(s, g))
+        if a.shape[-1] != cand.shape[-1]:
+            raise ConfigError(f"the greedy policy needs 2-d actions, the actor gives {a.shape[-1]}")
+        n, k = len(s), len(cand) + 1
+        options = np.concatenate([a[:, None, :], np.broadcast_to(cand, (n, k - 1, cand.shape[-1]))], axis=1)
+        v = q(np.repeat(s, k, axis=0), options.reshape(n * k, -1), np.repeat(g, k, axis=0)).reshape(n, k)
+        return options[np.arange(n), v.argmax(-1)]
+
+    return greedy
+
+
 def stall_rows(points: dict[str, np.ndarray]) -> list[dict[str, Any]]:
     """Means of :func:`stall_points`' measures over the stalls of each :func:`sight_groups` group."""
     rows = []
@@ -416,6 +442,26 @@ def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
                     vals = [rows[i][k] for rows in src if rows[i].get(k) is not None]
                     cells.append(f"{np.mean(vals):.2f}" if vals else "—")
                 lines.append(f"| {v} | {group['group']} | " + " | ".join(cells) + " |")
+        lines.append("")
+    if any(r.get("greedy_episode_ends") for r in results):
+        lines += ["**The critic as a policy** (`greedy_actor`: at each step, of the actor's action and "
+                  "the candidates, the one the critic rates highest; success on the evaluation pairs, "
+                  "seed means)",
+                  "", "| variant | pairs | actor's success | critic's greedy success | greedy's stalled "
+                  "fraction of failures |", "| --- | --- | ---: | ---: | ---: |"]
+        for v in variants:
+            mine_runs = [r for r in results if r["variant"] == v and r.get("greedy_episode_ends")]
+            own = [r["episode_ends"] for r in mine_runs]
+            greedy = [r["greedy_episode_ends"] for r in mine_runs]
+            for i, group in enumerate(greedy[0] if greedy else []):
+                if not group["pairs"]:
+                    continue
+                mine = np.mean([1 - rows[i]["failures"] / rows[i]["pairs"] for rows in own])
+                theirs = np.mean([1 - rows[i]["failures"] / rows[i]["pairs"] for rows in greedy])
+                stalled = [r[i]["stalled_fraction"] for r in greedy if r[i]["stalled_fraction"] is not None]
+                cell = f"{np.mean(stalled):.2f}" if stalled else "—"
+                name = f"{group['group']} ({group['pairs']})"
+                lines.append(f"| {v} | {name} | {mine:.2f} | {theirs:.2f} | {cell} |")
         lines.append("")
     facts = [(v, [r["curve"] for r in results if r["variant"] == v and r.get("curve")]) for v in variants]
     if any(f for _, f in facts):

@@ -97,7 +97,9 @@ def test_audit_of_a_pointmaze_run_and_a_clear_refusal_elsewhere(audit, tmp_path,
     assert ends["all"]["pairs"] == ends["line of sight"]["pairs"] + ends["around a wall"]["pairs"]
     push = {r["group"]: r for r in got["straight_push"]}
     assert push["line of sight"]["actor_cos_straight"] > 0.9 and "critic_rank_corr" not in push["all"]
-    assert "| straight push |" in md.read_text()
+    assert "| straight push |" in md.read_text() and "The critic as a policy" in md.read_text()
+    greedy = {r["group"]: r for r in res["greedy_episode_ends"]}
+    assert greedy["all"]["pairs"] == n_eval and 0 <= greedy["all"]["failures"] <= n_eval
 
     grid = tmp_path / "grid"
     train(preset_config("smoke", algo="ddpg", epochs=1, updates_per_epoch=20, steps_per_epoch=500,
@@ -193,3 +195,31 @@ def test_stall_points_tell_a_critic_that_knows_the_way_from_a_flat_one(audit):
     assert rows["all"]["critic_knows_way"] == 1.0
     none = audit.stall_points({**ends, "success": np.ones(3, bool)}, push, knows, prog, 16, 0.99)
     assert [r["stalls"] for r in audit.stall_rows(none)] == [0, 0, 0]
+
+
+def test_the_critic_as_a_policy_takes_its_best_rated_action(audit):
+    """The greedy policy picks, per state, the highest-rated of the actor's action and the candidates:
+    the best candidate under a critic that scores progress (here: away from the wall the actor pushes
+    into), the actor's own action under a critic that rates it above everything."""
+    ad = make_adapter("PointMaze_UMaze-v3")
+    prog = audit.Progress(ad, hold=10)
+    pos = audit.Progress(ad, hold=60).end_positions(np.array([[-1.0, 1.0]]), np.array([[0.0, -1.0]]))
+    g = np.array([[-1.0, -1.0]])
+
+    def push(s, goal):
+        return np.tile([[0.0, -1.0]], (len(s), 1))
+
+    def knows(s, a, goal):
+        return 0.5 + 0.1 * np.tanh(prog(s[:, :2], goal, a))
+
+    gains = audit.candidate_gains(prog, pos, g, 16)
+    got = audit.greedy_actor(push, knows, 16)(ad.goal_to_state(pos), g)
+    np.testing.assert_allclose(got, audit.candidates(16)[gains.argmax(-1)])
+
+    def loves_the_actor(s, a, goal):
+        return np.where(np.all(a == [0.0, -1.0], axis=-1), 0.9, 0.1)
+
+    np.testing.assert_array_equal(audit.greedy_actor(push, loves_the_actor, 16)(ad.goal_to_state(pos), g),
+                                  [[0.0, -1.0]])
+    with pytest.raises(Exception, match="2-d actions"):
+        audit.greedy_actor(lambda s, goal: np.zeros((len(s), 3)), knows, 16)(ad.goal_to_state(pos), g)

@@ -317,7 +317,7 @@ def end_rows(ends: dict[str, np.ndarray], cell: float) -> list[dict[str, Any]]:
 
 
 STALL_KEYS = ("stalls", "best_gain_cells", "actor_progress", "critic_argmax_progress", "critic_knows_way",
-              "critic_rank_corr", "q_spread_steps", "actor_gap_steps", "action_size")
+              "chance_knows_way", "critic_rank_corr", "q_spread_steps", "actor_gap_steps", "action_size")
 KNOWS_WAY = 0.5
 
 
@@ -331,6 +331,8 @@ def stall_points(ends: dict[str, np.ndarray], act: Callable[[np.ndarray, np.ndar
     * ``best_gain_cells``: the best candidate's progress in cells (a way out exists when it is > 0);
     * ``critic_knows_way``: 1 where the critic's best candidate makes at least ``KNOWS_WAY`` of the
       best progress — the critic points out of the stall and the actor does not follow;
+    * ``chance_knows_way``: the fraction of the candidates that make that much, what a critic that
+      picks a direction at random scores;
     * ``q_spread_steps``: the spread of ``log_γ Q(s, a_k, g)`` over the candidates, in steps (near 0:
       a flat critic, which gives the actor no gradient to follow);
     * ``actor_gap_steps``: ``log_γ Q(s, π(s, g), g)`` minus the best candidate's ``log_γ Q`` (> 0: the
@@ -352,6 +354,7 @@ def stall_points(ends: dict[str, np.ndarray], act: Callable[[np.ndarray, np.ndar
     a = np.asarray(act(s, g))[..., : g.shape[-1]]
     out["best_gain_cells"] = gains.max(-1) / progress.adapter.cell_size
     out["critic_knows_way"] = (out["critic_argmax_progress"] >= KNOWS_WAY).astype(np.float64)
+    out["chance_knows_way"] = (gains >= KNOWS_WAY * gains.max(-1, keepdims=True)).mean(-1)
     out["q_spread_steps"] = steps.max(-1) - steps.min(-1)
     out["actor_gap_steps"] = learned_steps(q(s, a, g), gamma) - steps.min(-1)
     out["action_size"] = np.abs(a).max(-1)

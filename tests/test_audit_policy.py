@@ -185,6 +185,9 @@ def test_stall_points_tell_a_critic_that_knows_the_way_from_a_flat_one(audit):
     assert len(got["detour"]) == 1 and got["detour"][0]  # the moving failure and the success are left out
     assert got["best_gain_cells"][0] > 0.05 and abs(got["actor_progress"][0]) < 0.05
     assert got["critic_knows_way"][0] == 1.0 and got["critic_rank_corr"][0] > 0.9
+    gains = audit.candidate_gains(prog, pinned, goals[:1], 16)[0]
+    assert got["chance_knows_way"][0] == pytest.approx(np.mean(gains >= 0.5 * gains.max()))
+    assert 1 / 16 <= got["chance_knows_way"][0] < 1  # the best one counts; a push away does not
     assert got["action_size"][0] == 1.0 and got["actor_gap_steps"][0] > 0 and got["q_spread_steps"][0] > 0
     flat = audit.stall_points(ends, push, lambda s, a, g: np.full(len(s), 0.3), prog, 16, 0.99)
     assert flat["q_spread_steps"][0] == 0 and flat["actor_gap_steps"][0] == 0

@@ -183,6 +183,19 @@ def critic_values(agent) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.nd
     return q
 
 
+def critic_gradient(agent) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """``∇_a Q(s, a, g)`` of the same online critic as :func:`critic_values` (the slope the actor
+    climbs), numpy in and out; the critic's parameters are left without gradients."""
+    def grad(s: np.ndarray, a: np.ndarray, g: np.ndarray) -> np.ndarray:
+        st, at, gt = agent.tensors(s, a, g)
+        at.requires_grad_(True)
+        with torch.enable_grad():
+            (da,) = torch.autograd.grad(agent.q(st, at, gt).sum(), at)
+        return da.cpu().numpy()
+
+    return grad
+
+
 class Reference:
     """What every run of one env shares: the probe pairs, the path's directions, which pairs go around
     a wall, the candidates' progress and the straight push's rows (computed once per env)."""
@@ -215,7 +228,8 @@ def audit(run_dir: Path, ref: Reference) -> dict[str, Any]:
     return {"run": str(run_dir), "variant": re.sub(r"-seed\d+$", "", run_dir.name), "env": cfg.env,
             "seed": cfg.seed, "rows": ref.rows(agent.act, q),
             "episode_ends": end_rows(ends, ref.adapter.cell_size),
-            "stalls": stall_rows(stall_points(ends, agent.act, q, ref.progress, ref.directions, cfg.gamma)),
+            "stalls": stall_rows(stall_points(ends, agent.act, q, ref.progress, ref.directions, cfg.gamma,
+                                              critic_gradient(agent))),
             "greedy_episode_ends": ref.ends(greedy_actor(agent.act, q, ref.directions), agent.value,
                                             cfg.gamma),
             "curve": curve_facts(run_dir)}
@@ -317,13 +331,16 @@ def end_rows(ends: dict[str, np.ndarray], cell: float) -> list[dict[str, Any]]:
 
 
 STALL_KEYS = ("stalls", "best_gain_cells", "actor_progress", "critic_argmax_progress", "critic_knows_way",
-              "chance_knows_way", "critic_rank_corr", "q_spread_steps", "actor_gap_steps", "action_size")
+              "chance_knows_way", "critic_rank_corr", "q_spread_steps", "actor_gap_steps", "action_size",
+              "grad_cos_path", "grad_cos_actor")
 KNOWS_WAY = 0.5
 
 
 def stall_points(ends: dict[str, np.ndarray], act: Callable[[np.ndarray, np.ndarray], np.ndarray],
                  q: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray], progress: Progress,
-                 directions: int, gamma: float) -> dict[str, np.ndarray]:
+                 directions: int, gamma: float,
+                 q_grad: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None
+                 ) -> dict[str, np.ndarray]:
     """Why a stalled episode stays stalled: the first-move measures of :func:`headings`, taken where
     each stalled failure ended (:func:`episode_ends`; the ball is at rest there, so the audit's moves
     from rest apply) instead of at a probe start. Per stall point, beside them:
@@ -339,7 +356,12 @@ def stall_points(ends: dict[str, np.ndarray], act: Callable[[np.ndarray, np.ndar
       critic itself rates a full push in another direction above the actor's action, so the actor has
       not found the maximum of its own critic);
     * ``action_size``: ``max |π(s, g)|`` per axis (1: pushing at full force, pinned against a wall;
-      near 0: resting at a fixed point of the policy)."""
+      near 0: resting at a fixed point of the policy);
+    * with ``q_grad`` (``∇_a Q``, :func:`critic_gradient`), the critic's slope at the actor's action:
+      ``grad_cos_path``, its cosine with the way out (the direction the shortest path leaves in; > 0:
+      following the slope turns the actor out of the stall), and ``grad_cos_actor``, its cosine with
+      the actor's own push (near 1: the critic asks for more of the same push, which the action
+      bound, or the wall, does not allow — the pin is a maximum of the critic on the action box)."""
     sel = ~ends["success"] & (ends["moved"] < STILL * progress.adapter.cell_size)
     s, p, g = ends["end_state"][sel], ends["end"][sel], ends["goals"][sel]
     out: dict[str, np.ndarray] = {"detour": ends["detour"][sel]}
@@ -348,7 +370,8 @@ def stall_points(ends: dict[str, np.ndarray], act: Callable[[np.ndarray, np.ndar
     cand = candidates(directions)
     n, k = len(s), len(cand)
     gains = candidate_gains(progress, p, g, directions)
-    out |= headings(act, q, progress, s, p, g, progress.adapter.path_direction(p, g), directions, gains)
+    way = progress.adapter.path_direction(p, g)
+    out |= headings(act, q, progress, s, p, g, way, directions, gains)
     steps = learned_steps(q(np.repeat(s, k, axis=0), np.tile(cand, (n, 1)), np.repeat(g, k, axis=0))
                           .reshape(n, k), gamma)
     a = np.asarray(act(s, g))[..., : g.shape[-1]]
@@ -358,6 +381,10 @@ def stall_points(ends: dict[str, np.ndarray], act: Callable[[np.ndarray, np.ndar
     out["q_spread_steps"] = steps.max(-1) - steps.min(-1)
     out["actor_gap_steps"] = learned_steps(q(s, a, g), gamma) - steps.min(-1)
     out["action_size"] = np.abs(a).max(-1)
+    if q_grad is not None:
+        slope = unit(np.asarray(q_grad(s, a, g))[..., : g.shape[-1]])
+        out["grad_cos_path"] = (slope * way).sum(-1)
+        out["grad_cos_actor"] = (slope * unit(a)).sum(-1)
     return out
 
 

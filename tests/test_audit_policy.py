@@ -98,6 +98,9 @@ def test_audit_of_a_pointmaze_run_and_a_clear_refusal_elsewhere(audit, tmp_path,
     push = {r["group"]: r for r in got["straight_push"]}
     assert push["line of sight"]["actor_cos_straight"] > 0.9 and "critic_rank_corr" not in push["all"]
     assert "| straight push |" in md.read_text() and "The critic as a policy" in md.read_text()
+    stalled = next(r for r in res["stalls"] if r["group"] == "all")
+    if stalled["stalls"]:
+        assert -1.0 <= stalled["grad_cos_path"] <= 1.0 and -1.0 <= stalled["grad_cos_actor"] <= 1.0
     greedy = {r["group"]: r for r in res["greedy_episode_ends"]}
     assert greedy["all"]["pairs"] == n_eval and 0 <= greedy["all"]["failures"] <= n_eval
 
@@ -189,6 +192,12 @@ def test_stall_points_tell_a_critic_that_knows_the_way_from_a_flat_one(audit):
     assert got["chance_knows_way"][0] == pytest.approx(np.mean(gains >= 0.5 * gains.max()))
     assert 1 / 16 <= got["chance_knows_way"][0] < 1  # the best one counts; a push away does not
     assert got["action_size"][0] == 1.0 and got["actor_gap_steps"][0] > 0 and got["q_spread_steps"][0] > 0
+    way = ad.path_direction(pinned, goals[:1])[0]
+    sloped = audit.stall_points(ends, push, knows, prog, 16, 0.99, lambda s, a, g: 2 * (way - a))
+    toward = audit.unit(way - into_wall[0])  # the slope of -|a - way|² points from the push to the way out
+    assert sloped["grad_cos_path"][0] == pytest.approx(toward @ way)
+    assert sloped["grad_cos_actor"][0] == pytest.approx(toward @ into_wall[0]) and toward @ way > 0
+    assert "grad_cos_path" not in got
     flat = audit.stall_points(ends, push, lambda s, a, g: np.full(len(s), 0.3), prog, 16, 0.99)
     assert flat["q_spread_steps"][0] == 0 and flat["actor_gap_steps"][0] == 0
     assert flat["critic_rank_corr"][0] == 0
@@ -226,3 +235,21 @@ def test_the_critic_as_a_policy_takes_its_best_rated_action(audit):
                                   [[0.0, -1.0]])
     with pytest.raises(Exception, match="2-d actions"):
         audit.greedy_actor(lambda s, goal: np.zeros((len(s), 3)), knows, 16)(ad.goal_to_state(pos), g)
+
+
+def test_critic_gradient_matches_finite_differences(audit, tmp_path):
+    from coe_mj.checkpoint import agent_from_checkpoint
+
+    ad = make_adapter("PointMaze_UMaze-v3")
+    run = tmp_path / "maze"
+    train(preset_config("smoke", algo="ddpg", env="PointMaze_UMaze-v3", epochs=1, updates_per_epoch=20,
+                        steps_per_epoch=500, tensorboard=False), run)
+    agent, _ = agent_from_checkpoint(run, ad)
+    rng = np.random.default_rng(1)
+    s = ad.goal_to_state(rng.uniform(-1, 1, size=(5, 2)))
+    g, a = rng.uniform(-1, 1, size=(5, 2)), rng.uniform(-0.5, 0.5, size=(5, 2))
+    q, grad = audit.critic_values(agent), audit.critic_gradient(agent)
+    h = 1e-3
+    fd = np.stack([(q(s, a + h * e, g) - q(s, a - h * e, g)) / (2 * h) for e in np.eye(2)], axis=-1)
+    np.testing.assert_allclose(grad(s, a, g), fd, rtol=1e-2, atol=1e-4)
+    assert all(p.grad is None for p in agent.critic.parameters())  # nothing left on the critic

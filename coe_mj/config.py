@@ -65,6 +65,10 @@ class TrainConfig:
     exploration_noise: float = 0.2
     """Std of the Gaussian noise added to the actor's action while collecting; for DQN agents the ε
     of ε-greedy exploration (open)."""
+    random_action_prob: float = 0.0
+    """Probability that a collected action is replaced by one drawn uniformly from the action box,
+    HER's ε-random exploration (Andrychowicz et al. 2017 use 0.3 on Fetch; 0: off, the paper's
+    Algorithm 3 and the default). Continuous-action agents only."""
     exploration_steps: int = 50_000
     """Env steps collected with the untrained policy before the first epoch (paper: 50,000)."""
     replay_capacity: int = 50_000
@@ -202,6 +206,8 @@ class TrainConfig:
             raise ConfigError(f"tau must be in (0, 1], got {self.tau}")
         if self.exploration_noise < 0:
             raise ConfigError(f"exploration_noise must be >= 0, got {self.exploration_noise}")
+        if not 0.0 <= self.random_action_prob <= 1.0:
+            raise ConfigError(f"random_action_prob must be in [0, 1], got {self.random_action_prob}")
         if self.batch_size > self.replay_capacity:
             raise ConfigError(f"batch_size ({self.batch_size}) exceeds replay_capacity "
                               f"({self.replay_capacity})")
@@ -226,6 +232,9 @@ class TrainConfig:
             kind = "a discrete-action env (…Discrete-v0)" if self.algo in DISCRETE_ALGOS else \
                 "a continuous-action env"
             raise ConfigError(f"algo {self.algo!r} needs {kind}, got env {self.env!r}")
+        if self.random_action_prob and self.algo in DISCRETE_ALGOS:
+            raise ConfigError(f"random_action_prob is for continuous actions; {self.algo} explores by "
+                              f"ε-greedy already (exploration_noise = ε)")
         if self.critics == 2 and self.algo in DISCRETE_ALGOS:
             raise ConfigError(f"critics=2 (clipped double Q) is built for the DDPG family; "
                               f"algo {self.algo!r} takes critics=1")

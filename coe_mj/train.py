@@ -268,6 +268,10 @@ class Trainer:
         for _ in range(n_steps // n):
             s, g = a.state(obs), a.goal(obs)
             action = self.agent.act(s, g, cfg.exploration_noise, self.rng)
+            if cfg.random_action_prob > 0:  # HER's ε-random actions (drawn only when on)
+                swap = self.rng.random(n) < cfg.random_action_prob
+                k_swap = (int(swap.sum()), action.shape[-1])
+                action[swap] = self.rng.uniform(a.action_low, a.action_high, size=k_swap)
             obs, _, term, trunc, info = self.envs.step(action)
             final = info["final_observation"]
             self.buffer.add(s, action, a.state(final), g, a.achieved(final), term, episode, t)

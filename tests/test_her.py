@@ -3,10 +3,12 @@ transition, a tiny HER run learns; and stable-baselines3's HerReplayBuffer takes
 
 import numpy as np
 import pytest
+import torch
 from tqdm import tqdm
 
 from agents.her import relabel
 from coe_mj.config import preset_config
+from coe_mj.errors import ConfigError
 from coe_mj.train import Trainer
 
 QUICK = {"updates_per_epoch": 100, "steps_per_epoch": 500}
@@ -94,3 +96,31 @@ def test_sb3_her_replay_buffer_takes_our_envs_unchanged(env_id):
     reward = env.unwrapped.compute_reward(batch.next_observations["achieved_goal"].numpy(),
                                           batch.observations["desired_goal"].numpy(), {})
     np.testing.assert_array_equal(batch.rewards.numpy().reshape(-1), reward)
+
+
+def test_random_actions_replace_the_policy_s_at_the_given_rate(tmp_path):
+    """HER's ε-random exploration: with ``random_action_prob = 1`` and no Gaussian noise, every
+    collected action is uniform on the action box (mean 0, std 1/√3 per axis); with 0.3 about 30% of
+    them leave the deterministic policy's action; 0 draws nothing and collects the policy's own."""
+    def actions(tr):
+        return tr.buffer.data["action"][: tr.buffer.size]
+
+    uniform = filled(tmp_path / "u", "future", steps=3000, exploration_noise=0.0, random_action_prob=1.0)
+    a = actions(uniform)
+    assert len(a) == 3000 and np.all(np.abs(a) <= 1.0)
+    np.testing.assert_allclose(a.mean(0), 0.0, atol=0.05)
+    np.testing.assert_allclose(a.std(0), 1 / np.sqrt(3), atol=0.03)
+    some = filled(tmp_path / "s", "future", steps=3000, exploration_noise=0.0, random_action_prob=0.3)
+    own = filled(tmp_path / "o", "future", steps=3000, exploration_noise=0.0)
+    s_, o_ = actions(some), actions(own)
+    with torch.no_grad():
+        policy = own.agent.act(own.buffer.data["state"][:3000], own.buffer.data["goal"][:3000], 0.0, None)
+    np.testing.assert_allclose(o_, policy, atol=1e-6)  # off: the policy's own actions, nothing drawn
+    with torch.no_grad():
+        mine = some.agent.act(some.buffer.data["state"][:3000], some.buffer.data["goal"][:3000], 0.0, None)
+    assert 0.25 < np.mean(np.abs(s_ - mine).max(-1) > 1e-6) < 0.35
+    with pytest.raises(ConfigError, match="random_action_prob must be in"):
+        preset_config("smoke", random_action_prob=1.5).validate()
+    with pytest.raises(ConfigError, match="ε-greedy"):
+        preset_config("smoke", algo="dqn", env="coe_mj/ContinuousGridDiscrete-v0",
+                      random_action_prob=0.1).validate()

@@ -117,27 +117,36 @@ class Progress:
         return self.adapter.path_length(positions, goals) - self.adapter.path_length(end, goals)
 
 
+def per_action(f: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray], x: np.ndarray,
+               goals: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """``[n, K]``: ``f(x, a, g)`` (a critic's ``q``) of each row of ``x`` with each of its K actions, in
+    one batched call; ``actions`` is ``[K, d]`` (the same for every row) or ``[n, K, d]``."""
+    n = len(x)
+    acts = np.broadcast_to(actions, (n, *np.shape(actions)[-2:]))
+    k = acts.shape[1]
+    return np.asarray(f(np.repeat(x, k, axis=0), acts.reshape(n * k, -1),
+                        np.repeat(goals, k, axis=0))).reshape(n, k)
+
+
 def candidate_gains(progress: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
                     positions: np.ndarray, goals: np.ndarray, directions: int) -> np.ndarray:
     """``[n, K]``: the progress of each candidate action (:func:`candidates`) from each position."""
-    cand = candidates(directions)
-    n, k = len(positions), len(cand)
-    return progress(np.repeat(positions, k, axis=0), np.repeat(goals, k, axis=0),
-                    np.tile(cand, (n, 1))).reshape(n, k)
+    return per_action(lambda p, a, g: progress(p, g, a), positions, goals, candidates(directions))
 
 
 def headings(act: Callable[[np.ndarray, np.ndarray], np.ndarray],
              q: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None,
              progress: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
              starts: np.ndarray, positions: np.ndarray, goals: np.ndarray, path_dir: np.ndarray,
-             directions: int = 16, gains: np.ndarray | None = None) -> dict[str, np.ndarray]:
+             directions: int = 16, gains: np.ndarray | None = None,
+             values: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Per pair: the measures of the module docstring. ``starts`` are the start states, ``positions``
     their achieved goals; ``act(starts, goals)`` gives the actions, ``q(starts[n·K], actions[n·K],
     goals[n·K])`` the critic's values (None: no critic measures), ``progress(positions, goals,
-    actions)`` what an action gains; ``gains`` the candidates' (``[n, K]``, computed when None)."""
+    actions)`` what an action gains; ``gains`` and ``values`` the candidates' progress and critic
+    values (``[n, K]`` each, computed when None)."""
     a = np.asarray(act(starts, goals))[..., : path_dir.shape[-1]]
-    cand = candidates(directions)
-    n, k = len(starts), len(cand)
+    n = len(starts)
     if gains is None:
         gains = candidate_gains(progress, positions, goals, directions)
     best = np.maximum(gains.max(-1), 1e-9)
@@ -145,8 +154,8 @@ def headings(act: Callable[[np.ndarray, np.ndarray], np.ndarray],
            "actor_cos_path": (unit(a) * path_dir).sum(-1),
            "actor_cos_straight": (unit(a) * unit(goals - positions)).sum(-1)}
     if q is not None:
-        values = q(np.repeat(starts, k, axis=0), np.tile(cand, (n, 1)),
-                   np.repeat(goals, k, axis=0)).reshape(n, k)
+        if values is None:
+            values = per_action(q, starts, goals, candidates(directions))
         out["critic_argmax_progress"] = gains[np.arange(n), values.argmax(-1)] / best
         out["critic_rank_corr"] = rank_corr(values, gains)
     return out
@@ -367,13 +376,11 @@ def stall_points(ends: dict[str, np.ndarray], act: Callable[[np.ndarray, np.ndar
     out: dict[str, np.ndarray] = {"detour": ends["detour"][sel]}
     if not sel.any():
         return out
-    cand = candidates(directions)
-    n, k = len(s), len(cand)
     gains = candidate_gains(progress, p, g, directions)
+    values = per_action(q, s, g, candidates(directions))
     way = progress.adapter.path_direction(p, g)
-    out |= headings(act, q, progress, s, p, g, way, directions, gains)
-    steps = learned_steps(q(np.repeat(s, k, axis=0), np.tile(cand, (n, 1)), np.repeat(g, k, axis=0))
-                          .reshape(n, k), gamma)
+    out |= headings(act, q, progress, s, p, g, way, directions, gains, values)
+    steps = learned_steps(values, gamma)
     a = np.asarray(act(s, g))[..., : g.shape[-1]]
     out["best_gain_cells"] = gains.max(-1) / progress.adapter.cell_size
     out["critic_knows_way"] = (out["critic_argmax_progress"] >= KNOWS_WAY).astype(np.float64)
@@ -402,10 +409,9 @@ def greedy_actor(act: Callable[[np.ndarray, np.ndarray], np.ndarray],
         a = np.asarray(act(s, g))
         if a.shape[-1] != cand.shape[-1]:
             raise ConfigError(f"the greedy policy needs 2-d actions, the actor gives {a.shape[-1]}")
-        n, k = len(s), len(cand) + 1
-        options = np.concatenate([a[:, None, :], np.broadcast_to(cand, (n, k - 1, cand.shape[-1]))], axis=1)
-        v = q(np.repeat(s, k, axis=0), options.reshape(n * k, -1), np.repeat(g, k, axis=0)).reshape(n, k)
-        return options[np.arange(n), v.argmax(-1)]
+        n = len(s)
+        options = np.concatenate([a[:, None, :], np.broadcast_to(cand, (n, *cand.shape))], axis=1)
+        return options[np.arange(n), per_action(q, s, g, options).argmax(-1)]
 
     return greedy
 

@@ -427,6 +427,13 @@ def stall_rows(points: dict[str, np.ndarray]) -> list[dict[str, Any]]:
     return rows
 
 
+def seed_mean(tables: list[list[dict[str, Any]]], i: int, key: str, fmt: str = "{:.2f}") -> str:
+    """A table cell: the mean over runs of row ``i``'s ``key`` (runs without it left out), formatted;
+    "—" where no run has it."""
+    vals = [rows[i][key] for rows in tables if rows[i].get(key) is not None]
+    return fmt.format(np.mean(vals)) if vals else "—"
+
+
 def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
           straight_push_ends: list[dict[str, Any]] | None = None,
           corr: list[dict[str, Any]] | None = None) -> str:
@@ -441,10 +448,7 @@ def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
                   "| --- | ---: |" + " ---: |" * len(METRICS)]
         sources = [(v, [r["rows"] for r in results if r["variant"] == v]) for v in variants]
         for name, src in sources + [("straight push", [straight_push])]:
-            cells = []
-            for m in METRICS:
-                vals = [rows[i][m] for rows in src if rows[i].get(m) is not None]
-                cells.append(f"{np.mean(vals):.2f}" if vals else "—")
+            cells = [seed_mean(src, i, m) for m in METRICS]
             runs = "—" if name == "straight push" else str(len(src))
             lines.append(f"| {name} | {runs} | " + " | ".join(cells) + " |")
         lines.append("")
@@ -457,11 +461,8 @@ def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
         sources = [(v, [r["episode_ends"] for r in results if r["variant"] == v]) for v in variants]
         for name, src in sources + [("straight push", [straight_push_ends])]:
             for i, group in enumerate(straight_push_ends):
-                cells = []
-                for k in END_KEYS:
-                    vals = [rows[i][k] for rows in src if rows[i].get(k) is not None]
-                    cells.append(("{:.1f}" if k != "stalled_fraction" else "{:.2f}").format(np.mean(vals))
-                                 if vals else "—")
+                cells = [seed_mean(src, i, k, "{:.2f}" if k == "stalled_fraction" else "{:.1f}")
+                         for k in END_KEYS]
                 lines.append(f"| {name} | {group['group']} ({group['pairs']}) | " + " | ".join(cells) + " |")
         lines.append("")
     if any(r.get("stalls") for r in results):
@@ -473,10 +474,7 @@ def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
         for v in variants:
             src = [r["stalls"] for r in results if r["variant"] == v and r.get("stalls")]
             for i, group in enumerate(src[0] if src else []):
-                cells = []
-                for k in STALL_KEYS:
-                    vals = [rows[i][k] for rows in src if rows[i].get(k) is not None]
-                    cells.append(f"{np.mean(vals):.2f}" if vals else "—")
+                cells = [seed_mean(src, i, k) for k in STALL_KEYS]
                 lines.append(f"| {v} | {group['group']} | " + " | ".join(cells) + " |")
         lines.append("")
     if any(r.get("greedy_episode_ends") for r in results):
@@ -494,10 +492,9 @@ def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
                     continue
                 mine = np.mean([1 - rows[i]["failures"] / rows[i]["pairs"] for rows in own])
                 theirs = np.mean([1 - rows[i]["failures"] / rows[i]["pairs"] for rows in greedy])
-                stalled = [r[i]["stalled_fraction"] for r in greedy if r[i]["stalled_fraction"] is not None]
-                cell = f"{np.mean(stalled):.2f}" if stalled else "—"
                 name = f"{group['group']} ({group['pairs']})"
-                lines.append(f"| {v} | {name} | {mine:.2f} | {theirs:.2f} | {cell} |")
+                lines.append(f"| {v} | {name} | {mine:.2f} | {theirs:.2f} | "
+                             f"{seed_mean(greedy, i, 'stalled_fraction')} |")
         lines.append("")
     facts = [(v, [r["curve"] for r in results if r["variant"] == v and r.get("curve")]) for v in variants]
     if any(f for _, f in facts):

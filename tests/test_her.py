@@ -3,7 +3,6 @@ transition, a tiny HER run learns; and stable-baselines3's HerReplayBuffer takes
 
 import numpy as np
 import pytest
-import torch
 from tqdm import tqdm
 
 from agents.her import relabel
@@ -105,6 +104,10 @@ def test_random_actions_replace_the_policy_s_at_the_given_rate(tmp_path):
     def actions(tr):
         return tr.buffer.data["action"][: tr.buffer.size]
 
+    def policy(tr):  # the deterministic policy's own actions at the collected states (no updates ran)
+        rows = slice(tr.buffer.size)
+        return tr.agent.act(tr.buffer.data["state"][rows], tr.buffer.data["goal"][rows])
+
     uniform = filled(tmp_path / "u", "future", steps=3000, exploration_noise=0.0, random_action_prob=1.0)
     a = actions(uniform)
     assert len(a) == 3000 and np.all(np.abs(a) <= 1.0)
@@ -112,13 +115,8 @@ def test_random_actions_replace_the_policy_s_at_the_given_rate(tmp_path):
     np.testing.assert_allclose(a.std(0), 1 / np.sqrt(3), atol=0.03)
     some = filled(tmp_path / "s", "future", steps=3000, exploration_noise=0.0, random_action_prob=0.3)
     own = filled(tmp_path / "o", "future", steps=3000, exploration_noise=0.0)
-    s_, o_ = actions(some), actions(own)
-    with torch.no_grad():
-        policy = own.agent.act(own.buffer.data["state"][:3000], own.buffer.data["goal"][:3000], 0.0, None)
-    np.testing.assert_allclose(o_, policy, atol=1e-6)  # off: the policy's own actions, nothing drawn
-    with torch.no_grad():
-        mine = some.agent.act(some.buffer.data["state"][:3000], some.buffer.data["goal"][:3000], 0.0, None)
-    assert 0.25 < np.mean(np.abs(s_ - mine).max(-1) > 1e-6) < 0.35
+    np.testing.assert_allclose(actions(own), policy(own), atol=1e-6)  # off: the policy's own, nothing drawn
+    assert 0.25 < np.mean(np.abs(actions(some) - policy(some)).max(-1) > 1e-6) < 0.35
     with pytest.raises(ConfigError, match="random_action_prob must be in"):
         preset_config("smoke", random_action_prob=1.5).validate()
     with pytest.raises(ConfigError, match="ε-greedy"):

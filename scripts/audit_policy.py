@@ -307,8 +307,8 @@ def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray], b
         if (t + 1) % EVERY == 0 and live.any():
             closest[live] = np.minimum(closest[live], adapter.true_steps(pos[live], adapter.goal(obs)[live]))
         end[ended], end_state[ended] = pos[ended], adapter.state(obs)[ended]
-        for i in np.flatnonzero(ended):
-            moved[i] = np.linalg.norm(np.stack(ring)[:, i] - pos[i], axis=-1).max()
+        if ended.any():
+            moved[ended] = np.linalg.norm(np.stack(ring)[:, ended] - pos[ended], axis=-1).max(axis=0)
 
     success, starts, goals = run_fixed_set(adapter, batch, act, observe)
     start = adapter.state_to_goal(starts)

@@ -11,15 +11,14 @@ from __future__ import annotations
 import copy
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from agents.protocol import AgentBase
 from agents.targets import bellman_target
-from coe_mj.tabular import resolve_device
 
 
 def target_copy(net: nn.Module) -> nn.Module:
@@ -70,16 +69,11 @@ def step(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
     opt.step()
 
 
-class GoalAgent:
+class GoalAgent(AgentBase):
     """The shared shape of DDPG and DQN (and, through :class:`agents.coe.COEMixin`, their COE forms)."""
 
-    name = "agent"
-
     def __init__(self, cfg, adapter):
-        self.cfg = cfg
-        self.adapter = adapter
-        self.device = resolve_device(cfg.device)
-        self.gamma = float(cfg.gamma)
+        super().__init__(cfg, adapter)
         self.critic_bound = self.gamma if cfg.critic_bound == "gamma" else 1.0
 
     # to provide: q, q_t, v_t, v, features, act, policy_step, target_pairs, modules
@@ -92,20 +86,11 @@ class GoalAgent:
         """float32 tensors on the agent's device."""
         return [torch.as_tensor(x, dtype=torch.float32, device=self.device) for x in arrays]
 
-    def prepare(self, sample) -> dict[str, float]:
-        """Called once before the first update with a batch sampler."""
-        return {}
-
     @torch.no_grad()
     def value(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """``V(s, g)`` of the online networks, as numpy (value diagnostics)."""
         s, g = self.tensors(state, goal)
         return self.v(s, g).cpu().numpy()
-
-    @torch.no_grad()
-    def subgoal(self, state, action, goal):
-        """The subgoal this agent composes through (None without a Generator)."""
-        return None
 
     def critic_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
         with torch.no_grad():
@@ -144,10 +129,3 @@ class GoalAgent:
     def update_targets(self) -> None:
         for target, net in self.target_pairs():
             polyak(target, net, self.cfg.tau)
-
-    def state_dict(self) -> dict[str, Any]:
-        return {k: m.state_dict() for k, m in self.modules().items()}
-
-    def load_state_dict(self, d: dict[str, Any]) -> None:
-        for k, m in self.modules().items():
-            m.load_state_dict(d[k])

@@ -24,7 +24,7 @@ class DQN(GoalAgent):
     def __init__(self, cfg, adapter):
         super().__init__(cfg, adapter)
         if not adapter.n_actions:
-            from coe_mj.errors import ConfigError
+            from coe_base.errors import ConfigError
 
             raise ConfigError(f"{cfg.algo} needs discrete actions; {adapter.env_id} has a continuous box "
                               f"(use a ...Discrete-v0 env)")

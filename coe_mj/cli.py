@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from coe_mj.errors import ConfigError
+from coe_base.errors import ConfigError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -52,7 +52,7 @@ def _add_tabular(sub: argparse._SubParsersAction) -> None:
 
 
 def _board_from_args(args: argparse.Namespace):
-    from coe_mj import boards
+    from coe_mj.tabular import boards
 
     if args.board is not None:
         return boards.load_board(args.board)
@@ -78,13 +78,13 @@ def _frame_goal(board, text: str | None, dist) -> int:
 
 def cmd_tabular(args: argparse.Namespace) -> int:
     from coe_mj.artifacts import atomic_write_json, provenance
-    from coe_mj.boards import bfs_distances
-    from coe_mj.table1 import format_table, parse_distances, run_table1
+    from coe_mj.tabular.boards import bfs_distances
+    from coe_mj.tabular.table1 import format_table, parse_distances, run_table1
 
     if not (0.0 < args.gamma < 1.0):
         raise ConfigError(f"--gamma must be in (0, 1), got {args.gamma}")
     if args.board is None and args.size >= 2:  # before the board itself is drawn: it is size² cells
-        from coe_mj.table1 import check_table_budget, estimated_floor_cells
+        from coe_mj.tabular.table1 import check_table_budget, estimated_floor_cells
 
         check_table_budget(estimated_floor_cells(args.size, args.layout, args.wall_prob),
                            f"a {args.size}x{args.size} {args.layout} board")
@@ -101,7 +101,7 @@ def cmd_tabular(args: argparse.Namespace) -> int:
         atomic_write_json(args.json, {**result, **provenance()})
         print(f"wrote {args.json}")
     if args.frames and columns is not None:
-        from coe_mj.frames import write_propagation_frames
+        from coe_mj.tabular.frames import write_propagation_frames
 
         paths = write_propagation_frames(board, columns, goal, args.gamma, args.frames)
         print(f"wrote {len(paths)} frames and {args.frames / 'propagation.gif'}")
@@ -123,7 +123,7 @@ def _add_video(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_video(args: argparse.Namespace) -> int:
-    from coe_mj.video import record_video
+    from coe_mj.training.video import record_video
 
     s = record_video(args.env, args.policy, args.episodes, args.out, seed=args.seed, fps=args.fps,
                      progress=sys.stderr.isatty())
@@ -133,16 +133,17 @@ def cmd_video(args: argparse.Namespace) -> int:
 
 
 def _add_train(sub: argparse._SubParsersAction) -> None:
-    from coe_mj.config import ALGOS, PRESETS
+    from coe_mj.training.config import ALGOS, PRESETS
 
     p = sub.add_parser("train", help="train DDPG or COE-DDPG (paper §5, §6.2, Algorithm 3)",
                        description="Train an agent; writes DIR/config.json, metrics.jsonl, checkpoint.pt "
                                    "(after every epoch), summary.json and learning_curve.png.")
     p.add_argument("--env", default="coe_mj/ContinuousGrid-v0", help="env id (see `coe-mj video --help`)")
     p.add_argument("--algo", default=None,
-                   help=f"one of {', '.join(ALGOS)} (default coe-ddpg: the paper's form)")
+                   help=f"one of {', '.join(ALGOS)} (default coe-ddpg: the paper's form), or your own agent "
+                        f"class package.module:Class (the protocol: agents/protocol.py)")
     p.add_argument("--variant", default=None,
-                   help="a named configuration from coe_mj/variants.py instead of --algo, e.g. "
+                   help="a named configuration from coe_mj/training/variants.py instead of --algo, e.g. "
                         "coe-ddpg-insample (needs --her future) or coe-ddpg-bounded; --set applies on top")
     p.add_argument("--preset", default="fast", help=f"one of {', '.join(PRESETS)} (default fast)")
     p.add_argument("--epochs", type=int, default=None, help="epochs after exploration (preset's default)")
@@ -162,9 +163,9 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
 def cmd_train(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from coe_mj.checkpoint import read_config
-    from coe_mj.config import TrainConfig, apply_overrides, preset_config
-    from coe_mj.train import train
+    from coe_mj.training.checkpoint import read_config
+    from coe_mj.training.config import TrainConfig, apply_overrides, preset_config
+    from coe_mj.training.trainer import train
 
     if args.resume is not None:
         cfg = TrainConfig.from_dict(read_config(args.resume))
@@ -174,14 +175,12 @@ def cmd_train(args: argparse.Namespace) -> int:
             cfg = dataclasses.replace(cfg, tensorboard=False)
         run_dir = args.resume
     else:
-        from coe_mj.variants import VARIANTS
+        from coe_mj.training.variants import variant
 
         overrides: list[str] = []
         algo = args.algo or "coe-ddpg"
         if args.variant is not None:
-            if args.variant not in VARIANTS:
-                raise ConfigError(f"unknown --variant {args.variant!r}; allowed: {', '.join(VARIANTS)}")
-            algo, overrides = VARIANTS[args.variant]
+            algo, overrides = variant(args.variant)
             if args.algo is not None and args.algo != algo:
                 raise ConfigError(f"--variant {args.variant} is an {algo} configuration, but --algo "
                                   f"{args.algo} was given; drop one")
@@ -195,7 +194,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         if args.no_tensorboard:
             cfg = dataclasses.replace(cfg, tensorboard=False)
         cfg = apply_overrides(cfg, [*overrides, *args.set]).validate()
-        run_dir = args.out or Path("runs") / f"{cfg.algo}-{cfg.env.split('/')[-1]}-seed{cfg.seed}"
+        name = cfg.algo.replace(":", ".")  # a user's package.module:Class
+        run_dir = args.out or Path("runs") / f"{name}-{cfg.env.split('/')[-1]}-seed{cfg.seed}"
     s = train(cfg, run_dir, resume=args.resume is not None, progress_bar=sys.stderr.isatty())
     solved = f"solved at epoch {s['solved_epoch']}" if s["solved_epoch"] else "not solved"
     print(f"{cfg.algo} on {cfg.env}, seed {cfg.seed}: {solved}; last epoch success "
@@ -217,9 +217,9 @@ def _add_demo(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from coe_mj.config import preset_config
-    from coe_mj.train import train
-    from coe_mj.video import record_video
+    from coe_mj.training.config import preset_config
+    from coe_mj.training.trainer import train
+    from coe_mj.training.video import record_video
 
     if args.epochs < 1:
         raise ConfigError(f"--epochs must be >= 1, got {args.epochs}")
@@ -265,7 +265,7 @@ def _run_values(run: Path, epoch: int | None) -> tuple[dict, list[dict], list[di
     """A run's config, metrics, the chosen epoch's value rows and that epoch."""
     import json
 
-    from coe_mj.checkpoint import agent_from_checkpoint, read_config
+    from coe_mj.training.checkpoint import agent_from_checkpoint, read_config
 
     cfg = read_config(run)
     file = run / "metrics.jsonl"
@@ -287,7 +287,7 @@ def _run_values(run: Path, epoch: int | None) -> tuple[dict, list[dict], list[di
     if chosen != epochs[-1]:
         raise ConfigError(f"{str(run)!r} recorded no value diagnostics; only its last epoch ({epochs[-1]}) "
                           f"can be computed, from its checkpoint")
-    from coe_mj.values import ValueProbe
+    from coe_mj.training.values import ValueProbe
 
     agent, _ = agent_from_checkpoint(run)
     return cfg, metrics, ValueProbe.for_adapter(agent.adapter).report(agent, agent.adapter), chosen
@@ -319,7 +319,7 @@ def deep_table1(rows: list[dict], threshold: float) -> str:
 
 def cmd_values(args: argparse.Namespace) -> int:
     from coe_mj.artifacts import atomic_write_json
-    from coe_mj.values import first_epoch_under
+    from coe_mj.training.values import first_epoch_under
 
     if args.threshold <= 0:
         raise ConfigError(f"--threshold must be > 0 steps, got {args.threshold}")
@@ -355,9 +355,9 @@ def cmd_values(args: argparse.Namespace) -> int:
         atomic_write_json(args.json, out_rows)
         print(f"wrote {args.json}")
     if args.out:
-        from coe_mj.checkpoint import agent_from_checkpoint
-        from coe_mj.plots import plot_value_error, plot_value_maps
-        from coe_mj.values import map_goals, value_maps
+        from coe_mj.training.checkpoint import agent_from_checkpoint
+        from coe_mj.training.plots import plot_value_error, plot_value_maps
+        from coe_mj.training.values import map_goals, value_maps
 
         args.out.mkdir(parents=True, exist_ok=True)
         for run, label in zip(args.runs, labels, strict=True):
@@ -383,13 +383,14 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
                                    "state.")
     p.add_argument("--env", default="coe_mj/ContinuousGrid-v0", help="env id(s), comma-separated")
     p.add_argument("--algo", default="ddpg,coe-ddpg",
-                   help="algorithms or named variants (coe_mj/variants.py), comma-separated")
+                   help="algorithms or named variants (coe_mj/training/variants.py), comma-separated")
     p.add_argument("--seeds", type=int, default=None, help="seeds per (env, algo): S..S+N-1")
     p.add_argument("--seed-start", type=int, default=0, help="first seed S (default 0)")
     p.add_argument("--preset", default="fast", help="smoke, fast or paper (default fast)")
     p.add_argument("--epochs", type=int, default=None, help="epochs per job (default: the preset's)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every job")
-    p.add_argument("--spec", type=Path, help="the grid from a TOML file instead (see coe_mj/sweep.py)")
+    p.add_argument("--spec", type=Path,
+                   help="the grid from a TOML file instead (see coe_mj/experiments/sweep.py)")
     p.add_argument("--out", type=Path, required=True, help="the sweep folder")
     p.add_argument("--address", default=None, help="join this Ray cluster (HOST:PORT or auto) instead of a "
                                                    "local one")
@@ -399,7 +400,7 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from coe_mj.sweep import load_spec, parse_grid, run_sweep
+    from coe_mj.experiments.sweep import load_spec, parse_grid, run_sweep
 
     if args.spec is not None:
         grid = load_spec(args.spec)
@@ -440,7 +441,7 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from coe_mj.report import build_report, markdown
+    from coe_mj.experiments.report import build_report, markdown
 
     report = build_report(args.dirs, args.out or args.dirs[0], baseline=args.baseline, env=args.env,
                           reps=args.reps, seed=args.seed)
@@ -464,13 +465,61 @@ def _add_upgrade(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_upgrade(args: argparse.Namespace) -> int:
-    from coe_mj.checkpoint import upgrade_checkpoint
+    from coe_mj.training.checkpoint import upgrade_checkpoint
 
     if not args.trusted:
         raise ConfigError("upgrade-checkpoint unpickles the old file, which runs any code it carries; add "
                           "--trusted if you made it yourself")
     print(f"upgraded {upgrade_checkpoint(args.path)} to checkpoint format 2")
     return 0
+
+
+#: the experiment layer's commands: name, module (with ``add_arguments`` and ``run``), one-line help
+EXPERIMENTS = (
+    ("compare", "coe_mj.experiments.compare",
+     "our agents with HER against SB3's TD3/SAC+HER on one env and budget, N seeds (resumable)"),
+    ("table2", "coe_mj.experiments.table2",
+     "the paper's Table 2 and Figure 1: epochs to solve, N seeds per variant, as one sweep"),
+    ("evaluate", "coe_mj.experiments.evaluate",
+     "any policy (run, SB3 .zip, callable, random, straight) on an env's fixed evaluation protocol"),
+)
+#: ``coe-mj audit KIND``: the audits of finished runs
+AUDITS = (
+    ("policy", "coe_mj.experiments.audit_policy",
+     "PointMaze: first moves, how failures end, stall points, the critic as a policy"),
+    ("composition", "coe_mj.experiments.audit_composition",
+     "an in-sample COE critic's targets against the ground truth, factor by factor"),
+    ("cap-gap", "coe_mj.experiments.cap_gap", "learned distances against the speed cap, per bucket"),
+)
+
+
+def _module_command(sub: argparse._SubParsersAction, name: str, module: str, help_: str) -> None:
+    """A subcommand whose flags and work live in ``module`` (``add_arguments(parser)``, ``run(args)``);
+    its description is the module's docstring."""
+    import importlib
+
+    mod = importlib.import_module(module)
+    p = sub.add_parser(name, help=help_, description=mod.__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    mod.add_arguments(p)
+    p.set_defaults(func=mod.run)
+
+
+def _add_audit(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("audit", help="audits of finished runs: policy, composition, cap-gap",
+                       description="Audit finished training runs. Each kind has its own --help.")
+    kinds = p.add_subparsers(dest="audit", metavar="KIND", parser_class=_Parser, required=True)
+    for name, module, help_ in AUDITS:
+        _module_command(kinds, name, module, help_)
+
+
+def _add_site(sub: argparse._SubParsersAction) -> None:
+    from coe_mj.experiments import site
+
+    p = sub.add_parser("site", help="rewrite (or --check) the pages made from the committed results",
+                       description=site.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    site.add_arguments(p)
+    p.set_defaults(func=lambda args: site.run(args, build_parser))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -487,6 +536,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_values(sub)
     _add_sweep(sub)
     _add_report(sub)
+    for name, module, help_ in EXPERIMENTS:
+        _module_command(sub, name, module, help_)
+    _add_audit(sub)
+    _add_site(sub)
     _add_upgrade(sub)
     return parser
 

@@ -36,7 +36,7 @@ import gymnasium as gym
 import numpy as np
 
 import envs  # noqa: F401  (registers the coe-mj ids)
-from coe_mj.errors import ConfigError
+from coe_base.errors import ConfigError
 from envs.distances import maze_walls
 from envs.goal_task import GoalTaskSpec
 from envs.robots import ANTMAZE_IDS, FETCH_IDS, ROBOT_IDS

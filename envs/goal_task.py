@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.utils import seeding
 
-from coe_mj.errors import ConfigError
+from coe_base.errors import ConfigError
 
 NOISE_CHUNK = 64
 

@@ -8,7 +8,7 @@ all measured in this one process on the same filled replay buffer size.
 
 stable-baselines3 is optional (``pip install -e '.[sb3]'``); without it that row is skipped.
 Targets: our DDPG update at least 1.5x SB3's; a COE-DDPG update at most 2.0x the cost of ours. The
-stabilised COE forms of :mod:`coe_mj.variants` are timed too (the in-sample ones against DDPG+HER,
+stabilised COE forms of :mod:`coe_mj.training.variants` are timed too (the in-sample ones against DDPG+HER,
 since they need relabelling), and the clipped double critics (``critics=2``) on both.
 """
 
@@ -25,14 +25,14 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
-from coe_mj.config import preset_config  # noqa: E402
-from coe_mj.train import Trainer  # noqa: E402
-from coe_mj.variants import VARIANTS  # noqa: E402
+from coe_mj.training.config import preset_config  # noqa: E402
+from coe_mj.training.trainer import Trainer  # noqa: E402
+from coe_mj.training.variants import VARIANTS  # noqa: E402
 
 
 def variant_fields(name: str) -> dict:
     """The config fields a named variant overrides, as keyword arguments."""
-    from coe_mj.config import TrainConfig, apply_overrides
+    from coe_mj.training.config import TrainConfig, apply_overrides
 
     base = TrainConfig()
     cfg = apply_overrides(base, VARIANTS[name][1])
@@ -90,7 +90,8 @@ def main() -> int:
     rows["ddpg_loop_adam"] = ours("ddpg", args.updates, args.batch, {"fused_adam": False})
     rows["coe_ddpg"] = ours("coe-ddpg", args.updates, args.batch, {})
     rows["coe_ddpg_joint_grounding"] = ours("coe-ddpg", args.updates, args.batch, {"grounding": "joint"})
-    # the stabilised forms (coe_mj/variants.py); the in-sample ones need HER, so DDPG+HER is their base
+    # the stabilised forms (coe_mj/training/variants.py); the in-sample ones need HER, so DDPG+HER is their
+    # base
     insample = {**variant_fields("coe-ddpg-insample"), "her": "future"}
     rows["coe_ddpg_bounded"] = ours("coe-ddpg", args.updates, args.batch, variant_fields("coe-ddpg-bounded"))
     rows["ddpg_her"] = ours("ddpg", args.updates, args.batch, {"her": "future"})

@@ -25,9 +25,9 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
-from coe_mj.config import TrainConfig  # noqa: E402
-from coe_mj.sweep import parse_grid, plan, run_sweep  # noqa: E402
-from coe_mj.train import train  # noqa: E402
+from coe_mj.experiments.sweep import parse_grid, plan, run_sweep  # noqa: E402
+from coe_mj.training.config import TrainConfig  # noqa: E402
+from coe_mj.training.trainer import train  # noqa: E402
 
 
 def main() -> int:

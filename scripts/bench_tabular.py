@@ -22,12 +22,12 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from coe_base.device import resolve_device  # noqa: E402
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
-from coe_mj.boards import bfs_distances, random_board  # noqa: E402
-from coe_mj.tabular import (  # noqa: E402
+from coe_mj.tabular.boards import bfs_distances, random_board  # noqa: E402
+from coe_mj.tabular.vi import (  # noqa: E402
     AllStatesSubgoal,
     initial_distances,
-    resolve_device,
     to_numpy_distances,
     value_iteration,
     values,

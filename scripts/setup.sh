@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Idempotent set-up: a virtual environment at .venv with the CPU torch wheel pinned first
-# (an unpinned torch would pull a multi-GB CUDA build), then this project in editable mode.
+# (an unpinned torch would pull a multi-GB CUDA build), then this project in editable mode with its
+# dev (tests, baselines, Ray, rliable) and docs (mkdocs-material) extras.
 # A second run only checks a stamp and returns.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,5 +17,5 @@ if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && .venv/bin/python -c "im
 fi
 .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip
 .venv/bin/python -m pip install -q --disable-pip-version-check "$TORCH_PIN"
-.venv/bin/python -m pip install -q --disable-pip-version-check -e ".[dev]"
+.venv/bin/python -m pip install -q --disable-pip-version-check -e ".[dev,docs]"
 printf '%s' "$want" > "$stamp"

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from coe_mj.errors import ConfigError
+from coe_base.errors import ConfigError
 from envs.adapter import SUPPORTED_IDS, make_adapter
 from envs.robots import ROBOT_IDS
 

@@ -14,9 +14,9 @@ import pytest
 import torch
 
 from agents import make_agent
-from coe_mj.config import apply_overrides, preset_config
-from coe_mj.errors import ConfigError
-from coe_mj.train import Trainer, train
+from coe_base.errors import ConfigError
+from coe_mj.training.config import apply_overrides, preset_config
+from coe_mj.training.trainer import Trainer, train
 from envs.adapter import make_adapter
 
 GAMMA = 0.9
@@ -248,8 +248,8 @@ def test_resume_without_checkpoint_and_reusing_a_run_folder(tmp_path):
 
 
 def test_video_from_a_checkpoint_draws_the_generator_subgoal(tmp_path):
-    from coe_mj.checkpoint import policy_from_checkpoint
-    from coe_mj.video import record_video
+    from coe_mj.training.checkpoint import policy_from_checkpoint
+    from coe_mj.training.video import record_video
 
     train(preset_config("smoke", algo="coe-ddpg", epochs=1, **QUICK), tmp_path / "r")
     ad = make_adapter("coe_mj/ContinuousGrid-v0")
@@ -276,7 +276,7 @@ def test_training_runs_on_the_physics_envs(tmp_path, env):
 def test_tensorboard_events_hold_the_metrics_scalars(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    from coe_mj.train import tensorboard_scalars
+    from coe_mj.training.trainer import tensorboard_scalars
 
     run = tmp_path / "r"
     train(preset_config("smoke", epochs=2, **QUICK), run, stop_after=1)

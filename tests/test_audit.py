@@ -1,13 +1,15 @@
-"""scripts/audit_composition.py: where an in-sample critic's over-estimation comes from."""
+"""coe-mj audit composition: where an in-sample critic's over-estimation comes from."""
 
 from __future__ import annotations
 
+import importlib
 import json
 
 import pytest
 
-from coe_mj.config import preset_config
-from coe_mj.train import train
+from coe_mj.cli import main
+from coe_mj.training.config import preset_config
+from coe_mj.training.trainer import train
 
 
 @pytest.fixture(scope="module")
@@ -21,10 +23,10 @@ def runs(tmp_path_factory):
     return base
 
 
-def test_audit_of_an_in_sample_run_and_a_bellman_run(runs, tmp_path, capsys, load_script):
-    audit = load_script("audit_composition")
+def test_audit_of_an_in_sample_run_and_a_bellman_run(runs, tmp_path, capsys):
     out = tmp_path / "audit.json"
-    assert audit.main([str(runs / "ddpg"), str(runs / "insample"), "--batches", "3", "--json", str(out)]) == 0
+    assert main(["audit", "composition", str(runs / "ddpg"), str(runs / "insample"), "--batches", "3",
+                 "--json", str(out)]) == 0
     rows = json.loads(out.read_text())["rows"]
     ddpg, coe = rows
     assert "rows" not in ddpg and ddpg["bellman_target_all_rows"]["rows"] > 0  # no subgoals: Bellman only
@@ -37,18 +39,17 @@ def test_audit_of_an_in_sample_run_and_a_bellman_run(runs, tmp_path, capsys, loa
     assert "the composition wins the max" in capsys.readouterr().out
 
 
-def test_audit_refuses_bad_input(runs, tmp_path, capsys, load_script):
-    audit = load_script("audit_composition")
-    assert audit.main([str(tmp_path / "nothing"), "--batches", "2"]) == 2
+def test_audit_refuses_bad_input(runs, tmp_path, capsys):
+    assert main(["audit", "composition", str(tmp_path / "nothing"), "--batches", "2"]) == 2
     assert "error" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        audit.main([str(runs / "ddpg"), "--batches", "0"])
+    assert main(["audit", "composition", str(runs / "ddpg"), "--batches", "0"]) == 2
+    assert "--batches must be >= 1, got 0" in capsys.readouterr().err
 
 
-def test_cap_gap_per_bucket(runs, capsys, load_script):
-    mod = load_script("cap_gap")
+def test_cap_gap_per_bucket(runs, capsys):
+    mod = importlib.import_module("coe_mj.experiments.cap_gap")
     learned, true, edges = mod.cap_gaps(runs / "ddpg")
     assert len(learned) == len(true) == len(edges) - 1
     # the cap is a lower bound on steps: the truth never sits below it (beyond the slack of one step)
     assert any(t is not None for t in true) and all(t >= -1.0 for t in true if t is not None)
-    assert mod.main([str(runs / "ddpg")]) == 0 and "learned − cap" in capsys.readouterr().out
+    assert main(["audit", "cap-gap", str(runs / "ddpg")]) == 0 and "learned − cap" in capsys.readouterr().out

@@ -1,20 +1,22 @@
-"""scripts/audit_policy.py: does the policy head the right way, does the critic rank actions by progress."""
+"""coe-mj audit policy: does the policy head the right way, does the critic rank actions by progress."""
 
 from __future__ import annotations
 
+import importlib
 import json
 
 import numpy as np
 import pytest
 
-from coe_mj.config import preset_config
-from coe_mj.train import train
+from coe_mj.cli import main
+from coe_mj.training.config import preset_config
+from coe_mj.training.trainer import train
 from envs.adapter import make_adapter
 
 
 @pytest.fixture(scope="module")
-def audit(load_script):
-    return load_script("audit_policy")
+def audit():
+    return importlib.import_module("coe_mj.experiments.audit_policy")
 
 
 def test_rank_correlation_and_candidates(audit):
@@ -81,7 +83,7 @@ def test_audit_of_a_pointmaze_run_and_a_clear_refusal_elsewhere(audit, tmp_path,
                         steps_per_epoch=500, tensorboard=False), run)
     out = tmp_path / "audit.json"
     md = tmp_path / "a.md"
-    assert audit.main([str(run), "--directions", "8", "--json", str(out), "--md", str(md)]) == 0
+    assert main(["audit", "policy", str(run), "--directions", "8", "--json", str(out), "--md", str(md)]) == 0
     got = json.loads(out.read_text())
     assert got["env"] == "PointMaze_UMaze-v3" and got["directions"] == 8 and got["hold"] == 10
     (res,) = got["results"]
@@ -108,9 +110,9 @@ def test_audit_of_a_pointmaze_run_and_a_clear_refusal_elsewhere(audit, tmp_path,
     train(preset_config("smoke", algo="ddpg", epochs=1, updates_per_epoch=20, steps_per_epoch=500,
                         tensorboard=False, env_kwargs={"half_size": 5.0}), grid)
     capsys.readouterr()
-    assert audit.main([str(grid)]) == 2
+    assert main(["audit", "policy", str(grid)]) == 2
     assert "point_env" in capsys.readouterr().err
-    assert audit.main([str(run), str(grid)]) == 2
+    assert main(["audit", "policy", str(run), str(grid)]) == 2
     assert "several envs" in capsys.readouterr().err
 
 
@@ -137,7 +139,7 @@ def test_curve_facts_and_correlations_across_runs(audit, tmp_path):
 
 
 def test_episode_ends_of_a_still_ball_and_of_the_straight_push(audit):
-    from coe_mj.train import EVAL_SEED, run_fixed_set
+    from coe_mj.training.trainer import EVAL_SEED, run_fixed_set
 
     ad = make_adapter("PointMaze_UMaze-v3")
     batch = ad.make_batch(8)
@@ -238,7 +240,7 @@ def test_the_critic_as_a_policy_takes_its_best_rated_action(audit):
 
 
 def test_critic_gradient_matches_finite_differences(audit, tmp_path):
-    from coe_mj.checkpoint import agent_from_checkpoint
+    from coe_mj.training.checkpoint import agent_from_checkpoint
 
     ad = make_adapter("PointMaze_UMaze-v3")
     run = tmp_path / "maze"

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from coe_mj.boards import (
+from coe_base.errors import ConfigError
+from coe_mj.tabular.boards import (
     UNREACHABLE,
     bfs_distances,
     load_board,
@@ -9,7 +10,6 @@ from coe_mj.boards import (
     random_board,
     serpentine_board,
 )
-from coe_mj.errors import ConfigError
 
 
 def test_moves_into_walls_and_off_the_board_stay_put():

@@ -1,5 +1,5 @@
 """Checkpoints hold data only and are checked on load: crafted, old, damaged and mismatched files end in
-one line and exit 2, run nothing and overwrite nothing (coe_mj/checkpoint.py)."""
+one line and exit 2, run nothing and overwrite nothing (coe_mj/training/checkpoint.py)."""
 
 import io
 import json
@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from coe_mj.checkpoint import CHECKPOINT, load_checkpoint, tensors_to_arrays
 from coe_mj.cli import main
-from coe_mj.config import preset_config
-from coe_mj.table1 import check_table_budget, table_memory
-from coe_mj.train import train
+from coe_mj.tabular.table1 import check_table_budget, table_memory
+from coe_mj.training.checkpoint import CHECKPOINT, load_checkpoint, tensors_to_arrays
+from coe_mj.training.config import preset_config
+from coe_mj.training.trainer import train
 
 SMALL = {"env_kwargs": {"half_size": 4.0}, "updates_per_epoch": 30, "steps_per_epoch": 300,
          "exploration_steps": 300, "eval_episodes": 5}

@@ -80,3 +80,21 @@ def test_train_with_a_named_variant(tmp_path):
     cfg = json.loads((out / "config.json").read_text())["config"]
     assert (cfg["algo"], cfg["subgoals"], cfg["composition"], cfg["critic_bound"], cfg["grounding"]) == \
         ("coe-ddpg", "in-sample", "max", "gamma", "none")
+
+
+@pytest.mark.parametrize("make, args, words", [
+    (lambda d: (d / "F").write_text("a file"), ["train", "--preset", "smoke", "--out", "{d}/F/run"],
+     "'{d}/F' is a file, not a folder"),
+    (None, ["video", "--env", "coe_mj/ContinuousGrid-v0", "--policy", "/etc/passwd", "--out", "{d}/v.mp4"],
+     "'/etc/passwd' cannot be read (truncated or corrupt?): not a torch archive"),
+    (None, ["tabular", "--board", "/dev/null"], "'/dev/null' is not a regular file"),
+])
+def test_hostile_paths_are_one_line(tmp_path, capsys, make, args, words):
+    """Paths that exist but are the wrong kind of thing: one line, exit 2, nothing written."""
+    if make is not None:
+        make(tmp_path)
+    before = sorted(tmp_path.rglob("*"))
+    assert main([a.format(d=tmp_path) for a in args]) == 2
+    err = capsys.readouterr().err
+    assert words.format(d=tmp_path) in err and len(err.strip().splitlines()) == 1, err
+    assert sorted(tmp_path.rglob("*")) == before

@@ -1,14 +1,21 @@
-"""scripts/compare_her.py end to end on a tiny grid budget: aligned evaluation points, outputs, the SB3
+"""coe-mj compare end to end on a tiny grid budget: aligned evaluation points, outputs, the SB3
 update schedule, and an interrupted comparison resuming run by run."""
 
+import importlib
 import json
 
 import pytest
 
+from coe_mj.cli import main
+
+
+def compare(argv: list[str]) -> int:
+    return main(["compare", *argv])
+
 
 @pytest.fixture(scope="module")
-def compare_her(load_script):
-    return load_script("compare_her")
+def compare_her():
+    return importlib.import_module("coe_mj.experiments.compare")
 
 
 @pytest.mark.parametrize("ratio, schedule", [(0.25, (4, 1)), (0.6, (5, 3)), (1.0, (1, 1)), (2.0, (1, 2))])
@@ -23,7 +30,7 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
     argv = ["--env", "coe_mj/ContinuousGrid-v0", "--preset", "smoke", "--seeds", "1", "--steps", "1500",
             "--eval-every", "500", "--variants", "ddpg+her,sb3-td3+her", "--video-episodes", "1",
             "--report-reps", "200", "--out", str(out)]
-    assert compare_her.main(argv) == 0
+    assert compare(argv) == 0
     data = json.loads((out / "her.json").read_text())
     # smoke: 500 exploration steps, then evaluations every 500 env steps, the same points for both
     for v in ("ddpg+her", "sb3-td3+her"):
@@ -51,7 +58,7 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
     # a second call with the same settings reuses every finished run; other settings run again
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/curve.json")}
     assert len(stamps) == 2
-    assert compare_her.main(argv) == 0
+    assert compare(argv) == 0
     assert {p: p.stat().st_mtime_ns for p in out.glob("runs/*/curve.json")} == stamps
     assert json.loads((out / "her.json").read_text())["curves"] == data["curves"]
     # the runs are the jobs of one sweep; SB3's a call job like ours
@@ -64,18 +71,18 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
     ours = out / "runs" / "ddpg+her-seed0"
     (ours / "curve.json").unlink()
     metrics_stamp = (ours / "metrics.jsonl").stat().st_mtime_ns
-    assert compare_her.main(argv) == 0
+    assert compare(argv) == 0
     assert (ours / "metrics.jsonl").stat().st_mtime_ns == metrics_stamp
     curve = json.loads((ours / "curve.json").read_text())["curve"]
     assert curve == [list(p) for p in data["curves"]["ddpg+her"][0]]
     # another budget in the same folder is another sweep: one line, exit 2
-    assert compare_her.main([a if a != "1500" else "2000" for a in argv]) == 2
+    assert compare([a if a != "1500" else "2000" for a in argv]) == 2
 
 
 def test_bad_arguments_exit_2(compare_her, tmp_path, capsys):
-    assert compare_her.main(["--variants", "ddpg+her,nope", "--out", str(tmp_path)]) == 2
-    assert compare_her.main(["--updates-per-step", "0", "--out", str(tmp_path)]) == 2
-    assert compare_her.main(["--video-episodes", "-1", "--out", str(tmp_path)]) == 2
+    assert compare(["--variants", "ddpg+her,nope", "--out", str(tmp_path)]) == 2
+    assert compare(["--updates-per-step", "0", "--out", str(tmp_path)]) == 2
+    assert compare(["--video-episodes", "-1", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "unknown --variants 'nope'" in err
     assert "--updates-per-step must be > 0, got 0.0" in err and "--video-episodes must be >= 0, got -1" in err

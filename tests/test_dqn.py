@@ -8,9 +8,9 @@ from gymnasium.utils.env_checker import check_env
 
 import envs
 from agents import make_agent
-from coe_mj.config import preset_config
-from coe_mj.errors import ConfigError
-from coe_mj.train import Trainer
+from coe_base.errors import ConfigError
+from coe_mj.training.config import preset_config
+from coe_mj.training.trainer import Trainer
 from envs.adapter import make_adapter
 from envs.discrete import MOVES
 

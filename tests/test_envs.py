@@ -6,7 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import envs
-from coe_mj.errors import ConfigError
+from coe_base.errors import ConfigError
 from envs.continuous_grid import ContinuousGridBatch, ContinuousGridEnv
 from envs.point_mass import PointMassGridBatch, PointMassGridEnv
 

@@ -6,9 +6,9 @@ import pytest
 from tqdm import tqdm
 
 from agents.her import relabel
-from coe_mj.config import preset_config
-from coe_mj.errors import ConfigError
-from coe_mj.train import Trainer
+from coe_base.errors import ConfigError
+from coe_mj.training.config import preset_config
+from coe_mj.training.trainer import Trainer
 
 QUICK = {"updates_per_epoch": 100, "steps_per_epoch": 500}
 
@@ -66,7 +66,7 @@ def test_episode_index_survives_a_checkpoint(tmp_path):
 @pytest.mark.parametrize("algo, extra", [
     ("ddpg", {}),
     # COE-DDPG+HER did not learn within this budget with k = 4 (eval 0.02 -> 0.12, either Generator
-    # objective); with k = 1 it reaches 1.0. Recorded in the README.
+    # objective); with k = 1 it reaches 1.0. Recorded in docs/findings.md.
     ("coe-ddpg", {"her_k": 1, "generator_objective": "consistent"}),
 ])
 def test_a_tiny_her_run_learns_on_an_easy_grid(tmp_path, algo, extra):

@@ -187,16 +187,28 @@ SUBCOMMANDS = _subcommands()
 def stubbed(monkeypatch, tmp_path):
     """The commands' heavy work (training, rendering, sweeps, the tabular run) replaced by a stub that
     says the arguments got through; everything before it (parsing, validation) runs for real."""
-    import coe_mj.sweep
-    import coe_mj.table1
-    import coe_mj.train
-    import coe_mj.video
+    import coe_mj.experiments.audit_composition
+    import coe_mj.experiments.audit_policy
+    import coe_mj.experiments.cap_gap
+    import coe_mj.experiments.compare
+    import coe_mj.experiments.evaluate
+    import coe_mj.experiments.site
+    import coe_mj.experiments.sweep
+    import coe_mj.experiments.table2
+    import coe_mj.tabular.table1
+    import coe_mj.training.trainer
+    import coe_mj.training.video
 
     def reached(*a, **k):
         raise _Reached
 
-    for mod, name in ((coe_mj.train, "train"), (coe_mj.video, "record_video"), (coe_mj.sweep, "run_sweep"),
-                      (coe_mj.table1, "run_table1")):
+    for mod, name in ((coe_mj.training.trainer, "train"), (coe_mj.training.video, "record_video"),
+                      (coe_mj.experiments.sweep, "run_sweep"), (coe_mj.tabular.table1, "run_table1"),
+                      (coe_mj.experiments.compare, "run_jobs"), (coe_mj.experiments.table2, "run_all"),
+                      (coe_mj.experiments.evaluate, "evaluate_policy"), (coe_mj.experiments.site, "outputs"),
+                      (coe_mj.experiments.audit_policy, "audit"),
+                      (coe_mj.experiments.audit_composition, "audit"),
+                      (coe_mj.experiments.cap_gap, "cap_gaps")):
         monkeypatch.setattr(mod, name, reached)
     monkeypatch.chdir(tmp_path)
 

@@ -1,13 +1,13 @@
-"""coe-mj report on hand-made run folders with known numbers (coe_mj/report.py)."""
+"""coe-mj report on hand-made run folders with known numbers (coe_mj/experiments/report.py)."""
 
 import json
 
 import numpy as np
 import pytest
 
+from coe_base.errors import ConfigError
 from coe_mj.cli import main
-from coe_mj.errors import ConfigError
-from coe_mj.report import build_report
+from coe_mj.experiments.report import build_report
 
 ENV = "coe_mj/ContinuousGrid-v0"
 

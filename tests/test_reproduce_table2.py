@@ -1,19 +1,16 @@
-"""scripts/reproduce_table2.py on a tiny budget: its jobs run as one sweep, its outputs, resuming."""
+"""coe-mj table2 on a tiny budget: its jobs run as one sweep, its outputs, resuming."""
 
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 pytest.importorskip("ray")
 
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "reproduce_table2.py"
-
-
 def run(*args):
-    return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=600)
+    return subprocess.run([sys.executable, "-m", "coe_mj.cli", "table2", *args], capture_output=True,
+                          text=True, timeout=600)
 
 
 def test_tiny_reproduction_runs_as_a_sweep_and_resumes(tmp_path):
@@ -59,4 +56,7 @@ def test_tiny_reproduction_runs_as_a_sweep_and_resumes(tmp_path):
 
 def test_bad_variant_is_one_line():
     out = run("--variants", "nope")
-    assert out.returncode == 2 and "bad --variants ['nope']" in out.stderr
+    assert out.returncode == 2 and "unknown --variants 'nope'" in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
+    out = run("--seeds", "0")
+    assert out.returncode == 2 and "--seeds and --max-epochs must be >= 1, got 0 and 30" in out.stderr

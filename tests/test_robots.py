@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import torch
 
-from coe_mj.config import preset_config
-from coe_mj.errors import ConfigError
-from coe_mj.train import train
+from coe_base.errors import ConfigError
+from coe_mj.training.config import preset_config
+from coe_mj.training.trainer import train
 from envs.adapter import make_adapter
 from envs.distances import box_steps, cube_steps
 from envs.robots import ANTMAZE_IDS, FETCH_IDS, PUSH_BEHIND, ROBOT_IDS, velocity_slices
@@ -228,7 +228,7 @@ def test_subgoal_marker_is_drawn_offscreen(env_id):
 @pytest.mark.parametrize("env_id", ROBOT_IDS)
 def test_video_renders_offscreen(tmp_path, env_id, monkeypatch):
     import envs.robots
-    from coe_mj.video import record_video
+    from coe_mj.training.video import record_video
 
     if env_id in ANTMAZE_IDS:  # a 700-step episode renders for ~40 s: 30 steps show the same path
         raw = envs.robots.make_raw
@@ -240,7 +240,7 @@ def test_video_renders_offscreen(tmp_path, env_id, monkeypatch):
 def test_value_pictures_of_a_3d_goal():
     """`coe-mj values` pictures FetchReach's 3-D goals in the horizontal plane through each goal."""
     from agents import make_agent
-    from coe_mj.values import map_goals, value_maps
+    from coe_mj.training.values import map_goals, value_maps
 
     adapter = make_adapter("FetchReach-v4")
     agent = make_agent(preset_config("smoke", env="FetchReach-v4"), adapter)

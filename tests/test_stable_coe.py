@@ -8,10 +8,10 @@ from tqdm import tqdm
 
 from agents.her import in_sample_subgoals, relabel
 from agents.targets import combine_targets, expectile_weights
-from coe_mj.config import apply_overrides, preset_config
-from coe_mj.errors import ConfigError
-from coe_mj.train import Trainer
-from coe_mj.variants import VARIANTS
+from coe_base.errors import ConfigError
+from coe_mj.training.config import apply_overrides, preset_config
+from coe_mj.training.trainer import Trainer
+from coe_mj.training.variants import VARIANTS
 
 G = 0.9
 
@@ -136,7 +136,7 @@ def test_dqn_variants_train(tmp_path, variant):
 
 
 def test_fused_adam_is_the_default_and_old_configs_keep_the_loop():
-    from coe_mj.config import TrainConfig
+    from coe_mj.training.config import TrainConfig
 
     cfg = preset_config("smoke")
     assert cfg.fused_adam
@@ -344,7 +344,7 @@ def test_stored_second_factor_reads_the_action_the_episode_took_next(tmp_path):
 
 
 def test_stored_variant_trains_and_resumes_from_its_checkpoint(tmp_path):
-    from coe_mj.train import train
+    from coe_mj.training.trainer import train
 
     algo, overrides = VARIANTS["coe-ddpg-insample-stored-junction"]
     cfg = apply_overrides(preset_config("smoke", algo=algo, her="future", epochs=2, updates_per_epoch=50,

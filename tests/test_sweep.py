@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from coe_mj.errors import ConfigError
-from coe_mj.sweep import check_address, job_done, load_spec, parse_grid, plan, run_sweep
-from coe_mj.train import train
+from coe_base.errors import ConfigError
+from coe_mj.experiments.sweep import check_address, job_done, load_spec, parse_grid, plan, run_sweep
+from coe_mj.training.trainer import train
 
 pytest.importorskip("ray")
 
@@ -100,7 +100,7 @@ def test_sweep_runs_skips_finished_jobs_and_refuses_another_grid(tmp_path):
 def _reference(tmp_path, epochs):
     """The same job trained without Ray, uninterrupted."""
     (job,) = plan(_grid("ddpg", epochs=epochs, overrides=SLOWER), tmp_path / "ref")
-    from coe_mj.config import TrainConfig
+    from coe_mj.training.config import TrainConfig
 
     train(TrainConfig.from_dict(job.config), job.run_dir)
     return _metrics(job.run_dir)
@@ -139,6 +139,30 @@ def test_sigkilled_sweep_resumes_to_the_uninterrupted_metrics(tmp_path):
     assert _metrics(run_dir) == _reference(tmp_path, epochs)
 
 
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""
+
+
+def _descendants(root: int) -> list[int]:
+    """The processes below ``root`` in the process tree (from /proc): what this test started."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    out, todo = [], [root]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            out.append(child)
+            todo.append(child)
+    return out
+
+
 def test_a_killed_worker_is_retried_and_resumes(tmp_path):
     import threading
 
@@ -149,8 +173,10 @@ def test_a_killed_worker_is_retried_and_resumes(tmp_path):
 
     def kill_worker():
         _wait_for_epoch(run_dir, 1)
-        r = subprocess.run(["pkill", "-9", "-f", "ray::run_job"], capture_output=True)
-        killed.append(r.returncode == 0)
+        workers = [pid for pid in _descendants(os.getpid()) if "ray::run_job" in _cmdline(pid)]
+        for pid in workers:  # only the worker of this test's own Ray: never another sweep's
+            os.kill(pid, signal.SIGKILL)
+        killed.append(len(workers) == 1)
 
     t = threading.Thread(target=kill_worker)
     t.start()

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import torch
 
-from coe_mj.boards import bfs_distances, parse_board, random_board, serpentine_board
-from coe_mj.errors import ConfigError
-from coe_mj.minplus import minplus
-from coe_mj.table1 import run_table1
-from coe_mj.tabular import (
+from coe_base.errors import ConfigError
+from coe_mj.tabular.boards import bfs_distances, parse_board, random_board, serpentine_board
+from coe_mj.tabular.minplus import minplus
+from coe_mj.tabular.table1 import run_table1
+from coe_mj.tabular.vi import (
     AllStatesSubgoal,
     NextStateSubgoal,
     initial_distances,

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from coe_mj.cli import main
-from coe_mj.config import preset_config
-from coe_mj.train import Trainer
-from coe_mj.values import ValueProbe, bucket_of, first_epoch_under, success_by_distance, value_rows
+from coe_mj.training.config import preset_config
+from coe_mj.training.trainer import Trainer
+from coe_mj.training.values import ValueProbe, bucket_of, first_epoch_under, success_by_distance, value_rows
 from envs.adapter import make_adapter
 
 GAMMA = 0.98

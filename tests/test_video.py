@@ -1,9 +1,9 @@
 import imageio.v2 as imageio
 import pytest
 
+from coe_base.errors import ConfigError
 from coe_mj.cli import main
-from coe_mj.errors import ConfigError
-from coe_mj.video import record_video
+from coe_mj.training.video import record_video
 from envs.adapter import SUPPORTED_IDS
 
 

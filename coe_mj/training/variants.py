@@ -1,5 +1,5 @@
 """Named agent configurations: an algorithm and the config overrides on top of its preset, the one
-place the comparison scripts take them from (``scripts/reproduce_table2.py``, ``scripts/compare_her.py``).
+place the comparison scripts take them from (``coe-mj table2``, ``coe-mj compare``).
 
 * ``coe-ddpg`` / ``coe-dqn``: COE as the paper writes it (Algorithms 2-3: the Generator's subgoal in
   every target, its objective with ``Q_t(s', a, m)``, a critic in (0, 1));
@@ -10,11 +10,11 @@ place the comparison scripts take them from (``scripts/reproduce_table2.py``, ``
   Bellman's (``composition=max``), a critic bounded by γ, the consistent Generator objective (the
   Generator then only draws subgoals in videos), no separate grounding update (HER's rows whose goal
   is their own next state already train ``Q(s, a, s') → γ``; with the grounding step on top, COE with
-  HER k = 4 failed on the small grid where it learned without it — README). It needs relabelling;
+  HER k = 4 failed on the small grid where it learned without it — docs/findings.md). It needs relabelling;
 * ``…-insample-expectile``: the same with TRL's expectile (τ = 0.7) in place of the max;
 * ``…-insample-twin``: ``…-insample`` with clipped double critics (``critics=2``): every factor of
   the composition and the Bellman target read as the smaller of two estimates, against the
-  maximisation bias the composition audit measured (README); ``ddpg-twin`` is DDPG given the same,
+  maximisation bias the composition audit measured (docs/findings.md); ``ddpg-twin`` is DDPG given the same,
   the control that says whether the pessimism helps COE or any agent;
 * ``…-insample-junction``: ``…-insample`` with ``junction=radius``: each composed value pays the
   steps a junction at a region goal can skip (the gap the audit found in the ground truth itself);
@@ -24,12 +24,15 @@ place the comparison scripts take them from (``scripts/reproduce_table2.py``, ``
   the policy (Transitive RL), so the composed value holds no maximisation over actions — the
   one-critic test of whether the policy's max in the second factor is what over-estimates;
 * ``…-anchored``: the consistent objective with both trivial fixed points of the composition ruled
-  out (README, "why seed 2 defeats every COE form"): targets capped by a speed limit
+  out (docs/findings.md, "why seed 2 defeats every COE form"): targets capped by a speed limit
   ``γ^(1 + L(s', g))`` (``target_cap=speed``, against ``Q ≡ 1``) and never below Bellman's
   (``composition=max``, against ``Q ≡ 0``).
 """
 
 from __future__ import annotations
+
+from agents.protocol import is_user_algo
+from coe_base.errors import ConfigError
 
 BOUNDED = ["generator_objective=consistent", "critic_bound=gamma"]
 ANCHORED = ["generator_objective=consistent", "target_cap=speed", "composition=max"]
@@ -56,3 +59,16 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "coe-dqn-insample": ("coe-dqn", INSAMPLE),
     "coe-dqn-anchored": ("coe-dqn", ANCHORED),
 }
+
+
+def variant(name: str, flag: str = "--variant") -> tuple[str, list[str]]:
+    """The algorithm and overrides of a named configuration; a user's agent class
+    (``package.module:Class``, :mod:`agents.protocol`) stands for itself with no overrides. An unknown
+    name is a :class:`ConfigError` naming ``flag``."""
+    if is_user_algo(name):
+        return name, []
+    if name not in VARIANTS:
+        raise ConfigError(f"unknown {flag} {name!r}; allowed: {', '.join(VARIANTS)}, or a user agent "
+                          f"package.module:Class")
+    algo, overrides = VARIANTS[name]
+    return algo, list(overrides)

@@ -24,14 +24,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from coe_base.device import resolve_device
+from coe_base.errors import ConfigError
 from coe_mj.artifacts import available_memory
-from coe_mj.boards import Board, bfs_distances
-from coe_mj.errors import ConfigError
-from coe_mj.minplus import distance_dtype
-from coe_mj.tabular import (
+from coe_mj.tabular.boards import Board, bfs_distances
+from coe_mj.tabular.minplus import distance_dtype
+from coe_mj.tabular.vi import (
     AllStatesSubgoal,
     NextStateSubgoal,
-    resolve_device,
     value_iteration,
 )
 
@@ -119,7 +119,7 @@ MINPLUS_OPS_PER_SECOND = 1.7e10
 def table_memory(n_states: int) -> int:
     """Peak bytes of :func:`run_table1` on ``n_states`` floor cells: the all-pairs tables are N² entries —
     BFS's float64 matrix and its int64 copy, then per algorithm the distance table, its successor and a
-    temporary of the min-plus product, in :func:`~coe_mj.minplus.distance_dtype`."""
+    temporary of the min-plus product, in :func:`~coe_mj.tabular.minplus.distance_dtype`."""
     item = torch.empty(0, dtype=distance_dtype(n_states)[0]).element_size()
     return int(n_states) ** 2 * (8 + 8 + 3 * item)
 

@@ -1,11 +1,10 @@
-#!/usr/bin/env python
 """Does the policy head the right way, and does its critic rank actions by how far they get?
 
 The value diagnostics (``coe-mj values``) measure the *level* of a critic: ``log_γ Q`` against the true
 number of steps. A deterministic policy only needs the critic's *ranking* of actions to be right, and
 in PointMaze_Large the agent with the most accurate values was not the one that succeeded most. This
 audit measures the ranking and the heading on PointMaze. For a finished run it restores the checkpoint
-and, on the env's fixed value-probe pairs (:class:`coe_mj.values.ValueProbe`, starts at rest), scores
+and, on the env's fixed value-probe pairs (:class:`coe_mj.training.values.ValueProbe`, starts at rest), scores
 each action by the **progress** it makes: hold it for ``hold`` env steps from the start in the maze's
 own physics, and take how much shorter the shortest free path to the goal has become
 (:meth:`envs.adapter.StateGoalAdapter.path_length`, the geodesic through the maze). That counts walls
@@ -23,7 +22,8 @@ The candidates are ``directions`` full-force actions at equal angles on the boun
   the straight line to the goal — which of the two the policy follows.
 
 Beyond the first moves, ``episode ends`` follows the policy through whole episodes on the run's own
-fixed evaluation set (the 50 pairs and noise every evaluation used, :func:`coe_mj.train.run_fixed_set`)
+fixed evaluation set (the 50 pairs and noise every evaluation used,
+:func:`coe_mj.training.trainer.run_fixed_set`)
 and says how the failing episodes fail: ``stalled`` — the ball moved less than ``STILL`` (a tenth of a
 cell) over the last ``WINDOW`` steps, pinned against a wall or resting (a fixed point of the policy);
 else still moving when time ran out (circling, oscillating, or too slow); with the true steps left at
@@ -38,7 +38,7 @@ where the path and the straight line part ways, and by true distance bucket. The
 (``adapter.straight_action``) is scored on the same pairs, the no-learning reference. It is a
 first-steps measure from rest, not a whole-trajectory one.
 
-    .venv/bin/python scripts/audit_policy.py results/her_large_twin/runs/*+her-seed? \\
+    .venv/bin/coe-mj audit policy results/her_large_twin/runs/*+her-seed? \\
         --json results/her_large_twin/policy_audit.json --md results/her_large_twin/policy_audit.md
 """
 
@@ -47,7 +47,6 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -55,14 +54,12 @@ from typing import Any
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
-from coe_mj.checkpoint import agent_from_checkpoint, read_config  # noqa: E402
-from coe_mj.config import TrainConfig  # noqa: E402
-from coe_mj.errors import ConfigError  # noqa: E402
-from coe_mj.values import ValueProbe, bucket_of, learned_steps  # noqa: E402
-from envs.adapter import make_adapter  # noqa: E402
+from coe_base.errors import ConfigError
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
+from coe_mj.training.checkpoint import agent_from_checkpoint, read_config
+from coe_mj.training.config import TrainConfig
+from coe_mj.training.values import ValueProbe, bucket_of, learned_steps
+from envs.adapter import make_adapter
 
 METRICS = ("actor_progress", "critic_argmax_progress", "critic_rank_corr", "actor_cos_path",
            "actor_cos_straight")
@@ -287,13 +284,14 @@ END_KEYS = ("failures", "stalled_fraction", "steps_left", "closest_steps", "valu
 def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray], batch,
                  value: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
                  gamma: float = 0.99) -> dict[str, np.ndarray]:
-    """Per evaluation pair (the episodes of :func:`coe_mj.train.run_fixed_set`, the evaluation's own):
+    """Per evaluation pair (the episodes of :func:`coe_mj.training.trainer.run_fixed_set`, the
+    evaluation's own):
     success, whether it must go around a wall, and for the episode's end how far the ball
     moved over its last ``WINDOW`` steps, the true steps left, and the fewest true steps left at any
     ``EVERY``-th step (the closest approach). With ``value(states, goals)`` (the critic's ``V``), also
     what it believes at the end: ``log_γ V`` minus the true steps left (negative: the goal seems nearer
     than it can be from where the ball stopped)."""
-    from coe_mj.train import run_fixed_set
+    from coe_mj.training.trainer import run_fixed_set
 
     n = batch.num_envs
     ring: list[np.ndarray] = []  # the positions of the last WINDOW steps, [n, goal_dim] each
@@ -522,8 +520,8 @@ def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The flags of ``coe-mj audit policy``."""
     ap.add_argument("runs", nargs="+", type=Path, help="finished run folders (one env)")
     ap.add_argument("--directions", type=int, default=16,
                     help="full-length actions at equal angles that the critic ranks (default 16)")
@@ -531,25 +529,24 @@ def main(argv: list[str] | None = None) -> int:
                     help="env steps an action is held from rest to measure its progress (default 10)")
     ap.add_argument("--json", type=Path, default=None, help="write the rows and provenance here")
     ap.add_argument("--md", type=Path, default=None, help="write the seed-mean tables here")
-    args = ap.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``coe-mj audit policy``: bad input raises :class:`ConfigError` (one line, exit 2)."""
     if args.directions < 2:
-        ap.error(f"--directions must be >= 2, got {args.directions}")
+        raise ConfigError(f"--directions must be >= 2, got {args.directions}")
     if args.hold < 1:
-        ap.error(f"--hold must be >= 1, got {args.hold}")
+        raise ConfigError(f"--hold must be >= 1, got {args.hold}")
     torch.set_num_threads(1)
-    try:
-        cfgs = [TrainConfig.from_dict(read_config(r)) for r in args.runs]
-        envs = sorted({c.env for c in cfgs})
-        if len(envs) > 1:
-            raise ConfigError(f"the runs are of several envs {envs}; pass one env's runs")
-        sizes = sorted({c.eval_episodes for c in cfgs})
-        if len(sizes) > 1:
-            raise ConfigError(f"the runs have evaluation sets of several sizes {sizes}; pass runs of one")
-        ref = Reference(make_adapter(cfgs[0].env, cfgs[0].env_kwargs), args.directions, args.hold, sizes[0])
-        results = [audit(r, ref) for r in args.runs]
-    except ConfigError as e:
-        print(f"audit_policy: error: {e}", file=sys.stderr)
-        return 2
+    cfgs = [TrainConfig.from_dict(read_config(r)) for r in args.runs]
+    envs = sorted({c.env for c in cfgs})
+    if len(envs) > 1:
+        raise ConfigError(f"the runs are of several envs {envs}; pass one env's runs")
+    sizes = sorted({c.eval_episodes for c in cfgs})
+    if len(sizes) > 1:
+        raise ConfigError(f"the runs have evaluation sets of several sizes {sizes}; pass runs of one")
+    ref = Reference(make_adapter(cfgs[0].env, cfgs[0].env_kwargs), args.directions, args.hold, sizes[0])
+    results = [audit(r, ref) for r in args.runs]
     corr = correlations(results)
     md = table(results, ref.straight_push, ref.straight_push_ends, corr)
     print(md)
@@ -564,6 +561,3 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {args.md}")
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

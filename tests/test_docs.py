@@ -1,5 +1,7 @@
-"""The numbers the README quotes are the committed results' numbers: each table below is rebuilt from
-its results file and must appear in the README as written."""
+"""The numbers the docs' prose quotes are the committed results' numbers: each table below is rebuilt
+from its results file and must appear in the hand-written docs pages as written. (The generated pages,
+``docs/results/``, ``docs/reproducing.md``, ``docs/reference/`` and the README's headline tables, are
+checked whole by ``tests/test_site.py``.)"""
 
 import json
 from pathlib import Path
@@ -7,7 +9,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-README = (ROOT / "README.md").read_text()
+#: the hand-written pages, one text
+DOCS = "\n".join(p.read_text() for p in sorted((ROOT / "docs").glob("*.md")))
 
 
 def results(path: str):
@@ -19,7 +22,7 @@ def test_env_speed_table():
         mode = "single env" if row["mode"] == "single" else f"batch of {row['batch']:,}"
         if row["mode"] != "single" and "PointMass" in row["env"]:
             mode += " (`mujoco.rollout`)"
-        assert f"| `{row['env']}` | {mode} | {row['steps_per_second']:,.0f} |" in README, row["name"]
+        assert f"| `{row['env']}` | {mode} | {row['steps_per_second']:,.0f} |" in DOCS, row["name"]
 
 
 def test_tabular_speed_table():
@@ -27,7 +30,7 @@ def test_tabular_speed_table():
         line = (f"| {row['states']:,} | {row['sweeps_run']} | {row['coe_torch_seconds']:.2f} s | "
                 f"{row['coe_naive_numpy_seconds']:.2f} s | {row['bfs_seconds']:.2f} s | "
                 f"{row['speedup_vs_naive']:.1f}× |")
-        assert line in README, row["board"]
+        assert line in DOCS, row["board"]
 
 
 @pytest.mark.parametrize("key, label", [
@@ -36,16 +39,16 @@ def test_tabular_speed_table():
     ("coe_ddpg", "COE-DDPG (paper form, separate grounding step)"), ("ddpg_her", "DDPG+HER (ours)")])
 def test_update_speed_table(key, label):
     ups = results("bench_agents.json")["updates_per_second"][key]
-    assert f"| {label} | {ups:.1f} |" in README
+    assert f"| {label} | {ups:.1f} |" in DOCS
     ratios = results("bench_agents.json")["ratios"]
-    assert f"{ratios['ddpg_vs_sb3']:.2f}× SB3's" in README
-    assert f"{ratios['coe_update_cost_vs_ddpg']:.2f}× ours" in README
+    assert f"{ratios['ddpg_vs_sb3']:.2f}× SB3's" in DOCS
+    assert f"{ratios['coe_update_cost_vs_ddpg']:.2f}× ours" in DOCS
 
 
 def test_sweep_throughput():
     d = results("bench_sweep.json")
     seq, sweep = d["rows"]["sequential"]["wall_seconds"], d["rows"]["sweep"]["wall_seconds"]
-    assert f"{seq:.1f} s against {sweep:.1f} s, **{d['sweep_vs_sequential']:.2f}×**" in README
+    assert f"{seq:.1f} s against {sweep:.1f} s, **{d['sweep_vs_sequential']:.2f}×**" in DOCS
 
 
 def test_table2_fast_values_table():
@@ -54,20 +57,20 @@ def test_table2_fast_values_table():
     for v, label in (("ddpg", "DDPG"), ("coe-ddpg-consistent", "COE-DDPG (`consistent`)"),
                      ("coe-ddpg-bounded", "COE-DDPG (`bounded`)")):
         per_seed = ", ".join(str(r["solved_epoch"]) if r["solved_epoch"] else "—" for r in d["per_seed"][v])
-        assert f"| {label} | {t[v]['mean']:.1f} |" in README
-        assert f"| {t[v]['solved_runs']}/{t[v]['runs']} | {per_seed} |" in README
+        assert f"| {label} | {t[v]['mean']:.1f} |" in DOCS
+        assert f"| {t[v]['solved_runs']}/{t[v]['runs']} | {per_seed} |" in DOCS
 
 
 @pytest.mark.parametrize("folder", ["table2_fast_values", "table2_pointmass", "her_umaze",
                                     "her_umaze_insample", "her_medium_insample"])
 def test_rliable_report_rows(folder):
-    """The README's reporting table: each variant's final success IQM [CI] from its report.json."""
+    """The reporting table (docs/sweeps.md): each variant's final success IQM [CI] from its report.json."""
     r = results(f"{folder}/report.json")
     (env,) = r["envs"].values()
     for v, d in env["variants"].items():
         m = d["metrics"]["final_success"]
         cell = f"| {d['runs']} | {m['iqm']:.2f} [{m['ci'][0]:.2f}, {m['ci'][1]:.2f}] |"
-        rows = [line for line in README.splitlines() if cell in line]
+        rows = [line for line in DOCS.splitlines() if cell in line]
         assert rows, (folder, v, cell)
 
 
@@ -77,9 +80,9 @@ def test_table2_at_32_seeds():
     for v, label in (("ddpg", "DDPG"), ("coe-ddpg", "COE-DDPG (paper)"),
                      ("coe-ddpg-consistent", "COE-DDPG (`consistent`)")):
         r = d["table"][v]
-        assert f"| {label} | {r['mean']:.2f} | {r['min']:g} |" in README
-        assert f"| {r['solved_runs']}/{r['runs']} |" in README
+        assert f"| {label} | {r['mean']:.2f} | {r['min']:g} |" in DOCS
+        assert f"| {r['solved_runs']}/{r['runs']} |" in DOCS
     t = d["timing"]
-    assert f"**{t['sweep_wall_seconds'] / 60:.1f} min**" in README
-    assert f"{t['job_seconds_total'] / 60:.1f} min" in README
-    assert f"**{t['speedup_over_one_after_another']:.2f}×**" in README
+    assert f"**{t['sweep_wall_seconds'] / 60:.1f} min**" in DOCS
+    assert f"{t['job_seconds_total'] / 60:.1f} min" in DOCS
+    assert f"**{t['speedup_over_one_after_another']:.2f}×**" in DOCS

@@ -1,15 +1,15 @@
-#!/usr/bin/env python
 """Compare DDPG+HER and COE-DDPG+HER with stable-baselines3's TD3 and SAC (each with HerReplayBuffer)
 on one env and env-step budget, N seeds; each (variant, seed) is a job of one sweep in OUT
-(:mod:`coe_mj.sweep`: on the local Ray, one job per CPU unless ``--max-parallel``, SB3's runs too).
+(:mod:`coe_mj.experiments.sweep`: on the local Ray, one job per CPU unless ``--max-parallel``, SB3's
+runs too).
 
-    .venv/bin/python scripts/compare_her.py --env PointMaze_UMaze-v3 --seeds 5 --steps 120000 \\
+    .venv/bin/coe-mj compare --env PointMaze_UMaze-v3 --seeds 5 --steps 120000 \\
         --eval-every 6000 --out results/her_umaze
-    .venv/bin/python scripts/compare_her.py --env coe_mj/ContinuousGrid-v0 --seeds 1 --steps 2000 \\
+    .venv/bin/coe-mj compare --env coe_mj/ContinuousGrid-v0 --seeds 1 --steps 2000 \\
         --eval-every 1000 --preset smoke --out /tmp/her
 
 Every run is scored every ``--eval-every`` env steps on the same fixed evaluation set of start-goal
-pairs (``coe_mj.train.evaluate_fixed_set``: slot i reset with seed EVAL_SEED + i), with the
+pairs (``coe_mj.training.trainer.evaluate_fixed_set``: slot i reset with seed EVAL_SEED + i), with the
 deterministic policy. Our agents use the env family's preset with ``her=future`` (k = 4); SB3's get
 the same layer sizes, batch size, γ, τ, learning rate, replay capacity, exploration steps and HER
 settings (TD3: Gaussian action noise with our exploration σ), and the same
@@ -31,7 +31,6 @@ the old end are added, and the result is the run trained to the longer budget fr
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import shutil
 import sys
@@ -42,19 +41,19 @@ from typing import Any
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from agents.protocol import is_user_algo
+from coe_base.errors import ConfigError
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
+from coe_mj.experiments.evaluate import sb3_act
+from coe_mj.experiments.sweep import Job, run_jobs
+from coe_mj.training.checkpoint import CHECKPOINT
+from coe_mj.training.config import apply_overrides, preset_config
+from coe_mj.training.trainer import EVAL_SEED, Trainer, evaluate_fixed_set, run_fixed_set
+from coe_mj.training.variants import VARIANTS
+from envs.adapter import make_adapter
+from envs.robots import FETCH_IDS
 
-from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
-from coe_mj.checkpoint import CHECKPOINT  # noqa: E402
-from coe_mj.config import apply_overrides, preset_config  # noqa: E402
-from coe_mj.errors import ConfigError  # noqa: E402
-from coe_mj.sweep import Job, run_jobs  # noqa: E402
-from coe_mj.train import EVAL_SEED, Trainer, evaluate_fixed_set, run_fixed_set  # noqa: E402
-from coe_mj.variants import VARIANTS  # noqa: E402
-from envs.adapter import make_adapter  # noqa: E402
-from envs.robots import FETCH_IDS  # noqa: E402
-
-#: our variants (:mod:`coe_mj.variants`) with HER: the algorithm and config overrides on top of the
+#: our variants (:mod:`coe_mj.training.variants`) with HER: the algorithm and config overrides on top of the
 #: preset (``--set`` applies to all)
 OURS: dict[str, tuple[str, list[str]]] = {
     f"{v}+her": VARIANTS[v] for v in ("ddpg", "ddpg-twin", "coe-ddpg", "coe-ddpg-consistent",
@@ -63,6 +62,15 @@ OURS: dict[str, tuple[str, list[str]]] = {
                                       "coe-ddpg-insample-twin-junction", "coe-ddpg-insample-stored-junction",
                                       "coe-ddpg-anchored")}
 SB3 = ("sb3-td3+her", "sb3-sac+her")
+
+
+def ours(v: str) -> tuple[str, list[str]] | None:
+    """The algorithm and overrides of our variant ``v`` (a name of :data:`OURS`, or a user's agent class
+    with HER, ``package.module:Class+her``); None for SB3's or an unknown name."""
+    if v in OURS:
+        return OURS[v]
+    name = v.removesuffix("+her")
+    return (name, []) if v.endswith("+her") and is_user_algo(name) else None
 
 
 def n_evals(cfg, args) -> int:
@@ -88,7 +96,7 @@ def sb3_schedule(ratio: float) -> dict[str, int]:
 
 
 def run_ours(variant: str, args, seed: int, run_dir: Path) -> dict[str, Any]:
-    algo, overrides = OURS[variant]
+    algo, overrides = ours(variant)
     cfg = preset_config(args.preset, env=args.env, algo=algo, seed=seed, her="future")
     epochs = n_evals(cfg, args)
     updates = max(1, round(args.eval_every * args.updates_per_step))
@@ -156,10 +164,7 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
                 buffer_size=opts["buffer_size"], policy_kwargs={"net_arch": opts["net_arch"]}, **extra)
     eval_batch = adapter.make_batch(cfg.eval_episodes)
 
-    def act(states: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        obs = {"observation": states, "achieved_goal": adapter.state_to_goal(states), "desired_goal": goals}
-        return model.predict(obs, deterministic=True)[0]
-
+    act = sb3_act(model, adapter)
     curve, detour, done = [], [], 0
     for k in range(n_evals(cfg, args)):
         chunk = cfg.exploration_steps + args.eval_every if k == 0 else args.eval_every
@@ -186,7 +191,7 @@ def run_or_reuse(v: str, args, seed: int, settings: dict[str, Any]) -> dict[str,
     if run_dir.exists() and v in SB3:
         shutil.rmtree(run_dir)  # SB3's runs keep no checkpoint: an interrupted one starts again
     start = time.perf_counter()
-    result = run_ours(v, args, seed, run_dir) if v in OURS else run_sb3(v, args, seed)
+    result = run_ours(v, args, seed, run_dir) if v not in SB3 else run_sb3(v, args, seed)
     record = {"settings": settings, **result, "wall_seconds": time.perf_counter() - start, **provenance()}
     atomic_write_json(path, record)
     return record
@@ -196,16 +201,17 @@ def run_settings_of(v: str, args, settings: dict[str, Any]) -> dict[str, Any]:
     """What a run of ``v`` is reused by: the shared settings, our variant's overrides or SB3's options."""
     if v in SB3:
         return {**settings, "sb3": sb3_options(args, v)}
-    return {**settings, "overrides": OURS[v][1]} if OURS[v][1] else settings
+    overrides = ours(v)[1]
+    return {**settings, "overrides": overrides} if overrides else settings
 
 
 def job_of(v: str, seed: int, args, settings: dict[str, Any]) -> Job:
-    """Variant ``v``, ``seed`` as a sweep job (:mod:`coe_mj.sweep`): a call of :func:`job_entry` in a
-    worker, done when its ``curve.json`` holds these settings."""
-    plain = {k: str(x) if isinstance(x, Path) else x for k, x in vars(args).items()}
+    """Variant ``v``, ``seed`` as a sweep job (:mod:`coe_mj.experiments.sweep`): a call of
+    :func:`job_entry` in a worker, done when its ``curve.json`` holds these settings."""
+    plain = {k: str(x) if isinstance(x, Path) else x for k, x in vars(args).items() if not callable(x)}
     run_settings = run_settings_of(v, args, settings)
     return Job(f"{v}-seed{seed}", args.out / "runs" / f"{v}-seed{seed}", {},
-               call={"path": str(Path(__file__).resolve().parent), "module": "compare_her",
+               call={"module": "coe_mj.experiments.compare",
                      "function": "job_entry", "done_file": "curve.json", "done_settings": run_settings,
                      "kwargs": {"variant": v, "seed": seed, "args": plain, "settings": run_settings}})
 
@@ -232,6 +238,26 @@ def summarise(curves: list[list[tuple[int, float]]], runs: list[dict[str, Any]])
             "wall_seconds_mean": None if None in walls else float(np.mean(walls))}
 
 
+def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None) -> list[str]:
+    """The comparison's table (one row per variant: final success, around the wall, env steps to 50% and
+    90%, minutes per run) and the straight push's reference, as markdown lines (``her.md`` and the docs'
+    results pages, from ``her.json``)."""
+    md = ["| variant | final success (mean) | per seed | around-the-wall pairs, final (mean) "
+          "| mean over evaluations | env steps to 50% | env steps to 90% | lowest after 90% "
+          "| minutes per run |",
+          "| --- | ---: | --- | ---: | ---: | --- | --- | --- | ---: |"]
+    for v, r in rows.items():
+        wall = "—" if r["wall_seconds_mean"] is None else f"{r['wall_seconds_mean'] / 60:.1f}"
+        det = "—" if r.get("final_detour_success_mean") is None else f"{r['final_detour_success_mean']:.2f}"
+        md.append(f"| {v} | {r['final_success_mean']:.2f} | {r['final_success_per_seed']} | {det} | "
+                  f"{r['mean_over_evals']:.2f} | {r['steps_to_50']} | {r['steps_to_90']} | "
+                  f"{r.get('min_after_90', '—')} | {wall} |")
+    if straight is not None:
+        md += ["", f"Reference, no learning: pushing straight at the goal succeeds on {straight:.2f} of the "
+                   f"same evaluation set."]
+    return md
+
+
 def rank(curve: list[tuple[int, float]]) -> tuple[float, float]:
     """How runs are ranked for the video: final success, then the mean over evaluations."""
     return curve[-1][1], float(np.mean([v for _, v in curve]))
@@ -244,10 +270,10 @@ def best_seed(runs: list[list[tuple[int, float]]]) -> int:
 def best_video(curves: dict[str, list[list[tuple[int, float]]]], args) -> dict[str, Any] | None:
     """An mp4 of the best COE-DDPG+HER run's final policy (over the COE variants compared), its
     Generator subgoals drawn; DDPG+HER's best when no COE variant ran."""
-    from coe_mj.video import record_video
+    from coe_mj.training.video import record_video
 
-    ran = [v for v in OURS if curves.get(v)]
-    coe = [v for v in ran if OURS[v][0] == "coe-ddpg"]
+    ran = [v for v in curves if v not in SB3 and curves.get(v)]
+    coe = [v for v in ran if ours(v)[0] == "coe-ddpg"]
     pool = coe or ran
     if not pool:
         return None
@@ -282,11 +308,10 @@ def straight_line_success(args) -> float | None:
 
 def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: str,
          reference: float | None = None) -> None:
-    import matplotlib
+    """Mean and min-max over seeds of each variant's evaluation success, with the straight push."""
+    from coe_mj.training.plots import pyplot, save_png
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4), dpi=90)
     for name, runs in curves.items():
         if not runs:
@@ -300,14 +325,12 @@ def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: st
         ax.axhline(reference, color="0.4", ls="--", lw=1, label="straight at the goal (no learning)")
     ax.set(xlabel="env steps", ylabel="success on the fixed evaluation set", ylim=(-0.03, 1.03), title=title)
     ax.legend(fontsize=8)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    atomic_write_bytes(path, buf.getvalue())
+    save_png(fig, path)
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The flags of ``coe-mj compare``."""
     ap.add_argument("--env", default="PointMaze_UMaze-v3")
     ap.add_argument("--preset", default="fast", choices=("smoke", "fast", "paper"))
     ap.add_argument("--seeds", type=int, default=3)
@@ -321,7 +344,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--eval-every", type=int, default=6_000, help="env steps between evaluations")
     ap.add_argument("--updates-per-step", type=float, default=None,
                     help="gradient updates per env step for every agent (default: the preset's ratio)")
-    ap.add_argument("--variants", default=",".join([*OURS, *SB3]))
+    ap.add_argument("--variants", default=",".join([*OURS, *SB3]),
+                    help="comma-separated: our variants with HER, SB3's sb3-td3+her and sb3-sac+her, or a "
+                         "user agent package.module:Class+her (default: all of ours and SB3's)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for our agents")
     ap.add_argument("--sb3-continuing", action="store_true",
@@ -330,10 +355,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--video-episodes", type=int, default=3,
                     help="episodes in the video of the best COE-DDPG+HER run (0: no video)")
     ap.add_argument("--out", type=Path, default=Path("results/her_umaze"))
-    args = ap.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``coe-mj compare``: bad input raises :class:`ConfigError` (one line, exit 2)."""
     variants = [v for v in args.variants.split(",") if v]
-    errors = [f"unknown --variants {v!r}; variants: {', '.join([*OURS, *SB3])}"
-              for v in variants if v not in (*OURS, *SB3)]
+    errors = [f"unknown --variants {v!r}; variants: {', '.join([*OURS, *SB3])}, or a user agent "
+              f"package.module:Class+her" for v in variants if v not in SB3 and ours(v) is None]
     errors += [f"{flag} must be >= {low}, got {value}" for flag, value, low in (
         ("--seeds", args.seeds, 1), ("--seed-start", args.seed_start, 0), ("--steps", args.steps, 1),
         ("--eval-every", args.eval_every, 1),
@@ -341,8 +369,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.updates_per_step is not None and args.updates_per_step <= 0:
         errors.append(f"--updates-per-step must be > 0, got {args.updates_per_step}")
     if errors:
-        print(f"compare_her: error: {'; '.join(errors)}", file=sys.stderr)
-        return 2
+        raise ConfigError("; ".join(errors))
     if args.updates_per_step is None:
         args.updates_per_step = preset_updates_per_step(args)
     prov = provenance()  # at the start: the code that runs is the code loaded now
@@ -352,15 +379,11 @@ def main(argv: list[str] | None = None) -> int:
                 "updates_per_step": args.updates_per_step, "set": args.set}
     seeds = range(args.seed_start, args.seed_start + args.seeds)
     jobs = {(v, seed): job_of(v, seed, args, settings) for seed in seeds for v in variants}
-    try:
-        states = run_jobs(list(jobs.values()), args.out, {"kind": "compare_her", **settings},
-                          max_parallel=args.max_parallel, progress=sys.stderr.isatty(), adopt=True)
-    except ConfigError as e:
-        print(f"compare_her: error: {e}", file=sys.stderr)
-        return 2
+    states = run_jobs(list(jobs.values()), args.out, {"kind": "compare_her", **settings},
+                      max_parallel=args.max_parallel, progress=sys.stderr.isatty(), adopt=True)
     failed = {k: s["error"] for k, s in states.items() if s["state"] != "done"}
     if failed:
-        print(f"compare_her: error: jobs failed: {failed}", file=sys.stderr)
+        print(f"coe-mj compare: jobs failed: {failed}", file=sys.stderr)
         return 1
     for seed in seeds:
         for v in variants:
@@ -380,25 +403,13 @@ def main(argv: list[str] | None = None) -> int:
                                               "curves": curves, "runs": runs, "summary": rows,
                                               "straight_line_success": straight,
                                               "video": video, **prov})
-    md = ["| variant | final success (mean) | per seed | around-the-wall pairs, final (mean) "
-          "| mean over evaluations | env steps to 50% | env steps to 90% | lowest after 90% "
-          "| minutes per run |",
-          "| --- | ---: | --- | ---: | ---: | --- | --- | --- | ---: |"]
-    for v, r in rows.items():
-        wall = "—" if r["wall_seconds_mean"] is None else f"{r['wall_seconds_mean'] / 60:.1f}"
-        det = "—" if r["final_detour_success_mean"] is None else f"{r['final_detour_success_mean']:.2f}"
-        md.append(f"| {v} | {r['final_success_mean']:.2f} | {r['final_success_per_seed']} | {det} | "
-                  f"{r['mean_over_evals']:.2f} | {r['steps_to_50']} | {r['steps_to_90']} | "
-                  f"{r['min_after_90']} | {wall} |")
-    if straight is not None:
-        md += ["", f"Reference, no learning: pushing straight at the goal succeeds on {straight:.2f} of the "
-                   f"same evaluation set."]
+    md = summary_markdown(rows, straight)
     if video:
         md += ["", f"Video: `{Path(video['out']).name}`, {video['variant']} seed {video['seed']} "
                    f"(the best run), {video['successes']}/{video['episodes']} episodes reached the goal."]
-    # the same curves as the field reports them (coe_mj.report, rliable), SB3's runs included
-    from coe_mj.report import build_report, runs_from_curves
-    from coe_mj.report import markdown as report_markdown
+    # the same curves as the field reports them (coe_mj.experiments.report, rliable), SB3's runs included
+    from coe_mj.experiments.report import build_report, runs_from_curves
+    from coe_mj.experiments.report import markdown as report_markdown
 
     base = [v for v in ("ddpg+her", "ddpg-twin+her") if v in variants]  # DDPG+HER, then its twin-critic form
     report = build_report([], args.out, baseline=base, reps=args.report_reps, stem="her_report",
@@ -410,6 +421,3 @@ def main(argv: list[str] | None = None) -> int:
     print("\n".join(md))
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

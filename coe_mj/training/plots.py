@@ -1,4 +1,5 @@
-"""Plots of training runs: learning curves and the Table 2 / Figure 1 histogram."""
+"""Pictures of one training run: its learning curve, its value error by distance, its value maps;
+and the two helpers every plot uses (a headless pyplot, an atomic PNG write)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ import numpy as np
 from coe_mj.artifacts import atomic_write_bytes
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib's pyplot on the headless Agg backend."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -20,7 +22,8 @@ def _pyplot():
     return plt
 
 
-def _save(fig, path: Path) -> None:
+def save_png(fig, path: Path) -> None:
+    """``fig`` as a PNG at ``path``, written atomically."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", bbox_inches="tight")
     atomic_write_bytes(path, buf.getvalue())
@@ -28,7 +31,7 @@ def _save(fig, path: Path) -> None:
 
 def plot_learning_curve(metrics: list[dict[str, Any]], path: Path, title: str) -> None:
     """Success rates per epoch (the epoch's episodes and the fixed evaluation set) and the losses."""
-    plt = _pyplot()
+    plt = pyplot()
     epochs = [m["epoch"] for m in metrics]
     has_values = bool(metrics[-1].get("values"))
     fig, axes = plt.subplots(1, 3 if has_values else 2, figsize=(15 if has_values else 10, 3.8), dpi=90)
@@ -47,7 +50,7 @@ def plot_learning_curve(metrics: list[dict[str, Any]], path: Path, title: str) -
     lx.legend(fontsize=8)
     if has_values:
         _value_error_axes(axes[2], {"": metrics})
-    _save(fig, path)
+    save_png(fig, path)
     plt.close(fig)
 
 
@@ -71,7 +74,7 @@ def plot_value_error(groups: dict[str, list[list[dict[str, Any]]]], path: Path) 
     """The deep Table 1 as curves: one panel per distance bucket, mean |log_γ V − d| against epochs,
     a thin line per run and a thick one for the median over each group's runs (a variant's seeds)
     at the epochs that at least half of them reached."""
-    plt = _pyplot()
+    plt = pyplot()
     first = next(m for runs in groups.values() for ms in runs for m in ms if m.get("values"))
     buckets = [(b["distance_low"], b["distance_high"]) for b in first["values"]]
     fig, axes = plt.subplots(1, len(buckets), figsize=(3.2 * len(buckets), 3.4), dpi=90, sharey=True,
@@ -102,7 +105,7 @@ def plot_value_error(groups: dict[str, list[list[dict[str, Any]]]], path: Path) 
         labelled[-1].legend(fontsize=7)
     fig.suptitle("value error by true distance: thin = one run, thick = median over the runs still training "
                  "(while at least half are)", y=1.04)
-    _save(fig, path)
+    save_png(fig, path)
     plt.close(fig)
 
 
@@ -110,7 +113,7 @@ def plot_value_maps(maps: dict[str, Any], path: Path, title: str) -> None:
     """Per goal: the true steps to it beside the critic's ``log_γ V(·, g)``, on one colour scale."""
     import matplotlib
 
-    plt = _pyplot()
+    plt = pyplot()
     n = len(maps["goals"])
     fig, axes = plt.subplots(2, n, figsize=(4.2 * n, 7.6), dpi=90, squeeze=False)
     vmax = float(np.nanmax(maps["true"])) * 1.5
@@ -124,44 +127,5 @@ def plot_value_maps(maps: dict[str, Any], path: Path, title: str) -> None:
             ax.set(xticks=[], yticks=[])
     fig.colorbar(im, ax=axes, shrink=0.8, label="steps to the goal (white: beyond the scale)")
     fig.suptitle(title)
-    _save(fig, path)
-    plt.close(fig)
-
-
-def plot_solved_histogram(solved: dict[str, list[int | None]], path: Path, title: str,
-                          max_epoch: int) -> None:
-    """Figure 1: histogram of the solved epoch per algorithm (unsolved runs drawn past the end)."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 3.8), dpi=90)
-    bins = range(0, max_epoch + 3)
-    for name, values in solved.items():
-        vals = [v if v is not None else max_epoch + 1 for v in values]
-        ax.hist(vals, bins=bins, alpha=0.55, label=f"{name} (n={len(values)})", align="left")
-    ax.axvline(max_epoch + 0.5, color="gray", ls=":", lw=1)
-    ax.set(xlabel=f"first epoch with every episode solved (>{max_epoch}: not solved)", ylabel="runs",
-           title=title)
-    ax.legend()
-    _save(fig, path)
-    plt.close(fig)
-
-
-def plot_report(env: str, curves: dict[str, Any], path: Path) -> None:
-    """``coe-mj report``'s picture of one env: IQM evaluation success against env steps with its 95%
-    interval band, and the performance profile of final success (:mod:`coe_mj.report`)."""
-    plt = _pyplot()
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.2))
-    for v, c in curves["sample_efficiency"].items():
-        line, = ax1.plot(c["env_steps"], c["iqm"], label=f"{v} ({c['runs']} runs)")
-        ax1.fill_between(c["env_steps"], c["ci"][0], c["ci"][1], color=line.get_color(), alpha=0.2)
-    ax1.set(xlabel="env steps", ylabel="evaluation success (IQM, 95% CI)", ylim=(-0.02, 1.02),
-            title=f"{env}: sample efficiency")
-    ax1.legend(fontsize=8)
-    for v, c in curves["performance_profile"].items():
-        line, = ax2.plot(c["tau"], c["fraction"], label=v)
-        ax2.fill_between(c["tau"], c["ci"][0], c["ci"][1], color=line.get_color(), alpha=0.2)
-    ax2.set(xlabel="final evaluation success τ", ylabel="fraction of runs with success > τ",
-            ylim=(-0.02, 1.02), title="performance profile")
-    ax2.legend(fontsize=8)
-    fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path)
     plt.close(fig)

@@ -2,7 +2,7 @@
 
 Algorithm 1 keeps ``V(s, g)`` and each sweep sets ``V₂(s, g) = V(s, subg)·V(subg, g)`` with
 ``subg = ProduceSubgoal(s, g)``. Here every value is held as its exponent, ``V = γ^D`` with ``D`` an
-integer step count and ``D = INF`` for ``V = 0`` (see :mod:`coe_mj.minplus`), so the product is a sum
+integer step count and ``D = INF`` for ``V = 0`` (see :mod:`coe_mj.tabular.minplus`), so the product is a sum
 and the best subgoal is the one with the least sum. The results are exact at any distance.
 
 ProduceSubgoal is pluggable (:class:`SubgoalRule`):
@@ -32,24 +32,11 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from coe_mj.boards import Board
-from coe_mj.errors import ConfigError
-from coe_mj.minplus import distance_dtype, minplus, minplus_argmin
+from coe_base.errors import ConfigError
+from coe_mj.tabular.boards import Board
+from coe_mj.tabular.minplus import distance_dtype, minplus, minplus_argmin
 
 INITS = ("grounded", "zero")
-
-
-def resolve_device(device: str | torch.device | None) -> torch.device:
-    """``"auto"``/``None``: CUDA when there is one, else CPU."""
-    if device is None or device == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    try:
-        dev = torch.device(device)
-    except RuntimeError:
-        raise ConfigError(f"unknown device {device!r}; use auto, cpu or cuda") from None
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ConfigError(f"device {device!r} asked for, but torch sees no CUDA device; use auto or cpu")
-    return dev
 
 
 def one_step_costs(board: Board) -> np.ndarray:
@@ -209,7 +196,8 @@ def _sync(device: torch.device) -> None:
 
 
 def to_numpy_distances(d: torch.Tensor, inf: int) -> np.ndarray:
-    """int64 copy with ``-1`` for unreachable, the convention of :func:`coe_mj.boards.bfs_distances`."""
+    """int64 copy with ``-1`` for unreachable, the convention of
+    :func:`coe_mj.tabular.boards.bfs_distances`."""
     out = d.cpu().numpy().astype(np.int64)
     out[out >= inf] = -1
     return out

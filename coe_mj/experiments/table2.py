@@ -1,25 +1,25 @@
-#!/usr/bin/env python
 """Reproduce Table 2 and Figure 1 of the paper: epochs until every episode of an epoch succeeds, for
 DDPG and COE-DDPG over N seeds.
 
-    .venv/bin/python scripts/reproduce_table2.py --seeds 8 --preset fast --out results/table2_fast
-    .venv/bin/python scripts/reproduce_table2.py --seeds 2 --preset smoke --max-epochs 3 --out /tmp/t2
+    .venv/bin/coe-mj table2 --seeds 8 --preset fast --out results/table2_fast
+    .venv/bin/coe-mj table2 --seeds 2 --preset smoke --max-epochs 3 --out /tmp/t2
 
 Each run stops at its first solved epoch (``stop_when_solved``) or after ``--max-epochs``; an unsolved
 run counts as ``max_epochs + 1`` in the statistics (censored) and is reported as unsolved. The runs
-are the jobs of one sweep in ``OUT`` (:mod:`coe_mj.sweep`, on Ray: one job per CPU, ``--max-parallel``
+are the jobs of one sweep in ``OUT`` (:mod:`coe_mj.experiments.sweep`, on Ray: one job per CPU,
+``--max-parallel``
 to cap): finished runs are not run again and interrupted ones resume from their checkpoints, so an
 interrupted reproduction continues where it stopped.
 Writes ``OUT/NAME.json`` (per-seed raw numbers, summary, p-values, command, git revision, machine),
 ``OUT/NAME.md`` and ``OUT/NAME_figure1.png`` (``--name``, default ``table2``); each run's own folder
 is ``OUT/runs/ENV/VARIANT-seedS``; ``OUT/sweep.json`` is the sweep's manifest.
 
-Variants (``--variants``, :mod:`coe_mj.variants`): ``ddpg``, ``coe-ddpg`` (the paper's form),
+Variants (``--variants``, :mod:`coe_mj.training.variants`): ``ddpg``, ``coe-ddpg`` (the paper's form),
 ``coe-ddpg-consistent`` (``generator_objective=consistent``), ``coe-ddpg-insample`` (needs
 ``--set her=future``), and on a ``…Discrete-v0`` env the same for ``dqn``. Each COE variant is compared
 with its Bellman counterpart.
 
-    .venv/bin/python scripts/reproduce_table2.py --env coe_mj/ContinuousGridDiscrete-v0 --seeds 5 \
+    .venv/bin/coe-mj table2 --env coe_mj/ContinuousGridDiscrete-v0 --seeds 5 \
         --variants dqn,coe-dqn --name table2_dqn --out results/table2_dqn_fast
 """
 
@@ -33,12 +33,10 @@ from typing import Any
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
-from coe_mj.errors import ConfigError  # noqa: E402
-from coe_mj.plots import plot_solved_histogram  # noqa: E402
-from coe_mj.sweep import (  # noqa: E402
+from coe_base.errors import ConfigError
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
+from coe_mj.experiments.plots import plot_solved_histogram
+from coe_mj.experiments.sweep import (
     MANIFEST,
     Grid,
     Variant,
@@ -48,15 +46,16 @@ from coe_mj.sweep import (  # noqa: E402
     run_sweep,
     sweep_seconds,
 )
-from coe_mj.variants import VARIANTS  # noqa: E402
+from coe_mj.training.variants import VARIANTS, variant
 
 BASELINES = ("ddpg", "dqn")  # the Bellman counterpart each COE variant is compared with
 
 
 def run_all(args: argparse.Namespace) -> dict[str, list[dict[str, Any]]]:
-    """Every (variant, seed) as a job of one sweep in ``OUT`` (:mod:`coe_mj.sweep`: on the local Ray,
+    """Every (variant, seed) as a job of one sweep in ``OUT`` (:mod:`coe_mj.experiments.sweep`: on the local
+    Ray,
     one job per CPU unless ``--max-parallel``; finished jobs are skipped, unfinished ones resume)."""
-    grid = Grid(envs=[args.env], variants=[Variant(v, *VARIANTS[v]) for v in args.variants],
+    grid = Grid(envs=[args.env], variants=[Variant(v, *variant(v)) for v in args.variants],
                 seeds=list(range(args.first_seed, args.first_seed + args.seeds)), preset=args.preset,
                 epochs=args.max_epochs, overrides=["stop_when_solved=true", *args.set])
     if args.summarise_only:
@@ -77,22 +76,22 @@ def run_all(args: argparse.Namespace) -> dict[str, list[dict[str, Any]]]:
         seeds = grid.seeds
     results: dict[str, list[dict[str, Any]]] = {v: [] for v in args.variants}
     for seed in seeds:
-        for variant in args.variants:
-            run_dir = args.out / "runs" / args.env.split("/")[-1] / f"{variant}-seed{seed}"
+        for name in args.variants:
+            run_dir = args.out / "runs" / args.env.split("/")[-1] / f"{name}-seed{seed}"
             summary_file = run_dir / "summary.json"
             s = json.loads(summary_file.read_text())
             rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
             made_at = json.loads((run_dir / "config.json").read_text()).get("git_revision")
-            results[variant].append({"seed": seed, "solved_epoch": s["solved_epoch"],
-                                     "epochs_run": s["epochs_run"], "env_steps": s["env_steps"],
-                                     "updates": s["updates"], "wall_seconds": s["wall_seconds"],
-                                     "final_success_rate": s["final_success_rate"],
-                                     "best_success_rate": max(r["success_rate"] for r in rows),
-                                     "final_eval_success_rate": s["final_eval_success_rate"],
-                                     "epochs_to_eval_90": next((r["epoch"] for r in rows
-                                                                if r["eval_success_rate"] >= 0.9), None),
-                                     "run_git_revision": made_at})
-            print(f"{variant:<20} seed {seed}: solved epoch {s['solved_epoch']} "
+            results[name].append({"seed": seed, "solved_epoch": s["solved_epoch"],
+                                  "epochs_run": s["epochs_run"], "env_steps": s["env_steps"],
+                                  "updates": s["updates"], "wall_seconds": s["wall_seconds"],
+                                  "final_success_rate": s["final_success_rate"],
+                                  "best_success_rate": max(r["success_rate"] for r in rows),
+                                  "final_eval_success_rate": s["final_eval_success_rate"],
+                                  "epochs_to_eval_90": next((r["epoch"] for r in rows
+                                                             if r["eval_success_rate"] >= 0.9), None),
+                                  "run_git_revision": made_at})
+            print(f"{name:<20} seed {seed}: solved epoch {s['solved_epoch']} "
                   f"({s['wall_seconds']:.0f} s)", flush=True)
     return results
 
@@ -136,12 +135,12 @@ def markdown(summary: dict[str, Any], command: str) -> str:
     lines = ["| | Mean | Min | Max | solved runs | last-epoch success | best-epoch success |",
              "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for v, t in summary["table"].items():
+        final, best = (f"{t[k]:.3f}" if k in t else "—" for k in ("mean_final_success", "mean_best_success"))
         lines.append(f"| {v} | {t['mean']:.3f} | {t['min']:g} | {t['max']:g} | "
-                     f"{t['solved_runs']}/{t['runs']} | {t['mean_final_success']:.3f} | "
-                     f"{t['mean_best_success']:.3f} |")
+                     f"{t['solved_runs']}/{t['runs']} | {final} | {best} |")
     for v, c in summary["comparisons"].items():
         g = c["relative_gain"]
-        lines.append(f"| relative gain of {v} over {c['baseline']} | {100 * g['mean']:.1f}% | "
+        lines.append(f"| relative gain of {v} over {c.get('baseline', 'ddpg')} | {100 * g['mean']:.1f}% | "
                      f"{100 * g['min']:.1f}% | {100 * g['max']:.1f}% | "
                      f"p = {c['mann_whitney_u_one_sided_p']:.3g} | | |")
     lines += ["", "Success columns: the epoch's own episodes, mean over seeds (a run stops at its "
@@ -161,14 +160,15 @@ def markdown(summary: dict[str, Any], command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The flags of ``coe-mj table2``."""
     ap.add_argument("--env", default="coe_mj/ContinuousGrid-v0")
     ap.add_argument("--preset", default="fast", choices=("smoke", "fast", "paper"))
     ap.add_argument("--seeds", type=int, default=8, help="seeds per variant (the paper: 32)")
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--max-epochs", type=int, default=30, help="give up on a run after this many epochs")
-    ap.add_argument("--variants", default="ddpg,coe-ddpg", help=f"comma-separated from {', '.join(VARIANTS)}")
+    ap.add_argument("--variants", default="ddpg,coe-ddpg",
+                    help=f"comma-separated from {', '.join(VARIANTS)}, or a user agent package.module:Class")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for every run")
     ap.add_argument("--out", type=Path, default=Path("results/table2_fast"))
@@ -179,19 +179,17 @@ def main() -> int:
     ap.add_argument("--summarise-only", action="store_true",
                     help="run nothing: write the summary of the seeds the sweep in OUT has finished for "
                          "every variant (marked partial when some are missing)")
-    args = ap.parse_args()
+
+
+def run(args: argparse.Namespace) -> int:
+    """``coe-mj table2``: bad input raises :class:`ConfigError` (one line, exit 2)."""
     args.variants = [v.strip() for v in args.variants.split(",") if v.strip()]
-    bad = [v for v in args.variants if v not in VARIANTS]
-    if bad or args.seeds < 1 or args.max_epochs < 1:
-        print(f"reproduce_table2: error: bad --variants {bad} / --seeds {args.seeds} / --max-epochs "
-              f"{args.max_epochs}; variants: {', '.join(VARIANTS)}", file=sys.stderr)
-        return 2
+    for v in args.variants:
+        variant(v, "--variants")  # an unknown name: one line
+    if args.seeds < 1 or args.max_epochs < 1:
+        raise ConfigError(f"--seeds and --max-epochs must be >= 1, got {args.seeds} and {args.max_epochs}")
     prov = provenance()  # at the start: the code that runs is the code loaded now
-    try:
-        results = run_all(args)
-    except ConfigError as e:
-        print(f"reproduce_table2: error: {e}", file=sys.stderr)
-        return 2
+    results = run_all(args)
     summary = summarise(results, args.max_epochs)
     seeds_done = len(next(iter(results.values())))
     summary.update(seeds_asked=args.seeds, seeds_done=seeds_done, complete=seeds_done == args.seeds,
@@ -199,9 +197,10 @@ def main() -> int:
     atomic_write_json(args.out / f"{args.name}.json", {
         "env": args.env, "preset": args.preset, "max_epochs": args.max_epochs, "overrides": args.set,
         "per_seed": results, **summary, **prov})
-    # the same runs as the field reports them (coe_mj.report, rliable): IQM, intervals, P(improvement)
-    from coe_mj.report import build_report
-    from coe_mj.report import markdown as report_markdown
+    # the same runs as the field reports them (coe_mj.experiments.report, rliable): IQM, intervals,
+    # P(improvement)
+    from coe_mj.experiments.report import build_report
+    from coe_mj.experiments.report import markdown as report_markdown
 
     run_dirs = [args.out / "runs" / args.env.split("/")[-1] / f"{v}-seed{r['seed']}"
                 for v, rows in results.items() for r in rows]
@@ -217,6 +216,3 @@ def main() -> int:
     print(text)
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

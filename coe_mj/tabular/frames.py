@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from coe_mj.artifacts import atomic_write_bytes
-from coe_mj.boards import Board
+from coe_mj.tabular.boards import Board
 
 
 def _grid(board: Board, column: np.ndarray) -> np.ndarray:

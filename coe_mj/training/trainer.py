@@ -29,8 +29,9 @@ import torch
 from agents import make_agent
 from agents.her import apply_relabel, following, in_sample_subgoals, relabel
 from agents.replay import ReplayBuffer
+from coe_base.errors import ConfigError
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, available_memory, provenance
-from coe_mj.checkpoint import (
+from coe_mj.training.checkpoint import (
     CHECKPOINT,
     arrays_to_tensors,
     check_agent_state,
@@ -42,9 +43,8 @@ from coe_mj.checkpoint import (
     save_checkpoint,
     tensors_to_arrays,
 )
-from coe_mj.config import TrainConfig
-from coe_mj.errors import ConfigError
-from coe_mj.values import ValueProbe, success_by_distance
+from coe_mj.training.config import TrainConfig
+from coe_mj.training.values import ValueProbe, success_by_distance
 from envs.adapter import make_adapter
 
 EVAL_SEED = 1_000_003
@@ -74,6 +74,33 @@ def run_fixed_set(adapter, batch, act, observe=None) -> tuple[np.ndarray, np.nda
         if not live.any():
             break
     return success, starts, goals
+
+
+def fixed_set_metrics(adapter, batch, act, edges: tuple[int, ...] | None,
+                      truth: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[dict[str, Any], tuple]:
+    """The numbers every run logs of the fixed evaluation set (:func:`run_fixed_set`), for any policy
+    ``act(states, goals)``: ``eval_success_rate``, ``eval_mean_steps_success`` (mean episode length of
+    the successes, None without one) and, with the true-distance bucket ``edges``, the success by true
+    distance (``eval_success_by_distance``) and, where some pairs must go around a wall, on those
+    (``eval_success_detour``, ``eval_detour_pairs``). ``truth``: the pairs' (true steps, detour) from an
+    earlier call on the same set, returned for the next."""
+    lengths = np.zeros(batch.num_envs, dtype=np.int64)
+
+    def observe(t: int, obs, live: np.ndarray, ended: np.ndarray) -> None:
+        lengths[ended] = t + 1
+
+    success, starts, goals = run_fixed_set(adapter, batch, act, observe)
+    mean_steps = float(lengths[success].mean()) if success.any() else None
+    out: dict[str, Any] = {"eval_success_rate": float(success.mean()), "eval_mean_steps_success": mean_steps}
+    if edges is not None:
+        if truth is None:
+            truth = (adapter.true_steps(starts, goals), adapter.detour(starts, goals))
+        steps, detour = truth
+        out["eval_success_by_distance"] = success_by_distance(success, steps, edges)
+        if detour.any():
+            out["eval_success_detour"] = float(success[detour].mean())
+            out["eval_detour_pairs"] = int(detour.sum())
+    return out, truth
 
 
 def check_memory(cfg: TrainConfig, adapter) -> None:
@@ -162,7 +189,8 @@ class Trainer:
 
     # ---- checkpoints ------------------------------------------------------------------------------
     def save(self) -> None:
-        save_checkpoint(self.run_dir, {  # data only (coe_mj.checkpoint): arrays as tensors, the rest plain
+        # data only (coe_mj.training.checkpoint): arrays as tensors, the rest plain
+        save_checkpoint(self.run_dir, {
             "config": plain(self.cfg.to_dict()), "progress": plain(self.state.__dict__),
             "agent": self.agent.state_dict(), "replay": arrays_to_tensors(self.buffer.state_dict()),
             "rng": plain(self.rng.bit_generator.state), "torch_rng": torch.get_rng_state(),
@@ -328,22 +356,16 @@ class Trainer:
         return evaluate_fixed_set(self.adapter, self.eval_envs, self.agent.act)
 
     def evaluate_detail(self) -> tuple[float, dict[str, Any]]:
-        """:meth:`evaluate`'s success rate and, with
-        ``value_diagnostics``, the value error by distance on the probe set (``values``), the
-        evaluation success by true distance (``eval_success_by_distance``) and, where some pairs must
-        go around a wall, on those pairs (``eval_success_detour``)."""
-        success, starts, goals = run_fixed_set(self.adapter, self.eval_envs, self.agent.act)
-        if self.probe is None:
-            return float(success.mean()), {}
-        if self._eval_truth is None:
-            self._eval_truth = (self.adapter.true_steps(starts, goals), self.adapter.detour(starts, goals))
-        steps, detour = self._eval_truth
-        out = {"values": self.probe.report(self.agent, self.adapter),
-               "eval_success_by_distance": success_by_distance(success, steps, self.probe.edges)}
-        if detour.any():
-            out["eval_success_detour"] = float(success[detour].mean())
-            out["eval_detour_pairs"] = int(detour.sum())
-        return float(success.mean()), out
+        """:meth:`evaluate`'s success rate and the rest of :func:`fixed_set_metrics` (the mean steps of
+        the successes; with ``value_diagnostics`` the success by true distance and around walls), with
+        the value error by distance on the probe set (``values``) first."""
+        edges = None if self.probe is None else self.probe.edges
+        out, self._eval_truth = fixed_set_metrics(self.adapter, self.eval_envs, self.agent.act, edges,
+                                                  self._eval_truth)
+        rate = out.pop("eval_success_rate")
+        if self.probe is not None:
+            out = {"values": self.probe.report(self.agent, self.adapter), **out}
+        return rate, out
 
     def finish(self) -> dict[str, Any]:
         m = self.state.metrics
@@ -358,7 +380,7 @@ class Trainer:
         }
         atomic_write_json(self.run_dir / "summary.json", summary)
         if m:
-            from coe_mj.plots import plot_learning_curve
+            from coe_mj.training.plots import plot_learning_curve
 
             plot_learning_curve(m, self.run_dir / "learning_curve.png",
                                 title=f"{self.cfg.algo} on {self.cfg.env} (seed {self.cfg.seed})")
@@ -369,6 +391,10 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, progress_bar: b
           stop_after: int | None = None) -> dict[str, Any]:
     """Train ``cfg`` into ``run_dir``; ``resume=True`` continues from its checkpoint."""
     run_dir = Path(run_dir)
+    blocked = next((p for p in (run_dir, *run_dir.parents) if p.exists() and not p.is_dir()), None)
+    if blocked is not None:
+        raise ConfigError(f"cannot make the run folder {str(run_dir)!r}: {str(blocked)!r} is a file, not a "
+                          f"folder")
     has_ckpt = (run_dir / CHECKPOINT).is_file()
     if resume and not has_ckpt:
         raise ConfigError(f"cannot resume: no {CHECKPOINT} in {str(run_dir)!r}")

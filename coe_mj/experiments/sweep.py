@@ -1,6 +1,6 @@
 """Sweeps: a grid of training runs (envs × variants × seeds × overrides) executed on Ray.
 
-Every job is an ordinary resumable run folder (:func:`coe_mj.train.train` with its checkpoints), at
+Every job is an ordinary resumable run folder (:func:`coe_mj.training.trainer.train` with its checkpoints), at
 ``OUT/runs/ENV/VARIANT-seedS``. ``OUT/sweep.json`` is the manifest: the grid, the command, the git
 revision, the machine and each job's state (``pending``, ``running``, ``done``, ``failed`` with its
 error), rewritten atomically as jobs change.
@@ -29,7 +29,7 @@ from typing import Any
 
 import tomllib
 
-from coe_mj.errors import ConfigError
+from coe_base.errors import ConfigError
 
 MANIFEST = "sweep.json"
 SPEC_KEYS = {"env", "algo", "seeds", "seed_start", "preset", "epochs", "set", "variants"}
@@ -62,9 +62,11 @@ class Grid:
 
 @dataclass
 class Job:
-    """One run of a sweep. A training job has ``config`` (a :class:`~coe_mj.config.TrainConfig` dict);
-    a call job (``call``) runs ``module.function(run_dir=..., **kwargs)`` from the folder ``path`` —
-    how the reproduction scripts put their own kinds of run (SB3's baselines) on the same sweep — and
+    """One run of a sweep. A training job has ``config`` (a :class:`~coe_mj.training.config.TrainConfig`
+    dict);
+    a call job (``call``) runs ``module.function(run_dir=..., **kwargs)`` (importing ``module`` from
+    the folder ``path`` when one is given) — how the experiments put their own kinds of run (SB3's
+    baselines) on the same sweep — and
     is done when ``run_dir/done_file`` holds ``"settings": done_settings``."""
 
     id: str
@@ -75,14 +77,11 @@ class Job:
 
 def parse_grid(envs: str, algos: str, seeds: int, seed_start: int = 0, preset: str = "fast",
                epochs: int | None = None, overrides: list[str] | None = None) -> Grid:
-    """The grid of the command line: comma lists of envs and algos/variants (:mod:`coe_mj.variants`)."""
-    from coe_mj.variants import VARIANTS
+    """The grid of the command line: comma lists of envs and algos/variants
+    (:mod:`coe_mj.training.variants`)."""
+    from coe_mj.training.variants import variant
 
-    names = _split("--algo", algos)
-    bad = [n for n in names if n not in VARIANTS]
-    if bad:
-        raise ConfigError(f"unknown --algo {bad[0]!r}; allowed: {', '.join(VARIANTS)}")
-    variants = [Variant(n, VARIANTS[n][0], list(VARIANTS[n][1])) for n in names]
+    variants = [Variant(n, *variant(n, "--algo")) for n in _split("--algo", algos)]
     return _grid(_split("--env", envs), variants, seeds, seed_start, preset, epochs, overrides or [])
 
 
@@ -156,7 +155,7 @@ def plan(grid: Grid, out: Path) -> list[Job]:
 
     Seed-major order (all envs and variants of seed S before seed S+1), so that a sweep stopped half-way
     holds the same seeds for every variant: its partial results compare like with like."""
-    from coe_mj.config import apply_overrides, preset_config
+    from coe_mj.training.config import apply_overrides, preset_config
 
     jobs = []
     for seed in grid.seeds:
@@ -202,7 +201,7 @@ def same_config(saved: dict[str, Any], wanted: dict[str, Any]) -> bool:
     """A run's saved config is the job's, read as this version of the code reads it: a field added
     since (a config without it means its default, or its legacy value) does not make a finished run
     unfinished, and logging-only fields do not count."""
-    from coe_mj.config import config_differences, normalised
+    from coe_mj.training.config import config_differences, normalised
 
     try:
         return not config_differences(normalised(saved), normalised(wanted))
@@ -215,16 +214,16 @@ def run_job(config: dict[str, Any], run_dir: str, call: dict[str, Any] | None = 
     job's function."""
     import torch
 
-    from coe_mj.checkpoint import CHECKPOINT
-    from coe_mj.config import TrainConfig
-    from coe_mj.train import train
+    from coe_mj.training.checkpoint import CHECKPOINT
+    from coe_mj.training.config import TrainConfig
+    from coe_mj.training.trainer import train
 
     torch.set_num_threads(1)
     if call is not None:
         import importlib
         import sys
 
-        if call["path"] not in sys.path:
+        if call.get("path") and call["path"] not in sys.path:  # a module outside the installed packages
             sys.path.insert(0, call["path"])
         fn = getattr(importlib.import_module(call["module"]), call["function"])
         return fn(run_dir=run_dir, **call["kwargs"])
@@ -339,7 +338,9 @@ def _execute(todo: list[Job], states, save, address, max_parallel, max_retries, 
     except ImportError:
         raise ConfigError("the sweep runs on Ray, which is not installed: "
                           "pip install 'coe-mj[sweep]'") from None
-    env_vars = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    env_vars = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                # the current folder first, as for the driver: a user's agent module (--algo module:Class)
+                "PYTHONPATH": os.pathsep.join(p for p in (os.getcwd(), os.environ.get("PYTHONPATH")) if p)}
     # Ray starts workers at niceness 15; beside any other busy process on the machine they then get
     # a sliver of a core (a smoke epoch measured 20x slower). The jobs are this process's work.
     os.environ.setdefault("RAY_worker_niceness", "0")

@@ -10,8 +10,10 @@ import json
 from dataclasses import dataclass, field
 from typing import Any
 
+from agents import DISCRETE_ALGOS
 from agents.her import STRATEGIES as HER_STRATEGIES
-from coe_mj.errors import ConfigError
+from agents.protocol import is_user_algo, load_agent_class
+from coe_base.errors import ConfigError
 
 ALGOS = ("ddpg", "coe-ddpg", "dqn", "coe-dqn")
 PRESETS = ("smoke", "fast", "paper")
@@ -35,7 +37,9 @@ class TrainConfig:
     """Task overrides for the coe-mj grids (``half_size``, ``noise_std``, ``goal_radius``,
     ``max_episode_steps``), e.g. a small square for quick checks."""
     algo: str = "coe-ddpg"
-    """``ddpg``, ``coe-ddpg`` (continuous actions) or ``dqn``, ``coe-dqn`` (the ``…Discrete-v0`` envs)."""
+    """``ddpg``, ``coe-ddpg`` (continuous actions) or ``dqn``, ``coe-dqn`` (the ``…Discrete-v0`` envs);
+    or a user's agent class ``package.module:Class`` following :mod:`agents.protocol` (continuous
+    actions unless the class sets ``discrete = True``)."""
     preset: str = "fast"
     """The preset the other fields started from: ``smoke``, ``fast`` or ``paper``."""
     seed: int = 0
@@ -98,7 +102,7 @@ class TrainConfig:
     Fujimoto et al. 2018) — both critics fit the same target, and every value read from the critic is
     the smaller estimate: the Bellman target, the actor's objective and, under COE, both factors of
     ``Q_t(s, a, m)·V_t(m, g)`` and the Generator's objective. Against the maximisation bias that the
-    composition audit measures (README, "where the in-sample over-estimation comes from")."""
+    composition audit measures (docs/findings.md, "where the in-sample over-estimation comes from")."""
     subgoals: str = "generator"
     """COE agents: where the critic's target takes its subgoal m. ``generator`` — ``m = G_t(s, a, g)``
     on every row (Algorithms 2-3); ``in-sample`` — for a row whose goal was relabelled to the achieved
@@ -116,7 +120,7 @@ class TrainConfig:
     multiplied by ``γ^c``, ``c`` = the success radius over the most one step covers
     (:attr:`envs.adapter.StateGoalAdapter.junction_steps`). Goals are regions: the first leg ends
     anywhere within the radius of m, the second starts from m's own state, so a free junction can
-    skip up to ``c`` steps, and the max over subgoals finds those that do (README, "the junction
+    skip up to ``c`` steps, and the max over subgoals finds those that do (docs/findings.md, "the junction
     gap"). Open in the paper."""
     second_factor: str = "policy"
     """COE agents with in-sample subgoals: the value from the subgoal on. ``policy`` —
@@ -133,8 +137,8 @@ class TrainConfig:
     ``L`` the straight-line distance from ``s'`` to ``g`` over the most one step can cover
     (:meth:`envs.adapter.StateGoalAdapter.reach_steps`: a speed limit, no map), a lower bound on the
     true steps, so the cap never cuts ``Q*``. It rules out the composition's trivial fixed point
-    ``Q ≡ 1`` (README, "why seed 2 defeats every COE form"); it applies to every agent, DDPG too, so a
-    comparison can give both the same prior. ``none``: the paper's targets. Open in the paper."""
+    ``Q ≡ 1`` (docs/findings.md, "why seed 2 defeats every COE form"); it applies to every agent, DDPG
+    too, so a comparison can give both the same prior. ``none``: the paper's targets. Open in the paper."""
     target_cap_slack: int = 1
     """``target_cap=speed``: steps taken off the bound for what it ignores (the numpy grid's action
     noise can add to a step)."""
@@ -145,7 +149,7 @@ class TrainConfig:
     """HER: relabelled goals per original one; a fraction k / (k + 1) of each batch is relabelled."""
     value_diagnostics: bool = True
     """Record, after every epoch, the critic's value error by true distance on a fixed probe set and
-    the evaluation success by distance (:mod:`coe_mj.values`); costs a few forward passes."""
+    the evaluation success by distance (:mod:`coe_mj.training.values`); costs a few forward passes."""
     stop_when_solved: bool = False
     """End the run at the first solved epoch (every episode of the epoch succeeded): the paper's
     metric needs nothing after it. Reproductions set it; plain training runs all epochs."""
@@ -164,7 +168,11 @@ class TrainConfig:
 
         if self.env not in SUPPORTED_IDS:
             raise ConfigError(f"unknown env {self.env!r}; allowed: {', '.join(SUPPORTED_IDS)}")
-        _choice("algo", self.algo, ALGOS)
+        if is_user_algo(self.algo):
+            discrete = bool(getattr(load_agent_class(self.algo), "discrete", False))
+        else:
+            _choice("algo", self.algo, ALGOS)
+            discrete = self.algo in DISCRETE_ALGOS
         _choice("preset", self.preset, PRESETS)
         _choice("generator_objective", self.generator_objective, GENERATOR_OBJECTIVES)
         _choice("grounding", self.grounding, GROUNDING_MODES)
@@ -225,17 +233,15 @@ class TrainConfig:
                               f"value_diagnostics={self.value_diagnostics} / target_cap={self.target_cap!r} "
                               f"/ junction={self.junction!r} cannot run; set value_diagnostics=false, "
                               f"target_cap=none and junction=free")
-        from agents import DISCRETE_ALGOS
         from envs import DISCRETE_IDS
 
-        if (self.algo in DISCRETE_ALGOS) != (self.env in DISCRETE_IDS):
-            kind = "a discrete-action env (…Discrete-v0)" if self.algo in DISCRETE_ALGOS else \
-                "a continuous-action env"
+        if discrete != (self.env in DISCRETE_IDS):
+            kind = "a discrete-action env (…Discrete-v0)" if discrete else "a continuous-action env"
             raise ConfigError(f"algo {self.algo!r} needs {kind}, got env {self.env!r}")
-        if self.random_action_prob and self.algo in DISCRETE_ALGOS:
+        if self.random_action_prob and discrete:
             raise ConfigError(f"random_action_prob is for continuous actions; {self.algo} explores by "
                               f"ε-greedy already (exploration_noise = ε)")
-        if self.critics == 2 and self.algo in DISCRETE_ALGOS:
+        if self.critics == 2 and discrete:
             raise ConfigError(f"critics=2 (clipped double Q) is built for the DDPG family; "
                               f"algo {self.algo!r} takes critics=1")
         if self.exploration_steps < self.batch_size:

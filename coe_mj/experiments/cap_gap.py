@@ -1,25 +1,20 @@
-#!/usr/bin/env python
 """How far a critic's learned distances sit from the speed cap (``target_cap=speed``), per distance
 bucket of the value probe: ``log_γ V − (1 + max(0, L − slack))`` with ``L`` the adapter's map-free
 ``reach_steps``, beside the true distance's own gap to the cap. ~0 means the critic has become the cap.
 
-    .venv/bin/python scripts/cap_gap.py \
+    .venv/bin/coe-mj audit cap-gap \
         results/her_umaze_anchored/runs/{ddpg+her,coe-ddpg-anchored+her}-seed{0,1,2,3,4}
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from coe_mj.checkpoint import agent_from_checkpoint  # noqa: E402
-from coe_mj.errors import ConfigError  # noqa: E402
-from coe_mj.values import ValueProbe, bucket_of, learned_steps  # noqa: E402
+from coe_mj.training.checkpoint import agent_from_checkpoint
+from coe_mj.training.values import ValueProbe, bucket_of, learned_steps
 
 
 def mean_or_none(x: np.ndarray) -> float | None:
@@ -43,21 +38,17 @@ def cap_gaps(run: Path) -> tuple[list[float | None], list[float | None], tuple[i
             [mean_or_none((probe.steps - cap)[b == i]) for i in range(n)], probe.edges)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The flags of ``coe-mj audit cap-gap``."""
     ap.add_argument("runs", nargs="+", type=Path)
-    args = ap.parse_args(argv)
-    try:
-        for run in args.runs:
-            learned, true, edges = cap_gaps(run)
-            spans = [f"{lo}-{hi - 1}" for lo, hi in zip(edges[:-1], edges[1:], strict=True)]
-            print(f"{run}: buckets {spans}")
-            print(f"  learned − cap {fmt(learned)}; true − cap {fmt(true)}")
-    except ConfigError as e:
-        print(f"cap_gap: error: {e}", file=sys.stderr)
-        return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    """``coe-mj audit cap-gap``: bad input raises :class:`ConfigError` (one line, exit 2)."""
+    for path in args.runs:
+        learned, true, edges = cap_gaps(path)
+        spans = [f"{lo}-{hi - 1}" for lo, hi in zip(edges[:-1], edges[1:], strict=True)]
+        print(f"{path}: buckets {spans}")
+        print(f"  learned − cap {fmt(learned)}; true − cap {fmt(true)}")
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

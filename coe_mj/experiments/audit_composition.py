@@ -1,4 +1,3 @@
-#!/usr/bin/env python
 """Where an in-sample COE critic's over-estimation comes from, read off its own targets.
 
 For a finished run (any agent; the in-sample part for ``subgoals=in-sample`` runs such as
@@ -25,7 +24,7 @@ Bellman can only raise the target. The audit says how often the composition wins
 the value it brings is impossible where the Bellman target was not, and which factor carries the
 excess.
 
-    .venv/bin/python scripts/audit_composition.py \\
+    .venv/bin/coe-mj audit composition \\
         results/her_umaze_insample/runs/{ddpg+her,coe-ddpg-insample+her}-seed{0,1,2,3,4} \\
         --batches 20 --json results/her_umaze_insample/composition_audit.json
 """
@@ -33,22 +32,19 @@ excess.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from agents.targets import bellman_target  # noqa: E402
-from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
-from coe_mj.checkpoint import read_config  # noqa: E402
-from coe_mj.config import TrainConfig  # noqa: E402
-from coe_mj.errors import ConfigError  # noqa: E402
-from coe_mj.train import Trainer  # noqa: E402
-from coe_mj.values import learned_steps  # noqa: E402
+from agents.targets import bellman_target
+from coe_base.errors import ConfigError
+from coe_mj.artifacts import atomic_write_json, provenance
+from coe_mj.training.checkpoint import read_config
+from coe_mj.training.config import TrainConfig
+from coe_mj.training.trainer import Trainer
+from coe_mj.training.values import learned_steps
 
 
 def summary(learned: np.ndarray, bound: np.ndarray) -> dict[str, float]:
@@ -139,21 +135,20 @@ def junction_gap(gap: np.ndarray) -> dict[str, float]:
             if pos.any() else 0.0, "max_steps": float(gap.max())}
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The flags of ``coe-mj audit composition``."""
     ap.add_argument("runs", nargs="+", type=Path, help="run folders of subgoals=in-sample runs")
     ap.add_argument("--batches", type=int, default=20, help="training batches drawn per run (default 20)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the batch sampling (default 0)")
     ap.add_argument("--json", type=Path, default=None, help="write the rows and provenance here")
-    args = ap.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``coe-mj audit composition``: bad input raises :class:`ConfigError` (one line, exit 2)."""
     if args.batches < 1:
-        ap.error(f"--batches must be >= 1, got {args.batches}")
+        raise ConfigError(f"--batches must be >= 1, got {args.batches}")
     torch.set_num_threads(1)
-    try:
-        rows = [audit(r, args.batches, args.seed) for r in args.runs]
-    except ConfigError as e:
-        print(f"audit_composition: error: {e}", file=sys.stderr)
-        return 2
+    rows = [audit(r, args.batches, args.seed) for r in args.runs]
     for r in rows:
         e = r["bellman_target_all_rows"]
         print(f"{r['run']} (epoch {r['epoch']}): Bellman target on every non-terminal row ({e['rows']}): "
@@ -178,6 +173,3 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {args.json}")
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

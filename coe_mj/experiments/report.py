@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from coe_mj.errors import ConfigError
+from coe_base.errors import ConfigError
 
 SEED_SUFFIX = re.compile(r"-seed\d+$")
 
@@ -58,7 +58,7 @@ def find_runs(roots: list[Path]) -> list[Run]:
     """Every run folder under ``roots`` (a folder with ``config.json`` and ``metrics.jsonl``); a folder
     holding a ``compare_her.py`` result (``her.json``) gives that comparison's evaluation curves
     instead, SB3's runs among them, and its own run folders are not read twice."""
-    from coe_mj.checkpoint import read_config, read_metrics
+    from coe_mj.training.checkpoint import read_config, read_metrics
 
     runs, empty = [], []
     for root in roots:
@@ -335,7 +335,7 @@ def build_report(roots: list[Path], out: Path, baseline: str | list[str] | None 
         report["envs"][e]["curves"] = curve_estimates(dict(sorted(groups.items())), report["envs"][e], reps,
                                                       seed)
     if plots:
-        from coe_mj.plots import plot_report
+        from coe_mj.experiments.plots import plot_report
 
         report["plots"] = []
         for e, s in report["envs"].items():

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coe_base.errors import ConfigError
 from coe_mj.artifacts import publish
-from coe_mj.errors import ConfigError
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -85,6 +85,6 @@ def load_policy(spec: str, adapter, env, seed: int, device: str = "cpu") -> Poli
     path = Path(spec)
     if not path.exists():
         raise ConfigError(f"--policy must be 'random' or an existing checkpoint, got {spec!r}")
-    from coe_mj.checkpoint import policy_from_checkpoint
+    from coe_mj.training.checkpoint import policy_from_checkpoint
 
     return policy_from_checkpoint(path, adapter, device)

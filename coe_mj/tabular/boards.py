@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coe_mj.errors import ConfigError
+from coe_base.errors import ConfigError
 
 #: Row/column offsets of the four moves, in the fixed order used for greedy tie-breaking.
 MOVES: tuple[tuple[int, int], ...] = ((-1, 0), (1, 0), (0, -1), (0, 1))
@@ -134,8 +134,11 @@ def parse_board(text: str, name: str = "board") -> Board:
 
 def load_board(path: str | Path) -> Board:
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError(f"board file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise ConfigError(f"board file {str(path)!r} is not a regular file (a board is a text file: "
+                          f"'#' wall, '.' floor)")
     try:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as e:

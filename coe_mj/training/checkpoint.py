@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from coe_base.errors import ConfigError
 from coe_mj.artifacts import atomic_write_bytes
-from coe_mj.errors import ConfigError
 
 CHECKPOINT = "checkpoint.pt"
 FORMAT = 2
@@ -103,10 +103,11 @@ def load_checkpoint(path: Path, keys: tuple[str, ...] = TRAINING_KEYS) -> dict[s
         ckpt = torch.load(file, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as e:
         raise _refusal(file, e) from None
-    except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile, KeyError) as e:
+    except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile, KeyError, IndexError) as e:
         msg = str(e).strip().splitlines()
-        raise ConfigError(f"checkpoint {str(file)!r} cannot be read (truncated or corrupt?): "
-                          f"{msg[0] if msg else type(e).__name__}") from None
+        detail = "not a torch archive" if isinstance(e, IndexError) else msg[0] if msg else type(e).__name__
+        raise ConfigError(f"checkpoint {str(file)!r} cannot be read (truncated or corrupt?): {detail}"
+                          ) from None
     if not isinstance(ckpt, dict):
         raise ConfigError(f"checkpoint {str(file)!r} holds a {type(ckpt).__name__}, not a coe-mj checkpoint")
     if ckpt.get("format") != FORMAT:
@@ -222,9 +223,9 @@ def check_replay_state(buffer, state: dict[str, Any]) -> None:
 
 def check_config(ckpt_config: dict[str, Any], folder_config: dict[str, Any], where: str) -> None:
     """The checkpoint was written by the run folder's config, both read as this code reads configs
-    (:func:`coe_mj.config.config_differences`; a resume may extend ``epochs`` or move to another
+    (:func:`coe_mj.training.config.config_differences`; a resume may extend ``epochs`` or move to another
     ``device``)."""
-    from coe_mj.config import config_differences, normalised
+    from coe_mj.training.config import config_differences, normalised
 
     ckpt_config, folder_config = normalised(ckpt_config), normalised(folder_config)
     diff = config_differences(ckpt_config, folder_config, free=("epochs", "device"))
@@ -239,7 +240,7 @@ def agent_from_checkpoint(path: Path, adapter=None, device: str = "cpu"):
     """The trained agent of a run folder (or checkpoint file) and its config; ``adapter`` defaults to
     the run's env's."""
     from agents import make_agent
-    from coe_mj.config import TrainConfig
+    from coe_mj.training.config import TrainConfig
     from envs.adapter import make_adapter
 
     ckpt = load_checkpoint(path, keys=POLICY_KEYS)

@@ -1,0 +1,241 @@
+"""Any policy on an env's evaluation protocol (``coe-mj evaluate``): the numbers a training run logs.
+
+    .venv/bin/coe-mj evaluate --env PointMaze_UMaze-v3 --policy straight --json runs/straight.json
+    .venv/bin/coe-mj evaluate --env PointMaze_UMaze-v3 --policy results/her_umaze_twin/runs/ddpg+her-seed0
+    .venv/bin/coe-mj evaluate --env PointMaze_UMaze-v3 --policy mypkg.policies:make_policy
+    .venv/bin/coe-mj evaluate --env PointMaze_UMaze-v3 --policy td3.zip --trusted
+
+The protocol (:func:`coe_mj.training.trainer.run_fixed_set`): the env's fixed evaluation set, slot i
+reset with seed ``EVAL_SEED + i`` (the same start-goal pairs and noise for every policy and run), one
+episode per slot with the policy as given (a trained agent acts deterministically). It reports
+(:func:`coe_mj.training.trainer.fixed_set_metrics`) the success rate, the success by bucket of true
+distance (:mod:`envs.distances`), on the pairs that must go around a wall, and the mean steps of the
+successful episodes; and beside them the same numbers for the straight push (full force straight at
+the goal, no learning), where an action moves the goal.
+
+A policy ``P`` is one of:
+
+* a training run folder (or its ``checkpoint.pt``): the agent of its last epoch;
+* a stable-baselines3 model ``.zip`` (TD3, SAC, DDPG, PPO, A2C, DQN). SB3's ``load`` unpickles parts of
+  the file, which runs any code a crafted file carries, so it needs ``--trusted``;
+* ``random`` (uniform on the action box, seeded by ``--seed``) or ``straight``;
+* ``package.module:name``: a callable ``policy(obs) -> action`` with ``obs`` the GoalEnv dict
+  (``observation``: the adapter's state, ``achieved_goal``, ``desired_goal``; for every env but AntMaze
+  that is the env's own observation), or a factory, a class or a function of no arguments, that
+  returns one. The module is imported as it is, or else from the current folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.protocol import import_user_module
+from coe_base.errors import ConfigError
+from coe_mj.artifacts import atomic_write_json, provenance
+
+Act = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+#: the module of an SB3 model's policy class, as its ``.zip`` names it, and the algorithm that loads it
+SB3_ALGOS = {"td3": "TD3", "sac": "SAC", "ddpg": "TD3", "ppo": "PPO", "a2c": "A2C", "dqn": "DQN"}
+
+
+def goal_obs(adapter, states: np.ndarray, goals: np.ndarray) -> dict[str, np.ndarray]:
+    """The GoalEnv dict observation of adapter states and goals (what SB3's policies and a user's
+    ``policy(obs)`` read)."""
+    return {"observation": states, "achieved_goal": adapter.state_to_goal(states), "desired_goal": goals}
+
+
+def sb3_act(model, adapter) -> Act:
+    """A stable-baselines3 model as ``act(states, goals)``: its deterministic action."""
+    def act(states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        return model.predict(goal_obs(adapter, states, goals), deterministic=True)[0]
+
+    return act
+
+
+def load_sb3(path: Path, trusted: bool):
+    """The SB3 model in ``path``; the algorithm is read from the file's JSON part before anything is
+    unpickled, and loading needs ``trusted``."""
+    if not trusted:
+        raise ConfigError(f"--policy {str(path)!r} is a stable-baselines3 model: SB3's load unpickles parts "
+                          f"of it, which runs any code the file carries; add --trusted if you made it or "
+                          f"trust who did")
+    try:
+        with zipfile.ZipFile(path) as z:
+            data = json.loads(z.read("data"))
+        module = data["policy_class"]["__module__"]
+    except (zipfile.BadZipFile, KeyError, ValueError, TypeError) as e:
+        raise ConfigError(f"--policy {str(path)!r} is not a stable-baselines3 model .zip "
+                          f"({type(e).__name__}: "
+                          f"{e})") from None
+    name = next((SB3_ALGOS[k] for k in SB3_ALGOS if f".{k}." in f".{module}."), None)
+    if name is None:
+        raise ConfigError(f"--policy {str(path)!r}: its policy class comes from {module!r}; supported: "
+                          f"{', '.join(sorted(set(SB3_ALGOS.values())))}")
+    import stable_baselines3
+
+    return getattr(stable_baselines3, name).load(str(path), device="cpu")
+
+
+def load_callable(spec: str, adapter) -> Act:
+    """``package.module:name``: a ``policy(obs) -> action`` or a factory of one, as ``act``."""
+    module_name, _, attr = spec.partition(":")
+    try:
+        module = import_user_module(module_name)
+    except Exception as e:
+        raise ConfigError(f"--policy {spec!r}: cannot import {module_name!r}: {type(e).__name__}: {e}"
+                          ) from None
+    obj = getattr(module, attr, None)
+    if not callable(obj):
+        raise ConfigError(f"--policy {spec!r}: {module_name!r} has no callable {attr!r}")
+    if inspect.isclass(obj) or _required_args(obj) == 0:
+        obj = obj()  # a factory
+        if not callable(obj):
+            raise ConfigError(f"--policy {spec!r}: the factory returned a {type(obj).__name__}, not a "
+                              f"policy(obs) -> action")
+    elif _required_args(obj) != 1:
+        raise ConfigError(f"--policy {spec!r}: {attr} takes {_required_args(obj)} arguments; a policy takes "
+                          f"one (obs), a factory none")
+    low, high = adapter.action_low, adapter.action_high
+
+    def act(states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        obs = goal_obs(adapter, states, goals)
+        out = [np.asarray(obj({k: v[i] for k, v in obs.items()}), dtype=np.float64)
+               for i in range(len(states))]
+        actions = np.stack(out)
+        if actions.shape != (len(states), *np.shape(low)):
+            raise ConfigError(f"--policy {spec!r} returned actions of shape {actions.shape[1:]}; the env's "
+                              f"action is of shape {np.shape(low)}")
+        return np.clip(actions, low, high)
+
+    return act
+
+
+def _required_args(fn) -> int:
+    try:
+        params = inspect.signature(fn).parameters.values()
+    except (TypeError, ValueError):
+        return 1
+    positional = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    return sum(p.default is p.empty and p.kind in positional for p in params)
+
+
+def resolve_policy(spec: str, adapter, seed: int = 0, trusted: bool = False) -> tuple[Act, str, int | None]:
+    """``(act, kind, eval_episodes)`` for a policy spec (module docstring); ``eval_episodes`` is a
+    trained run's own evaluation-set size (None for the others)."""
+    if spec == "straight":
+        if not adapter.action_moves_goal:
+            raise ConfigError(f"--policy straight: on {adapter.env_id} an action does not move the goal "
+                              f"(there is no straight push)")
+        return adapter.straight_action, "straight", None
+    if spec == "random":
+        if adapter.n_actions:
+            raise ConfigError("--policy random is for continuous actions; this env's actions are discrete")
+        rng = np.random.default_rng(seed)
+        return (lambda s, g: rng.uniform(adapter.action_low, adapter.action_high, (len(s), *np.shape(
+            adapter.action_low)))), "random", None
+    path = Path(spec)
+    if path.suffix == ".zip":
+        if not path.is_file():
+            raise ConfigError(f"--policy {spec!r}: no such file")
+        return sb3_act(load_sb3(path, trusted), adapter), "sb3", None
+    if path.exists():
+        from coe_mj.training.checkpoint import agent_from_checkpoint
+
+        agent, cfg = agent_from_checkpoint(path, adapter)
+        return agent.act, f"run ({cfg.algo})", cfg.eval_episodes
+    if ":" in spec and not spec.startswith((".", "/")):
+        return load_callable(spec, adapter), "callable", None
+    raise ConfigError(f"--policy {spec!r} is none of: a run folder, a checkpoint, an SB3 .zip, random, "
+                      f"straight, package.module:name")
+
+
+def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset: str = "fast",
+                    seed: int = 0, trusted: bool = False) -> dict[str, Any]:
+    """The protocol's numbers for policy ``spec`` on ``env_id`` and, beside them, the straight push's."""
+    from coe_mj.training.config import preset_config
+    from coe_mj.training.trainer import fixed_set_metrics
+    from coe_mj.training.values import bucket_edges
+    from envs.adapter import SUPPORTED_IDS, make_adapter
+
+    if env_id not in SUPPORTED_IDS:
+        raise ConfigError(f"unknown env {env_id!r}; allowed: {', '.join(SUPPORTED_IDS)}")
+    cfg = preset_config(preset, env=env_id)
+    adapter = make_adapter(env_id, cfg.env_kwargs)
+    act, kind, own = resolve_policy(spec, adapter, seed, trusted)
+    n = episodes or own or cfg.eval_episodes
+    if n < 1:
+        raise ConfigError(f"--episodes must be >= 1, got {n}")
+    edges = bucket_edges(env_id) if adapter.has_truth else None
+    batch = adapter.make_batch(n)
+    metrics, truth = fixed_set_metrics(adapter, batch, act, edges)
+    out: dict[str, Any] = {"env": env_id, "policy": spec, "kind": kind, "episodes": n, **metrics}
+    if kind == "straight":
+        out["straight_push"] = metrics
+    elif adapter.action_moves_goal:
+        out["straight_push"], _ = fixed_set_metrics(adapter, batch, adapter.straight_action, edges, truth)
+    return out
+
+
+def lines(result: dict[str, Any]) -> list[str]:
+    """The result as a short table: the policy beside the straight push."""
+    def fmt(x, spec="{:.2f}") -> str:
+        return "—" if x is None else spec.format(x)
+
+    ref = result.get("straight_push") or {}
+    rows = [("success", "eval_success_rate", "{:.2f}"), ("around the wall", "eval_success_detour", "{:.2f}"),
+            ("mean steps of successes", "eval_mean_steps_success", "{:.1f}")]
+    out = [f"{result['policy']} ({result['kind']}) on {result['env']}, {result['episodes']} evaluation "
+           f"episodes",
+           f"  {'':<26}{'policy':>8}{'straight':>10}"]
+    for label, key, spec in rows:
+        if key in result:
+            out.append(f"  {label:<26}{fmt(result[key], spec):>8}{fmt(ref.get(key), spec):>10}")
+    mine = {(b["distance_low"], b["distance_high"]): b for b in result.get("eval_success_by_distance", [])}
+    theirs = {(b["distance_low"], b["distance_high"]): b for b in ref.get("eval_success_by_distance", [])}
+    for (lo, hi), b in mine.items():
+        label = f"true steps {lo}-{hi - 1} ({b['pairs']})"
+        out.append(f"  {label:<26}{fmt(b['success_rate']):>8}"
+                   f"{fmt(theirs.get((lo, hi), {}).get('success_rate')):>10}")
+    return out
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The flags of ``coe-mj evaluate``."""
+    from envs.adapter import SUPPORTED_IDS
+
+    ap.add_argument("--env", required=True, help=f"env id: {', '.join(SUPPORTED_IDS)}")
+    ap.add_argument("--policy", required=True,
+                    help="a run folder or checkpoint, an SB3 model .zip (with --trusted), random, straight, "
+                         "or "
+                         "package.module:name (a policy(obs) -> action, or a factory of one)")
+    ap.add_argument("--episodes", type=int, default=None,
+                    help="evaluation episodes (default: a run's own set size, else the preset's: 50 on "
+                         "PointMaze with fast)")
+    ap.add_argument("--preset", default="fast", choices=("smoke", "fast", "paper"),
+                    help="whose evaluation-set size and env settings (default fast)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of --policy random (default 0)")
+    ap.add_argument("--trusted", action="store_true",
+                    help="allow loading an SB3 .zip (its load unpickles parts of the file, running any code "
+                         "in it)")
+    ap.add_argument("--json", type=Path, default=None, help="write every number and provenance here")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``coe-mj evaluate``: bad input raises :class:`ConfigError` (one line, exit 2)."""
+    if args.episodes is not None and args.episodes < 1:
+        raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
+    result = evaluate_policy(args.env, args.policy, args.episodes, args.preset, args.seed, args.trusted)
+    print("\n".join(lines(result)))
+    if args.json:
+        atomic_write_json(args.json, {**result, **provenance()})
+        print(f"wrote {args.json}")
+    return 0

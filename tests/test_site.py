@@ -1,0 +1,96 @@
+"""The pages made from the committed results: they match their JSON byte for byte, the index lists every
+results folder, the docs build with ``mkdocs build --strict``, and the README stays the front door."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import tomllib
+
+from coe_mj.cli import build_parser, main
+from coe_mj.experiments import site
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_generated_pages_match_the_committed_results(capsys):
+    assert main(["site", "--check"]) == 0, capsys.readouterr().out
+
+
+def test_a_page_that_drifts_from_its_json_is_named(tmp_path, capsys):
+    root = tmp_path / "repo"
+    shutil.copytree(ROOT / "results", root / "results", ignore=shutil.ignore_patterns("runs", "*.mp4"))
+    (root / "docs").mkdir()
+    (root / "README.md").write_text(f"# x\n\n{site.HEADLINE[0]}\n{site.HEADLINE[1]}\n")
+    assert main(["site", "--root", str(root)]) == 0
+    assert main(["site", "--root", str(root), "--check"]) == 0
+    page = root / "docs" / "results" / "umaze.md"
+    page.write_text(page.read_text().replace("0.86", "0.87"))
+    capsys.readouterr()
+    assert main(["site", "--root", str(root), "--check"]) == 1
+    assert "docs/results/umaze.md" in capsys.readouterr().out
+
+
+def test_the_index_lists_every_results_folder():
+    index = tomllib.loads((ROOT / "results" / "index.toml").read_text())
+    folders = {p.name for p in (ROOT / "results").iterdir() if p.is_dir()}
+    benches = {p.stem for p in (ROOT / "results").glob("*.json")}
+    assert set(index) == folders | benches
+    readme = (ROOT / "results" / "README.md").read_text()
+    for name in folders:
+        assert f"[{name}]({name}/)" in readme, name
+    for name in benches:
+        assert f"[{name}.json]({name}.json)" in readme, name
+    # and every folder is linked from a docs results page
+    pages = "\n".join(p.read_text() for p in (ROOT / "docs" / "results").glob("*.md"))
+    for name in folders:
+        assert f"## {name}\n" in pages and f"](../results-data/{name}/" in pages, name
+
+
+def test_an_unlisted_folder_is_one_line(tmp_path, capsys):
+    root = tmp_path / "repo"
+    (root / "results" / "new_run").mkdir(parents=True)
+    (root / "results" / "index.toml").write_text("")
+    assert main(["site", "--root", str(root), "--check"]) == 2
+    err = capsys.readouterr().err
+    assert "not listed ['new_run']" in err and len(err.strip().splitlines()) == 1
+
+
+def test_commands_of_earlier_versions_read_as_today_s():
+    assert site.modern("compare_her.py --env X --out /work/main/results/her_x") == \
+        "coe-mj compare --env X --out results/her_x"
+    assert site.modern("reproduce_table2.py --seeds 8") == "coe-mj table2 --seeds 8"
+    assert site.modern("bench_envs.py") == "python scripts/bench_envs.py"
+
+
+def test_the_cli_reference_has_every_subcommand():
+    text = site.cli_reference(build_parser)
+    for name in ("tabular", "train", "video", "demo", "values", "sweep", "report", "compare", "table2",
+                 "evaluate", "audit", "site", "upgrade-checkpoint"):
+        assert f"## coe-mj {name}\n" in text
+    for kind in ("policy", "composition", "cap-gap"):
+        assert f"### coe-mj audit {kind}\n" in text
+
+
+def test_the_docs_build_strictly(tmp_path):
+    mkdocs = Path(sys.executable).with_name("mkdocs")
+    if not mkdocs.exists():
+        pytest.fail("mkdocs is not installed: bash scripts/setup.sh installs the docs extra")
+    r = subprocess.run([str(mkdocs), "build", "--strict", "--site-dir", str(tmp_path / "site")], cwd=ROOT,
+                       capture_output=True, text=True, timeout=300, env={"NO_MKDOCS_2_WARNING": "1",
+                                                                        "PATH": "/usr/bin:/bin"})
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert (tmp_path / "site" / "results" / "umaze" / "index.html").is_file()
+    assert (tmp_path / "site" / "results-data" / "her_umaze" / "her.json").is_file()
+
+
+def test_the_readme_is_the_front_door():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 250
+    assert "    bash scripts/setup.sh && .venv/bin/coe-mj demo\n" in text
+    assert "    bash scripts/setup.sh && .venv/bin/python -m pytest -q\n" in text
+    assert (ROOT / ".ci" / "run").read_text().rstrip().endswith(".venv/bin/python -m pytest -q")

@@ -1,0 +1,60 @@
+site_name: coe-mj
+site_description: A MuJoCo goal-reaching benchmark built around the Compositional Optimality Equation (COE)
+docs_dir: docs
+site_dir: build/site
+strict: true
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - content.code.copy
+    - toc.follow
+markdown_extensions:
+  - tables
+  - attr_list
+  - admonition
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+hooks:
+  - docs/hooks/results_files.py
+exclude_docs: |
+  hooks/
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: info
+    unrecognized_links: warn
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Environments: environments.md
+  - Agents and variants: agents.md
+  - Your own agent: own-agent.md
+  - Evaluation protocol: protocol.md
+  - Results:
+      - results/index.md
+      - ContinuousGrid-v0 (Table 2): results/continuous-grid.md
+      - ContinuousGridDiscrete-v0: results/continuous-grid-discrete.md
+      - PointMassGrid-v0: results/point-mass-grid.md
+      - PointMaze_UMaze-v3: results/umaze.md
+      - PointMaze_Medium-v3: results/medium.md
+      - PointMaze_Large-v3: results/large.md
+      - FetchReach-v4: results/fetchreach.md
+      - FetchPush-v4: results/fetchpush.md
+      - AntMaze_UMaze-v5: results/antmaze.md
+      - Speed (benches): results/speed.md
+  - Findings: findings.md
+  - Table 1: tabular.md
+  - Sweeps and reports: sweeps.md
+  - Speed: speed.md
+  - Reproducing: reproducing.md
+  - CLI reference: reference/cli.md
+  - Errors and checkpoints: errors.md
+  - Contributing: contributing.md
+  - Status: status.md

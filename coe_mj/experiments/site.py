@@ -366,46 +366,45 @@ def _cell(m: dict[str, Any], name: str, spec: str) -> str:
     return f"{spec.format(x['iqm'])} [{spec.format(x['ci'][0])}, {spec.format(x['ci'][1])}]"
 
 
+def _tables(res: Path, families, head: list[str], cells) -> list[str]:
+    """One table per family: agent, runs, the ``head`` columns (``cells(folder, variant, metrics)``, from
+    the folder's rliable report) and the folder."""
+    out = []
+    for family, rows in families:
+        out += [f"**{family}**", "", "| agent | runs | " + " | ".join(head) + " | results |",
+                "| --- | ---: | " + " | ".join("---:" for _ in head) + " | --- |"]
+        for folder, report, variants in rows:
+            (env,) = _load(res / folder / report)["envs"].values()
+            for v in variants:
+                d = env["variants"][v]
+                out.append(f"| {v} | {d['runs']} | " + " | ".join(cells(folder, v, d["metrics"])) +
+                           f" | [{folder}](results/{folder}/) |")
+        out.append("")
+    return out
+
+
 def headline(root: Path) -> str:
     """The README's results: per task family, the best COE form, DDPG+HER and SB3's baselines, each row
     from its folder's rliable report (IQM over runs, 95% bootstrap interval)."""
     res = root / "results"
+
+    def her(folder: str, v: str, m: dict[str, Any]) -> list[str]:
+        to_90 = _load(res / folder / "her.json")["summary"][v]["steps_to_90"]
+        return [_cell(m, "final_success", "{:.2f}"), _cell(m, "env_steps_to_90", "{:,.0f}"),
+                f"{sum(s is not None for s in to_90)}/{len(to_90)}"]
+
+    def table2(folder: str, v: str, m: dict[str, Any]) -> list[str]:
+        t = next(d for d in map(_load, sorted((res / folder).glob("*.json"))) if _is_table2(d))["table"][v]
+        return [_cell(m, "epochs_to_solve", "{:.1f}"), f"{t['solved_runs']}/{t['runs']}",
+                _cell(m, "final_success", "{:.2f}")]
+
     lines = [HEADLINE[0], "", "Goal-conditioned PointMaze and Fetch with HER (final success on the fixed "
              "evaluation set; env steps to 90% success, a run that never gets there counting as its budget "
              "plus one evaluation; IQM [95% CI] over runs; `reached` counts the runs that got to 90%):", ""]
-    for family, rows in HEADLINE_ROWS:
-        lines += [f"**{family}**", "",
-                  "| agent | runs | final success | env steps to 90% | reached | results |",
-                  "| --- | ---: | ---: | ---: | ---: | --- |"]
-        for folder, report, variants in rows:
-            (env,) = _load(res / folder / report)["envs"].values()
-            summary = _load(res / folder / "her.json")["summary"]
-            for v in variants:
-                m = env["variants"][v]["metrics"]
-                reached = sum(s is not None for s in summary[v]["steps_to_90"])
-                runs = len(summary[v]["steps_to_90"])
-                final, steps = _cell(m, "final_success", "{:.2f}"), _cell(m, "env_steps_to_90", "{:,.0f}")
-                lines.append(f"| {v} | {env['variants'][v]['runs']} | {final} | {steps} | {reached}/{runs} "
-                             f"| [{folder}](results/{folder}/) |")
-        lines.append("")
+    lines += _tables(res, HEADLINE_ROWS, ["final success", "env steps to 90%", "reached"], her)
     lines += ["Table 2's gridworlds (epochs until every episode of an epoch succeeds, unsolved runs counting "
-              "as "
-              "the cap plus one; IQM [95% CI]):", ""]
-    for family, rows in HEADLINE_TABLE2:
-        lines += [f"**{family}**", "",
-                  "| agent | runs | epochs to solve | solved | final success | results |",
-                  "| --- | ---: | ---: | ---: | ---: | --- |"]
-        for folder, report, variants in rows:
-            (env,) = _load(res / folder / report)["envs"].values()
-            table = next(d for d in map(_load, sorted((res / folder).glob("*.json"))) if _is_table2(d))
-            table = table["table"]
-            for v in variants:
-                m = env["variants"][v]["metrics"]
-                solved = f"{table[v]['solved_runs']}/{table[v]['runs']}"
-                epochs, final = _cell(m, "epochs_to_solve", "{:.1f}"), _cell(m, "final_success", "{:.2f}")
-                lines.append(f"| {v} | {env['variants'][v]['runs']} | {epochs} | {solved} | {final} "
-                             f"| [{folder}](results/{folder}/) |")
-        lines.append("")
+              "as the cap plus one; IQM [95% CI]):", ""]
+    lines += _tables(res, HEADLINE_TABLE2, ["epochs to solve", "solved", "final success"], table2)
     lines.append(HEADLINE[1])
     return "\n".join(lines)
 

@@ -227,11 +227,10 @@ def folder_entry(path: Path, question: str) -> Entry:
     e = Entry(path.name, path, question)
     files = sorted(p for p in path.rglob("*") if p.is_file() and "runs" not in p.relative_to(path).parts)
     e.files = [p for p in files if p.suffix in DATA]
-    jsons = [p for p in files if p.suffix == ".json"]
-    order = sorted(jsons, key=lambda p: (p.name != "her.json", not _is_table2(_load(p)), str(p)))
-    for p in order:
+    loaded = [(p, _load(p)) for p in files if p.suffix == ".json"]
+    # the comparison first, then the Table 2 summaries: they set the entry's env, seeds and headline
+    for p, d in sorted(loaded, key=lambda pd: (pd[0].name != "her.json", not _is_table2(pd[1]), str(pd[0]))):
         rel = str(p.relative_to(path))
-        d = _load(p)
         if p.name == "her.json":
             _compare(e, d, rel)
         elif _is_table2(d):

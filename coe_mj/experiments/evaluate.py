@@ -97,7 +97,11 @@ def load_callable(spec: str, adapter) -> Act:
     if not callable(obj):
         raise ConfigError(f"--policy {spec!r}: {module_name!r} has no callable {attr!r}")
     if inspect.isclass(obj) or _required_args(obj) == 0:
-        obj = obj()  # a factory
+        try:
+            obj = obj()  # a factory
+        except Exception as e:
+            raise ConfigError(f"--policy {spec!r}: the factory {attr}() failed: {type(e).__name__}: {e}"
+                              ) from None
         if not callable(obj):
             raise ConfigError(f"--policy {spec!r}: the factory returned a {type(obj).__name__}, not a "
                               f"policy(obs) -> action")

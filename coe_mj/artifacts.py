@@ -1,15 +1,59 @@
-"""Writing results: atomic files, and the provenance (command, git revision, machine) of every artifact."""
+"""Writing results: atomic files, one writer per folder, and the provenance (command, git revision,
+machine) of every artifact.
+
+A write that fails because the disk is full, over quota, read-only or failing, or because permission is
+denied, is a :class:`~coe_base.errors.WriteError` naming the file (the CLI prints it on one line and exits
+with status 3); the file it would have replaced is left as it was and no temporary file is left behind.
+"""
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import json
 import os
 import platform
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+from coe_base.errors import ConfigError, WriteError
+
+#: the errno values of a write that the disk or its permissions refused
+WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO, errno.EACCES, errno.EPERM,
+                          errno.EFBIG})
+#: the advisory lock file of a folder that one process writes (:func:`folder_lock`)
+LOCK = ".coe-mj.lock"
+
+
+def write_error(path: str | os.PathLike, e: OSError) -> WriteError:
+    """``e`` (one of :data:`WRITE_ERRNOS`) as the :class:`WriteError` of writing ``path``."""
+    return WriteError(e.errno, f"cannot write {str(path)!r}: {e.strerror or e}")
+
+
+#: the errno values of a path that is the wrong kind of thing: bad input (exit status 2)
+PATH_ERRNOS = frozenset({errno.ENOTDIR, errno.EISDIR, errno.EEXIST, errno.ENAMETOOLONG, errno.ELOOP})
+
+
+@contextmanager
+def writing(path: str | os.PathLike) -> Iterator[None]:
+    """Turn the disk's refusals (:data:`WRITE_ERRNOS`) while writing ``path`` into a :class:`WriteError`,
+    and a path that cannot be a file or folder here (:data:`PATH_ERRNOS`: a file where a folder must be,
+    a folder where the file goes, a name too long) into a :class:`ConfigError`."""
+    try:
+        yield
+    except (WriteError, ConfigError):
+        raise
+    except OSError as e:
+        if e.errno in WRITE_ERRNOS:
+            raise write_error(path, e) from None
+        if e.errno in PATH_ERRNOS:
+            raise ConfigError(f"cannot write {str(path)!r}: {e.strerror} ({e.filename or path})") from None
+        raise
 
 
 def publish(tmp: str | os.PathLike, path: str | os.PathLike) -> None:
@@ -23,24 +67,70 @@ def publish(tmp: str | os.PathLike, path: str | os.PathLike) -> None:
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename,
-    so a reader never sees a half-written file."""
+    so a reader never sees a half-written file; a refused write is a :class:`WriteError`."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        publish(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with writing(path):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+            publish(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
 
 
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
     atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=False) + "\n").encode())
+
+
+#: the folders this process holds the lock of, and the lock files' descriptors
+_HELD: dict[Path, int] = {}
+
+
+@contextmanager
+def folder_lock(folder: str | os.PathLike, what: str) -> Iterator[None]:
+    """Hold ``folder``'s advisory lock (``flock`` on ``folder/.coe-mj.lock``) while writing it: a second
+    writer, in another process, is refused with a :class:`ConfigError` naming the folder and the process
+    that holds it, before it writes anything. The kernel releases the lock when its process ends, killed
+    or not, so no stale lock is ever left. Re-entrant within a process (a comparison's run holds its run
+    folder while the trainer inside it takes the same lock)."""
+    folder = Path(folder).resolve()
+    if folder in _HELD:
+        yield
+        return
+    with writing(folder / LOCK):
+        folder.mkdir(parents=True, exist_ok=True)
+        fd = os.open(folder / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.pread(fd, 300, 0).decode(errors="replace").strip() or "another process"
+        os.close(fd)
+        raise ConfigError(f"{str(folder)!r} is being written by {holder}; wait for it to end (or end it), "
+                          f"or choose another --out") from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"process {os.getpid()} ({what})".encode(), 0)
+    _HELD[folder] = fd
+    try:
+        yield
+    finally:
+        del _HELD[folder]
+        os.close(fd)
+
+
+def clear_folder(folder: str | os.PathLike) -> None:
+    """Remove everything in ``folder`` but its lock file (a run that starts again, under its lock)."""
+    import shutil
+
+    for p in Path(folder).iterdir():
+        if p.name == LOCK:
+            continue
+        shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
 
 
 def git_revision() -> str | None:

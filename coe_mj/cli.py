@@ -1,6 +1,8 @@
 """The ``coe-mj`` command. ``coe-mj --help`` lists the subcommands.
 
-Bad input ends with one line on stderr, ``coe-mj: error: …``, and exit status 2.
+Bad input ends with one line on stderr, ``coe-mj: error: …``, and exit status 2; a file the disk refuses
+to write (full, over quota, read-only, failing, no permission) with one line and exit status 3; failed
+jobs of a sweep or comparison with exit status 1.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from coe_base.errors import ConfigError
+from coe_base.errors import ConfigError, WriteError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -552,6 +554,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as e:
         print(f"coe-mj: error: {e}", file=sys.stderr)
         return 2
+    except WriteError as e:  # the disk is full, read-only or failing, or permission is denied
+        print(f"coe-mj: error: {e}", file=sys.stderr)
+        return 3
     except KeyboardInterrupt:
         print("coe-mj: interrupted", file=sys.stderr)
         return 130

@@ -174,9 +174,11 @@ def _subcommands():
     sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
     out = {}
     for name, p in sub.choices.items():
-        opts = [s for a in p._actions for s in a.option_strings if s not in ("-h", "--help")]
-        positional = any(not a.option_strings for a in p._actions)
-        out[name] = (sorted(opts), positional)
+        inner = [a for a in p._actions if a.__class__.__name__ == "_SubParsersAction"]
+        for kind, q in (inner[0].choices.items() if inner else [(None, p)]):  # coe-mj audit KIND
+            opts = [s for a in q._actions for s in a.option_strings if s not in ("-h", "--help")]
+            positional = any(not a.option_strings for a in q._actions)
+            out[name if kind is None else f"{name} {kind}"] = (sorted(opts), positional)
     return out
 
 
@@ -221,10 +223,10 @@ def test_cli_fuzz_never_a_traceback(stubbed, capsys, command, data):
     from coe_mj.cli import main
 
     opts, positional = SUBCOMMANDS[command]
-    args = [command]
+    args = command.split()
     if positional and data.draw(st.booleans()):
         args.append(data.draw(st.sampled_from(["/no/such", "runs", "", "-"])))
-    for _ in range(data.draw(st.integers(0, 4))):
+    for _ in range(data.draw(st.integers(0, 4 if opts else 0))):  # cap-gap: runs only
         args.append(data.draw(st.sampled_from(opts)))
         if data.draw(st.booleans()):
             args.append(data.draw(st.sampled_from(VALUES)))

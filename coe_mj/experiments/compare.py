@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 import time
 from fractions import Fraction
@@ -43,7 +42,7 @@ import numpy as np
 
 from agents.protocol import is_user_algo
 from coe_base.errors import ConfigError
-from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, clear_folder, folder_lock, provenance
 from coe_mj.experiments.evaluate import sb3_act
 from coe_mj.experiments.sweep import Job, run_jobs
 from coe_mj.training.checkpoint import CHECKPOINT
@@ -107,7 +106,7 @@ def run_ours(variant: str, args, seed: int, run_dir: Path) -> dict[str, Any]:
         try:  # a run interrupted mid-way (a killed sweep worker) resumes from its checkpoint ...
             tr.restore()
         except ConfigError:  # ... unless it was made with other settings: then it starts again
-            shutil.rmtree(run_dir)
+            clear_folder(run_dir)
             tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
     tr.run()
     m = tr.state.metrics
@@ -188,12 +187,13 @@ def run_or_reuse(v: str, args, seed: int, settings: dict[str, Any]) -> dict[str,
         if saved["settings"] == settings:
             print(f"  {run_dir.name}: finished earlier, reusing {path}", flush=True)
             return saved
-    if run_dir.exists() and v in SB3:
-        shutil.rmtree(run_dir)  # SB3's runs keep no checkpoint: an interrupted one starts again
-    start = time.perf_counter()
-    result = run_ours(v, args, seed, run_dir) if v not in SB3 else run_sb3(v, args, seed)
-    record = {"settings": settings, **result, "wall_seconds": time.perf_counter() - start, **provenance()}
-    atomic_write_json(path, record)
+    with folder_lock(run_dir, f"coe-mj compare's run {run_dir.name}"):  # one writer per run folder
+        if v in SB3:
+            clear_folder(run_dir)  # SB3's runs keep no checkpoint: an interrupted one starts again
+        start = time.perf_counter()
+        result = run_ours(v, args, seed, run_dir) if v not in SB3 else run_sb3(v, args, seed)
+        record = {"settings": settings, **result, "wall_seconds": time.perf_counter() - start, **provenance()}
+        atomic_write_json(path, record)
     return record
 
 
@@ -373,51 +373,53 @@ def run(args: argparse.Namespace) -> int:
     if args.updates_per_step is None:
         args.updates_per_step = preset_updates_per_step(args)
     prov = provenance()  # at the start: the code that runs is the code loaded now
-    curves: dict[str, list[list[tuple[int, float]]]] = {v: [] for v in variants}
-    runs: dict[str, list[dict[str, Any]]] = {v: [] for v in variants}  # which code made each run
-    settings = {"env": args.env, "preset": args.preset, "steps": args.steps, "eval_every": args.eval_every,
-                "updates_per_step": args.updates_per_step, "set": args.set}
-    seeds = range(args.seed_start, args.seed_start + args.seeds)
-    jobs = {(v, seed): job_of(v, seed, args, settings) for seed in seeds for v in variants}
-    states = run_jobs(list(jobs.values()), args.out, {"kind": "compare_her", **settings},
-                      max_parallel=args.max_parallel, progress=sys.stderr.isatty(), adopt=True)
-    failed = {k: s["error"] for k, s in states.items() if s["state"] != "done"}
-    if failed:
-        print(f"coe-mj compare: jobs failed: {failed}", file=sys.stderr)
-        return 1
-    for seed in seeds:
-        for v in variants:
-            record = json.loads((jobs[v, seed].run_dir / "curve.json").read_text())
-            curves[v].append([tuple(p) for p in record["curve"]])
-            detour = record.get("detour_curve") or [(None, None)]
-            runs[v].append({"seed": seed, "git_revision": record["git_revision"],
-                            "wall_seconds": record.get("wall_seconds"),
-                            "final_detour_success": detour[-1][1]})
-    rows = {v: summarise(curves[v], runs[v]) for v in variants}
-    video = best_video(curves, args) if args.video_episodes > 0 else None
-    straight = straight_line_success(args)
-    atomic_write_json(args.out / "her.json", {"env": args.env, "steps": args.steps,
-                                              "eval_every": args.eval_every,
-                                              "updates_per_step": args.updates_per_step,
-                                              "sb3_schedule": sb3_schedule(args.updates_per_step),
-                                              "curves": curves, "runs": runs, "summary": rows,
-                                              "straight_line_success": straight,
-                                              "video": video, **prov})
-    md = summary_markdown(rows, straight)
-    if video:
-        md += ["", f"Video: `{Path(video['out']).name}`, {video['variant']} seed {video['seed']} "
-                   f"(the best run), {video['successes']}/{video['episodes']} episodes reached the goal."]
-    # the same curves as the field reports them (coe_mj.experiments.report, rliable), SB3's runs included
-    from coe_mj.experiments.report import build_report, runs_from_curves
-    from coe_mj.experiments.report import markdown as report_markdown
+    with folder_lock(args.out, "coe-mj compare"):  # one writer per output folder
+        curves: dict[str, list[list[tuple[int, float]]]] = {v: [] for v in variants}
+        runs: dict[str, list[dict[str, Any]]] = {v: [] for v in variants}  # which code made each run
+        settings = {"env": args.env, "preset": args.preset, "steps": args.steps,
+                    "eval_every": args.eval_every,
+                    "updates_per_step": args.updates_per_step, "set": args.set}
+        seeds = range(args.seed_start, args.seed_start + args.seeds)
+        jobs = {(v, seed): job_of(v, seed, args, settings) for seed in seeds for v in variants}
+        states = run_jobs(list(jobs.values()), args.out, {"kind": "compare_her", **settings},
+                          max_parallel=args.max_parallel, progress=sys.stderr.isatty(), adopt=True)
+        failed = {k: s["error"] for k, s in states.items() if s["state"] != "done"}
+        if failed:
+            print(f"coe-mj compare: jobs failed: {failed}", file=sys.stderr)
+            return 1
+        for seed in seeds:
+            for v in variants:
+                record = json.loads((jobs[v, seed].run_dir / "curve.json").read_text())
+                curves[v].append([tuple(p) for p in record["curve"]])
+                detour = record.get("detour_curve") or [(None, None)]
+                runs[v].append({"seed": seed, "git_revision": record["git_revision"],
+                                "wall_seconds": record.get("wall_seconds"),
+                                "final_detour_success": detour[-1][1]})
+        rows = {v: summarise(curves[v], runs[v]) for v in variants}
+        video = best_video(curves, args) if args.video_episodes > 0 else None
+        straight = straight_line_success(args)
+        atomic_write_json(args.out / "her.json", {"env": args.env, "steps": args.steps,
+                                                  "eval_every": args.eval_every,
+                                                  "updates_per_step": args.updates_per_step,
+                                                  "sb3_schedule": sb3_schedule(args.updates_per_step),
+                                                  "curves": curves, "runs": runs, "summary": rows,
+                                                  "straight_line_success": straight,
+                                                  "video": video, **prov})
+        md = summary_markdown(rows, straight)
+        if video:
+            md += ["", f"Video: `{Path(video['out']).name}`, {video['variant']} seed {video['seed']} "
+                       f"(the best run), {video['successes']}/{video['episodes']} episodes reached the goal."]
+        # the same curves as the field reports them (coe_mj.experiments.report, rliable), SB3's runs included
+        from coe_mj.experiments.report import build_report, runs_from_curves
+        from coe_mj.experiments.report import markdown as report_markdown
 
-    base = [v for v in ("ddpg+her", "ddpg-twin+her") if v in variants]  # DDPG+HER, then its twin-critic form
-    report = build_report([], args.out, baseline=base, reps=args.report_reps, stem="her_report",
-                          runs=runs_from_curves(args.env, curves, args.eval_every, name=str(args.out)))
-    md += ["", "## As the field reports it (rliable)", "", report_markdown(report).split("\nMade by")[0]]
-    md += ["", f"Made by `{prov['command']}`."]
-    atomic_write_bytes(args.out / "her.md", ("\n".join(md) + "\n").encode())
-    plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps", straight)
-    print("\n".join(md))
-    return 0
-
+        # DDPG+HER, then its twin-critic form
+        base = [v for v in ("ddpg+her", "ddpg-twin+her") if v in variants]
+        report = build_report([], args.out, baseline=base, reps=args.report_reps, stem="her_report",
+                              runs=runs_from_curves(args.env, curves, args.eval_every, name=str(args.out)))
+        md += ["", "## As the field reports it (rliable)", "", report_markdown(report).split("\nMade by")[0]]
+        md += ["", f"Made by `{prov['command']}`."]
+        atomic_write_bytes(args.out / "her.md", ("\n".join(md) + "\n").encode())
+        plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps", straight)
+        print("\n".join(md))
+        return 0

@@ -104,6 +104,8 @@ def load_spec(path: Path) -> Grid:
         spec = tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise ConfigError(f"spec file {str(path)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as e:  # a folder, unreadable, not text
+        raise ConfigError(f"spec file {str(path)!r} cannot be read as text: {e}") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"spec file {str(path)!r} is not valid TOML: {e}") from None
     extra = sorted(set(spec) - SPEC_KEYS)
@@ -296,33 +298,34 @@ def run_jobs(jobs: list[Job], out: Path, grid: dict[str, Any], address: str | No
 
     from tqdm import tqdm
 
-    from coe_mj.artifacts import provenance
+    from coe_mj.artifacts import folder_lock, provenance
 
     out = Path(out)
     if max_parallel is not None and max_parallel < 1:
         raise ConfigError(f"--max-parallel must be >= 1, got {max_parallel}")
     check_folder(out, grid, adopt)
-    manifest = out / MANIFEST
-    prov = provenance()
-    sessions = json.loads(manifest.read_text()).get("sessions", []) if manifest.is_file() else []
-    states = {j.id: {"state": "done" if job_done(j) else "pending", "error": None} for j in jobs}
-    todo = [j for j in jobs if states[j.id]["state"] != "done"]
-    if todo:  # one entry per invocation that runs jobs: when, how long, at which revision
-        sessions.append({"started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "seconds": 0.0,
-                         "jobs": len(todo), "git_revision": prov.get("git_revision")})
-    t0 = time.monotonic()
+    with folder_lock(out, "a coe-mj sweep"):  # one sweep per folder; its workers lock their runs
+        manifest = out / MANIFEST
+        prov = provenance()
+        sessions = json.loads(manifest.read_text()).get("sessions", []) if manifest.is_file() else []
+        states = {j.id: {"state": "done" if job_done(j) else "pending", "error": None} for j in jobs}
+        todo = [j for j in jobs if states[j.id]["state"] != "done"]
+        if todo:  # one entry per invocation that runs jobs: when, how long, at which revision
+            sessions.append({"started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "seconds": 0.0,
+                             "jobs": len(todo), "git_revision": prov.get("git_revision")})
+        t0 = time.monotonic()
 
-    def save() -> None:
+        def save() -> None:
+            if todo:
+                sessions[-1]["seconds"] = round(time.monotonic() - t0, 3)
+            _manifest(out, grid, jobs, states, prov, sessions)
+
+        save()
         if todo:
-            sessions[-1]["seconds"] = round(time.monotonic() - t0, 3)
-        _manifest(out, grid, jobs, states, prov, sessions)
-
-    save()
-    if todo:
-        _execute(todo, states, save, address, max_parallel,
-                 max_retries, tqdm(total=len(jobs), initial=len(jobs) - len(todo), unit="job", desc="sweep",
-                                   disable=not progress, dynamic_ncols=True))
-    return states
+            bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), unit="job", desc="sweep",
+                       disable=not progress, dynamic_ncols=True)
+            _execute(todo, states, save, address, max_parallel, max_retries, bar)
+        return states
 
 
 def _execute(todo: list[Job], states, save, address, max_parallel, max_retries, bar) -> None:

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from coe_base.errors import ConfigError
-from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, folder_lock, provenance
 from coe_mj.experiments.plots import plot_solved_histogram
 from coe_mj.experiments.sweep import (
     MANIFEST,
@@ -189,30 +189,30 @@ def run(args: argparse.Namespace) -> int:
     if args.seeds < 1 or args.max_epochs < 1:
         raise ConfigError(f"--seeds and --max-epochs must be >= 1, got {args.seeds} and {args.max_epochs}")
     prov = provenance()  # at the start: the code that runs is the code loaded now
-    results = run_all(args)
-    summary = summarise(results, args.max_epochs)
-    seeds_done = len(next(iter(results.values())))
-    summary.update(seeds_asked=args.seeds, seeds_done=seeds_done, complete=seeds_done == args.seeds,
-                   timing=timing(args.out, results))
-    atomic_write_json(args.out / f"{args.name}.json", {
-        "env": args.env, "preset": args.preset, "max_epochs": args.max_epochs, "overrides": args.set,
-        "per_seed": results, **summary, **prov})
-    # the same runs as the field reports them (coe_mj.experiments.report, rliable): IQM, intervals,
-    # P(improvement)
-    from coe_mj.experiments.report import build_report
-    from coe_mj.experiments.report import markdown as report_markdown
+    with folder_lock(args.out, "coe-mj table2"):  # one writer per output folder
+        results = run_all(args)
+        summary = summarise(results, args.max_epochs)
+        seeds_done = len(next(iter(results.values())))
+        summary.update(seeds_asked=args.seeds, seeds_done=seeds_done, complete=seeds_done == args.seeds,
+                       timing=timing(args.out, results))
+        atomic_write_json(args.out / f"{args.name}.json", {
+            "env": args.env, "preset": args.preset, "max_epochs": args.max_epochs, "overrides": args.set,
+            "per_seed": results, **summary, **prov})
+        # the same runs as the field reports them (coe_mj.experiments.report, rliable): IQM, intervals,
+        # P(improvement)
+        from coe_mj.experiments.report import build_report
+        from coe_mj.experiments.report import markdown as report_markdown
 
-    run_dirs = [args.out / "runs" / args.env.split("/")[-1] / f"{v}-seed{r['seed']}"
-                for v, rows in results.items() for r in rows]
-    base = next((b for b in BASELINES if b in results), None)
-    report = build_report(run_dirs, args.out, baseline=base, reps=args.report_reps,
-                          stem=f"{args.name}_report")
-    text = markdown(summary, prov["command"]) + "\n## As the field reports it (rliable)\n\n" + \
-        report_markdown(report).split("\nMade by")[0] + "\n"
-    atomic_write_bytes(args.out / f"{args.name}.md", text.encode())
-    plot_solved_histogram({v: [r["solved_epoch"] for r in rows] for v, rows in results.items()},
-                          args.out / f"{args.name}_figure1.png", f"{args.env}, preset {args.preset}",
-                          args.max_epochs)
-    print(text)
-    return 0
-
+        run_dirs = [args.out / "runs" / args.env.split("/")[-1] / f"{v}-seed{r['seed']}"
+                    for v, rows in results.items() for r in rows]
+        base = next((b for b in BASELINES if b in results), None)
+        report = build_report(run_dirs, args.out, baseline=base, reps=args.report_reps,
+                              stem=f"{args.name}_report")
+        text = markdown(summary, prov["command"]) + "\n## As the field reports it (rliable)\n\n" + \
+            report_markdown(report).split("\nMade by")[0] + "\n"
+        atomic_write_bytes(args.out / f"{args.name}.md", text.encode())
+        plot_solved_histogram({v: [r["solved_epoch"] for r in rows] for v, rows in results.items()},
+                              args.out / f"{args.name}_figure1.png", f"{args.env}, preset {args.preset}",
+                              args.max_epochs)
+        print(text)
+        return 0

@@ -99,6 +99,9 @@ def load_checkpoint(path: Path, keys: tuple[str, ...] = TRAINING_KEYS) -> dict[s
     """The checkpoint at ``path`` (a run folder or the file), read as data only; it must hold ``keys``
     and nothing outside :data:`TRAINING_KEYS`."""
     file = checkpoint_path(path)
+    if file.is_file() and not zipfile.is_zipfile(file):  # what torch.save writes is a zip archive
+        raise ConfigError(f"checkpoint {str(file)!r} cannot be read (truncated or corrupt?): not a torch "
+                          f"archive")
     try:
         ckpt = torch.load(file, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as e:

@@ -29,8 +29,8 @@ import torch
 from agents import make_agent
 from agents.her import apply_relabel, following, in_sample_subgoals, relabel
 from agents.replay import ReplayBuffer
-from coe_base.errors import ConfigError
-from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, available_memory, provenance
+from coe_base.errors import ConfigError, WriteError
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, available_memory, folder_lock, provenance
 from coe_mj.training.checkpoint import (
     CHECKPOINT,
     arrays_to_tensors,
@@ -186,15 +186,20 @@ class Trainer:
         self._tb = None
         self.probe = ValueProbe.for_adapter(a) if cfg.value_diagnostics else None
         self._eval_truth: tuple[np.ndarray, np.ndarray] | None = None
+        #: the epoch of the checkpoint in the run folder (0: exploration done; None: none yet)
+        self.saved_epoch: int | None = None
 
     # ---- checkpoints ------------------------------------------------------------------------------
     def save(self) -> None:
+        """The checkpoint of the progress so far (replaced atomically); :attr:`saved_epoch` then says
+        which epoch the run folder keeps."""
         # data only (coe_mj.training.checkpoint): arrays as tensors, the rest plain
         save_checkpoint(self.run_dir, {
             "config": plain(self.cfg.to_dict()), "progress": plain(self.state.__dict__),
             "agent": self.agent.state_dict(), "replay": arrays_to_tensors(self.buffer.state_dict()),
             "rng": plain(self.rng.bit_generator.state), "torch_rng": torch.get_rng_state(),
         })
+        self.saved_epoch = self.state.epoch
 
     def restore(self) -> None:
         """Continue from the run folder's checkpoint. Everything is checked before anything changes: a
@@ -220,6 +225,7 @@ class Trainer:
             raise ConfigError(f"{where}: the checkpoint is at epoch {state.epoch} but holds "
                               f"{len(state.metrics)} epochs of metrics")
         self.state = state
+        self.saved_epoch = state.epoch
         self.agent.load_state_dict(ckpt["agent"])
         self.buffer.load_state_dict(tensors_to_arrays(ckpt["replay"]))
         self.rng.bit_generator.state = ckpt["rng"]
@@ -227,12 +233,27 @@ class Trainer:
 
     # ---- the loop ---------------------------------------------------------------------------------
     def run(self, stop_after: int | None = None) -> dict[str, Any]:
-        """Train to ``cfg.epochs`` (or only ``stop_after`` more epochs, for tests of resuming)."""
+        """Train to ``cfg.epochs`` (or only ``stop_after`` more epochs, for tests of resuming), holding the
+        run folder's lock (:func:`~coe_mj.artifacts.folder_lock`: a second writer is refused). A write the
+        disk refuses ends the run with a :class:`WriteError` that says which epoch the folder keeps."""
+        cfg = self.cfg
+        with folder_lock(self.run_dir, f"coe-mj training {cfg.algo} on {cfg.env}, seed {cfg.seed}"):
+            try:
+                return self._run(stop_after)
+            except WriteError as e:
+                kept = ("no epoch yet: the run starts again" if self.saved_epoch is None else
+                        f"epoch {self.saved_epoch}, its checkpoint and metrics.jsonl agree on it")
+                raise WriteError(e.errno, f"{e}; {str(self.run_dir)!r} keeps {kept}; free space (or fix the "
+                                          f"folder's permissions) and resume with `coe-mj train --resume "
+                                          f"{self.run_dir}`") from None
+
+    def _run(self, stop_after: int | None) -> dict[str, Any]:
         from tqdm import tqdm
 
         cfg = self.cfg
-        self.run_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_json(self.run_dir / "config.json", {"config": cfg.to_dict(), **provenance()})
+        if self.state.metrics:  # a resumed run: metrics.jsonl as its checkpoint has it
+            self.write_metrics(only_if_changed=True)
         total = cfg.exploration_steps + cfg.epochs * cfg.steps_per_epoch
         self._bar = tqdm(total=total, initial=min(self.state.env_steps, total), unit="step",
                          desc=f"{cfg.algo} {cfg.env.split('/')[-1]}", disable=not self.progress_bar,
@@ -277,10 +298,19 @@ class Trainer:
                 self._tb.add_scalar(tag, value, global_step=row["env_steps"])
             self._tb.flush()
         self.state.epoch = epoch
-        lines = "".join(json.dumps(m) + "\n" for m in self.state.metrics)
-        atomic_write_bytes(self.run_dir / "metrics.jsonl", lines.encode())
         self.save()
+        self.write_metrics()
         return row
+
+    def write_metrics(self, only_if_changed: bool = False) -> None:
+        """``metrics.jsonl`` from the progress, one line per epoch. Written after the epoch's checkpoint
+        (and, where it lags, when a run resumes), so it never runs ahead of the checkpoint; TensorBoard's
+        events, written before it, are purged back to the checkpoint when a run resumes."""
+        data = "".join(json.dumps(m) + "\n" for m in self.state.metrics).encode()
+        file = self.run_dir / "metrics.jsonl"
+        if only_if_changed and file.is_file() and file.read_bytes() == data:
+            return
+        atomic_write_bytes(file, data)
 
     def collect(self, n_steps: int, epoch: int, learn: bool) -> dict[str, Any]:
         """``n_steps`` env steps from fresh episodes seeded by ``(seed, epoch)``, updating as we go."""

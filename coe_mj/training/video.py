@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from coe_base.errors import ConfigError
-from coe_mj.artifacts import publish
+from coe_mj.artifacts import publish, writing
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -47,8 +47,9 @@ def record_video(env_id: str, policy_spec: str, episodes: int, out: str | Path, 
     adapter = make_adapter(env_id)
     env = adapter.make_env(render_mode="rgb_array")
     policy = load_policy(policy_spec, adapter, env, seed, device)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=".mp4")
+    with writing(out):
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=".mp4")
     os.close(fd)
     frames, successes = 0, 0
     try:

@@ -3,6 +3,7 @@ results folder, the docs build with ``mkdocs build --strict``, and the README st
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -81,8 +82,8 @@ def test_the_docs_build_strictly(tmp_path):
     if not mkdocs.exists():
         pytest.fail("mkdocs is not installed: bash scripts/setup.sh installs the docs extra")
     r = subprocess.run([str(mkdocs), "build", "--strict", "--site-dir", str(tmp_path / "site")], cwd=ROOT,
-                       capture_output=True, text=True, timeout=300, env={"NO_MKDOCS_2_WARNING": "1",
-                                                                        "PATH": "/usr/bin:/bin"})
+                       capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
     assert r.returncode == 0, r.stderr[-3000:]
     assert (tmp_path / "site" / "results" / "umaze" / "index.html").is_file()
     assert (tmp_path / "site" / "results-data" / "her_umaze" / "her.json").is_file()

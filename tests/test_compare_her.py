@@ -85,5 +85,9 @@ def test_bad_arguments_exit_2(compare_her, tmp_path, capsys):
     assert compare(["--video-episodes", "-1", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "unknown --variants 'nope'" in err
-    assert "--updates-per-step must be > 0, got 0.0" in err and "--video-episodes must be >= 0, got -1" in err
+    assert "--updates-per-step must be a finite number > 0, got 0.0" in err
+    assert "--video-episodes must be >= 0, got -1" in err
+    for bad in ("inf", "nan"):  # found by the CLI fuzz
+        assert compare(["--updates-per-step", bad, "--out", str(tmp_path)]) == 2
+        assert f"--updates-per-step must be a finite number > 0, got {bad}" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())

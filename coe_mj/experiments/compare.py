@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from fractions import Fraction
@@ -366,8 +367,9 @@ def run(args: argparse.Namespace) -> int:
         ("--seeds", args.seeds, 1), ("--seed-start", args.seed_start, 0), ("--steps", args.steps, 1),
         ("--eval-every", args.eval_every, 1),
         ("--video-episodes", args.video_episodes, 0)) if value < low]
-    if args.updates_per_step is not None and args.updates_per_step <= 0:
-        errors.append(f"--updates-per-step must be > 0, got {args.updates_per_step}")
+    ups = args.updates_per_step
+    if ups is not None and not (math.isfinite(ups) and ups > 0):
+        errors.append(f"--updates-per-step must be a finite number > 0, got {args.updates_per_step}")
     if errors:
         raise ConfigError("; ".join(errors))
     if args.updates_per_step is None:

@@ -43,9 +43,11 @@ def plot_learning_curve(metrics: list[dict[str, Any]], path: Path, title: str) -
         ax.axvline(solved, color="green", alpha=0.4, label=f"solved at epoch {solved}")
     ax.set(xlabel="epoch", ylabel="success rate", ylim=(-0.03, 1.03), title=title)
     ax.legend(fontsize=8, loc="lower right")
-    for key in ("critic_loss", "grounding_loss"):
-        if key in metrics[-1]:
-            lx.semilogy(epochs, [max(m.get(key, float("nan")), 1e-12) for m in metrics], label=key)
+    keys = [k for k in ("critic_loss", "grounding_loss") if k in metrics[-1]]
+    if not keys:  # a user's agent (agents/protocol.py): its own positive losses
+        keys = [k for k, v in metrics[-1].items() if k.endswith("_loss") and isinstance(v, float) and v > 0]
+    for key in keys:
+        lx.semilogy(epochs, [max(m.get(key, float("nan")), 1e-12) for m in metrics], label=key)
     lx.set(xlabel="epoch", title="losses")
     lx.legend(fontsize=8)
     if has_values:

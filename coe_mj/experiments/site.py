@@ -285,7 +285,7 @@ def _data_link(root: Path, p: Path) -> str:
     return "../results-data/" + str(p.relative_to(root / "results"))
 
 
-def results_page(root: Path, slug: str, title: str, items: list[Entry]) -> str:
+def results_page(root: Path, title: str, items: list[Entry]) -> str:
     lines = [f"# {title}", "", GENERATED, ""]
     for e in items:
         lines += [f"## {e.name}", "", f"*{e.question}*", "",
@@ -425,7 +425,7 @@ def outputs(root: Path, build_parser) -> dict[Path, str]:
     for slug, title in PAGES.values():
         mine = [e for e in items if e.page == slug]
         if mine:
-            out[root / "docs" / "results" / f"{slug}.md"] = results_page(root, slug, title, mine)
+            out[root / "docs" / "results" / f"{slug}.md"] = results_page(root, title, mine)
     readme = root / "README.md"
     out[readme] = with_headline(readme.read_text(), headline(root))
     return out

@@ -99,7 +99,10 @@ def folder_lock(folder: str | os.PathLike, what: str) -> Iterator[None]:
     that holds it, before it writes anything. The kernel releases the lock when its process ends, killed
     or not, so no stale lock is ever left. Re-entrant within a process (a comparison's run holds its run
     folder while the trainer inside it takes the same lock)."""
-    folder = Path(folder).resolve()
+    try:
+        folder = Path(folder).resolve()
+    except (RuntimeError, OSError) as e:  # a symlink loop on the way (RuntimeError before Python 3.13)
+        raise ConfigError(f"cannot make the folder {str(folder)!r}: {e}") from None
     if folder in _HELD:
         yield
         return

@@ -8,6 +8,7 @@ jobs of a sweep or comparison with exit status 1.
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -560,6 +561,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("coe-mj: interrupted", file=sys.stderr)
         return 130
+    except OSError as e:  # a path no check above foresaw: still one line, with the status of its kind
+        code = path_error_status(e)
+        if code is None:
+            raise
+        where = f" ({e.filename})" if e.filename else ""
+        print(f"coe-mj: error: {e.strerror or e}{where}", file=sys.stderr)
+        return code
+
+
+def path_error_status(e: OSError) -> int | None:
+    """The exit status of an ``OSError`` that a bad path or a refusing disk raised where no writer or
+    reader turned it into a one-line error first: 2 for a path that is the wrong kind of thing (missing,
+    a file where a folder goes, a loop, a name too long), 3 for a disk that refuses (full, read-only,
+    permission); None for anything else (a bug: its traceback is shown)."""
+    from coe_mj.artifacts import PATH_ERRNOS, WRITE_ERRNOS
+
+    if e.errno in PATH_ERRNOS or e.errno in (errno.ENOENT, errno.ENODEV, errno.ENXIO):
+        return 2
+    if e.errno in WRITE_ERRNOS:
+        return 3
+    return None
 
 
 if __name__ == "__main__":

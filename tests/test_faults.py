@@ -167,3 +167,80 @@ def test_a_resume_beside_a_running_training_is_refused_and_the_first_finishes(tm
             proc.wait()
     assert proc.returncode == 0
     assert [r["epoch"] for r in metrics(run)] == [1, 2, 3, 4]
+
+
+def test_a_refused_tensorboard_write_is_one_line_and_the_run_resumes(tmp_path, monkeypatch, capsys):
+    """TensorBoard's writer thread raises a refused write on the next call; epoch 2's events are written
+    before its checkpoint, so the folder keeps epoch 1 and the resume purges the events past it."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    train = [a for a in TRAIN if a != "--no-tensorboard"]
+    ref, run = tmp_path / "ref", tmp_path / "run"
+    assert main([*train, "--epochs", "3", "--out", str(ref)]) == 0
+    calls = {"n": 0}
+    real = SummaryWriter.flush
+
+    def flush(self):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real(self)
+
+    monkeypatch.setattr(SummaryWriter, "flush", flush)
+    capsys.readouterr()
+    assert main([*train, "--epochs", "3", "--out", str(run)]) == 3
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert f"cannot write '{run / 'events.out.tfevents.*'}': No space left on device" in err
+    assert "keeps epoch 1" in err and checkpoint_epoch(run) == 1
+    monkeypatch.undo()
+    assert main(["train", "--resume", str(run)]) == 0
+    assert metrics(run) == metrics(ref)
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """``resize(kib)``: a tmpfs of that size mounted on a folder of the test's own (remounted to resize);
+    skipped where this user may not mount (the test then relies on the injected errors above)."""
+    where = tmp_path / "disk"
+    where.mkdir()
+    mounted = []
+
+    def resize(kib: int) -> Path:
+        opts = f"size={kib}k" if not mounted else f"remount,size={kib}k"
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(where)], capture_output=True)
+        if r.returncode != 0:
+            pytest.skip(f"cannot mount a small file system here: {r.stderr.decode().strip()}")
+        mounted.append(True)
+        return where
+
+    yield resize
+    if mounted:
+        subprocess.run(["umount", str(where)], check=True)
+
+
+def test_a_real_full_disk_is_one_line_for_training_and_video_and_the_run_resumes(
+        tmp_path, small_disk, capsys):
+    disk = small_disk(120)
+    out = disk / "v.mp4"
+    capsys.readouterr()
+    assert main(["video", "--env", "coe_mj/ContinuousGrid-v0", "--policy", "random", "--episodes", "40",
+                 "--out", str(out)]) == 3
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert f"cannot write '{out}': No space left on device (the video encoder" in err
+    assert list(disk.iterdir()) == []  # no video, no temporary file
+    train = [a for a in TRAIN if a != "--no-tensorboard"]
+    ref, run = tmp_path / "ref", disk / "run"
+    assert main([*train, "--epochs", "3", "--out", str(ref)]) == 0
+    capsys.readouterr()
+    assert main([*train, "--epochs", "3", "--out", str(run)]) == 3
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "No space left on device" in err, err
+    assert not list(run.glob(".*.tmp"))
+    small_disk(64 * 1024)  # space freed
+    if (run / "checkpoint.pt").is_file():
+        assert main(["train", "--resume", str(run)]) == 0
+    else:  # refused before the first checkpoint: the run starts again
+        assert main([*train, "--epochs", "3", "--out", str(run)]) == 0
+    assert metrics(run) == metrics(ref)

@@ -30,7 +30,14 @@ from agents import make_agent
 from agents.her import apply_relabel, following, in_sample_subgoals, relabel
 from agents.replay import ReplayBuffer
 from coe_base.errors import ConfigError, WriteError
-from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, available_memory, folder_lock, provenance
+from coe_mj.artifacts import (
+    atomic_write_bytes,
+    atomic_write_json,
+    available_memory,
+    folder_lock,
+    provenance,
+    writing,
+)
 from coe_mj.training.checkpoint import (
     CHECKPOINT,
     arrays_to_tensors,
@@ -259,7 +266,8 @@ class Trainer:
                          desc=f"{cfg.algo} {cfg.env.split('/')[-1]}", disable=not self.progress_bar,
                          dynamic_ncols=True)
         if cfg.tensorboard:
-            self._tb = tensorboard_writer(self.run_dir, purge_step=self.state.env_steps + 1)
+            with writing(self.run_dir / "events.out.tfevents.*"):
+                self._tb = tensorboard_writer(self.run_dir, purge_step=self.state.env_steps + 1)
         try:
             if self.state.epoch < 0:
                 self.collect(cfg.exploration_steps, epoch=0, learn=False)
@@ -271,12 +279,25 @@ class Trainer:
                     break
                 self.train_epoch(self.state.epoch + 1)
                 done += 1
-        finally:
+        except BaseException:
             self._bar.close()
-            if self._tb is not None:
-                self._tb.close()
-                self._tb = None
+            self.close_tensorboard(quiet=True)  # the first error is the one to report
+            raise
+        self._bar.close()
+        self.close_tensorboard()
         return self.finish()
+
+    def close_tensorboard(self, quiet: bool = False) -> None:
+        """Close the event file; a refused write is a :class:`WriteError` (ignored when ``quiet``)."""
+        tb, self._tb = self._tb, None
+        if tb is None:
+            return
+        try:
+            with writing(self.run_dir / "events.out.tfevents.*"):
+                tb.close()
+        except WriteError:
+            if not quiet:
+                raise
 
     def train_epoch(self, epoch: int) -> dict[str, Any]:
         t0 = time.perf_counter()
@@ -293,10 +314,11 @@ class Trainer:
             "updates_per_second": (self.state.updates - updates0) / wall,
         }
         self.state.metrics.append(row)
-        if self._tb is not None:
-            for tag, value in tensorboard_scalars(row).items():
-                self._tb.add_scalar(tag, value, global_step=row["env_steps"])
-            self._tb.flush()
+        if self._tb is not None:  # TensorBoard's event file (its writer thread raises on the next call)
+            with writing(self.run_dir / "events.out.tfevents.*"):
+                for tag, value in tensorboard_scalars(row).items():
+                    self._tb.add_scalar(tag, value, global_step=row["env_steps"])
+                self._tb.flush()
         self.state.epoch = epoch
         self.save()
         self.write_metrics()

@@ -6,6 +6,7 @@ drawn in the frame (COE agents return the Generator's subgoal ``G(s, a, g)``).
 
 from __future__ import annotations
 
+import errno
 import os
 import tempfile
 from collections.abc import Callable
@@ -13,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coe_base.errors import ConfigError
+from coe_base.errors import ConfigError, WriteError
 from coe_mj.artifacts import publish, writing
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -54,7 +55,7 @@ def record_video(env_id: str, policy_spec: str, episodes: int, out: str | Path, 
     frames, successes = 0, 0
     try:
         with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7,
-                                macro_block_size=16, ffmpeg_log_level="error") as writer:
+                                macro_block_size=16, ffmpeg_log_level="quiet") as writer:
             bar = tqdm(total=episodes, desc=f"video {env_id}", unit="ep", disable=not progress)
             for ep in range(episodes):
                 obs, _ = env.reset(seed=seed + ep)
@@ -71,12 +72,53 @@ def record_video(env_id: str, policy_spec: str, episodes: int, out: str | Path, 
                     successes += int(bool(term))
                 bar.update(1)
             bar.close()
-        publish(tmp, out)
+        check_encoded(tmp, frames)
+        with writing(out):
+            publish(tmp, out)
+    except OSError as e:
+        if isinstance(e, WriteError | ConfigError):
+            raise
+        raise encoder_error(out, e) from None
     finally:
         env.close()
         if os.path.exists(tmp):
             os.unlink(tmp)
     return {"out": str(out), "frames": frames, "episodes": episodes, "successes": successes}
+
+
+def check_encoded(path: str, frames: int) -> None:
+    """Read the finished file back: imageio does not check how ffmpeg ended, so an encoder that ran out
+    of space while closing the file leaves a truncated mp4 and no error (seen on a 20 kB file system).
+    An ``OSError`` unless the file decodes to ``frames`` frames."""
+    import imageio_ffmpeg
+
+    try:
+        n, _ = imageio_ffmpeg.count_frames_and_secs(path)
+    except (RuntimeError, OSError) as e:
+        raise OSError(f"the file it wrote does not decode ({str(e).splitlines()[0]})") from None
+    if n != frames:
+        raise OSError(f"the file it wrote holds {n} of {frames} frames")
+
+
+def encoder_error(out: Path, e: OSError) -> WriteError:
+    """The :class:`WriteError` of a video encoder that stopped while writing ``out``. ffmpeg (a separate
+    process, told to be quiet) tells Python only that its pipe broke, so the folder says why: no space
+    left (under 1 MiB free), a read-only file system, or else an I/O error."""
+    try:
+        st = os.statvfs(out.parent)
+    except OSError:
+        st = None
+    free = None if st is None else st.f_bavail * st.f_frsize
+    if free is not None and free < 2**20:
+        code = errno.ENOSPC
+    elif st is not None and st.f_flag & os.ST_RDONLY:
+        code = errno.EROFS
+    else:
+        code = errno.EIO
+    where = "" if free is None else f", {free / 2**20:.2f} MiB free there"
+    reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+    return WriteError(code, f"cannot write {str(out)!r}: {os.strerror(code)} (the video encoder, ffmpeg, "
+                            f"stopped: {reason}{where}); nothing was written")
 
 
 def load_policy(spec: str, adapter, env, seed: int, device: str = "cpu") -> Policy:

@@ -142,8 +142,16 @@ class COEMixin:
         step(self.critic_opt, loss)
         return loss
 
+    def trains_generator(self) -> bool:
+        """``generator_training``: ``always``, or (``auto``) when the critic's target reads the Generator."""
+        cfg = self.cfg
+        return getattr(cfg, "generator_training", "always") == "always" or cfg.subgoals != "in-sample"
+
     def extra_steps(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
-        """The Generator's ascent on (1 − d)·Q_t(x, a, m)·V_t(m, g), m = G(s, a, g)."""
+        """The Generator's ascent on (1 − d)·Q_t(x, a, m)·V_t(m, g), m = G(s, a, g); none where
+        :meth:`trains_generator` says the Generator feeds nothing that learns."""
+        if not self.trains_generator():
+            return {}
         first = b["next_state"] if self.cfg.generator_objective == "paper" else b["state"]
         m = self.generator(b["state"], self.features(b["action"]), b["goal"])
         to_m, from_m = self.compose(first, b["action"], m, b["goal"])  # target nets: no parameter grads
@@ -154,7 +162,8 @@ class COEMixin:
 
     def update_targets(self) -> None:
         super().update_targets()
-        polyak(self.generator_t, self.generator, self.cfg.tau)
+        if self.trains_generator():
+            polyak(self.generator_t, self.generator, self.cfg.tau)
 
     @torch.no_grad()
     def subgoal(self, state: np.ndarray, action: np.ndarray, goal: np.ndarray) -> np.ndarray:

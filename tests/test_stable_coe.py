@@ -353,3 +353,43 @@ def test_stored_variant_trains_and_resumes_from_its_checkpoint(tmp_path):
     train(cfg, tmp_path, stop_after=1)
     s = train(cfg, tmp_path, resume=True)
     assert s["epochs_run"] == 2 and s["updates"] == 100
+
+
+def _trained(tmp_path, name, **kw):
+    cfg = apply_overrides(preset_config("smoke", algo="coe-ddpg", her="future", updates_per_epoch=60,
+                                        generator_init_steps=20),
+                          ["subgoals=in-sample", "composition=max", "critics=2"]).validate()
+    cfg = apply_overrides(cfg, [f"{k}={v}" for k, v in kw.items()]).validate()
+    tr = Trainer(cfg, tmp_path / name)
+    tr._bar = tqdm(disable=True)
+    tr.collect(cfg.exploration_steps, epoch=0, learn=False)
+    tr.collect(cfg.steps_per_epoch, epoch=1, learn=True)
+    return tr
+
+
+def test_an_unused_generator_is_not_trained_and_nothing_else_changes(tmp_path):
+    """In-sample subgoals: ``generator_training=auto`` skips the Generator's ascent, and every critic
+    and actor weight is bit for bit that of ``always`` (the Bellman initialisation still runs, so the
+    random draws are the same); ``always`` trains it."""
+    auto, always = _trained(tmp_path, "auto"), _trained(tmp_path, "always", generator_training="always")
+    assert auto.state.updates == always.state.updates > 0
+    for name in ("actor", "critic", "actor_t", "critic_t"):
+        a, b = auto.agent.modules()[name].state_dict(), always.agent.modules()[name].state_dict()
+        assert all(torch.equal(a[k], b[k]) for k in a), name
+    g_auto, g_always = auto.agent.generator.state_dict(), always.agent.generator.state_dict()
+    assert not all(torch.equal(g_auto[k], g_always[k]) for k in g_auto)
+    # auto: the Generator is as its Bellman initialisation left it, and its target equals it
+    assert all(torch.equal(g_auto[k], auto.agent.generator_t.state_dict()[k]) for k in g_auto)
+    assert "generator_loss" not in auto.update() and "generator_loss" in always.update()
+
+
+def test_generator_training_is_free_for_reuse_and_old_configs_train_it():
+    from coe_mj.training.config import TrainConfig, config_differences
+
+    cfg = preset_config("smoke", algo="coe-ddpg")
+    assert cfg.generator_training == "auto"
+    old = {k: v for k, v in cfg.to_dict().items() if k != "generator_training"}
+    assert TrainConfig.from_dict(old).generator_training == "always"
+    assert config_differences(TrainConfig.from_dict(old).to_dict(), cfg.to_dict()) == []
+    with pytest.raises(ConfigError, match="generator_training"):
+        preset_config("smoke", generator_training="never").validate()

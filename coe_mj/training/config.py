@@ -18,6 +18,7 @@ from coe_base.errors import ConfigError
 ALGOS = ("ddpg", "coe-ddpg", "dqn", "coe-dqn")
 PRESETS = ("smoke", "fast", "paper")
 GENERATOR_OBJECTIVES = ("paper", "consistent")
+GENERATOR_TRAINING = ("auto", "always")
 GROUNDING_MODES = ("separate", "joint", "none")
 CRITIC_BOUNDS = ("one", "gamma")
 SUBGOAL_SOURCES = ("generator", "in-sample", "mixed")
@@ -87,6 +88,14 @@ class TrainConfig:
     """Size of the fixed evaluation set of start-goal pairs (the same for every run)."""
     generator_init_steps: int = 500
     """COE agents: steps fitting G(s, a, g) ≈ achieved goal of s' before the first COE update (§5.4)."""
+    generator_training: str = "auto"
+    """COE agents: ``always`` trains the Generator every update (Algorithms 2-3); ``auto`` only when the
+    critic's target reads it (``subgoals`` = ``generator`` or ``mixed``). With ``in-sample`` subgoals
+    the Generator feeds nothing that learns, so ``auto`` skips its ascent step (a quarter of such a
+    run's time, ``results/bench_runs.json``); it still gets its Bellman initialisation (§5.4), so the
+    random draws, and every critic and actor weight, are bit for bit those of ``always``, and the
+    subgoals a video draws are then the next-state model's. Not the paper's choice (it has no
+    in-sample subgoals)."""
     generator_objective: str = "paper"
     """COE agents: ``paper`` maximises Q_t(s', a, m)·V_t(m, g) as §5.2 and Algorithms 2-3 write it;
     ``consistent`` uses Q_t(s, a, m), the first factor of the critic's target."""
@@ -175,6 +184,7 @@ class TrainConfig:
             discrete = self.algo in DISCRETE_ALGOS
         _choice("preset", self.preset, PRESETS)
         _choice("generator_objective", self.generator_objective, GENERATOR_OBJECTIVES)
+        _choice("generator_training", self.generator_training, GENERATOR_TRAINING)
         _choice("grounding", self.grounding, GROUNDING_MODES)
         _choice("her", self.her, HER_STRATEGIES)
         _choice("critic_bound", self.critic_bound, CRITIC_BOUNDS)
@@ -262,8 +272,9 @@ class TrainConfig:
         return cls(**{**LEGACY_DEFAULTS, **d})
 
 
-#: fields that change what a run logs, not what it learns
-LOGGING_FIELDS = ("tensorboard",)
+#: fields that change what a run logs or how fast, never its critic and policy (``generator_training``:
+#: only an unused Generator's weights)
+LOGGING_FIELDS = ("tensorboard", "generator_training")
 
 
 def normalised(config: dict[str, Any]) -> dict[str, Any]:
@@ -281,7 +292,7 @@ def config_differences(a: dict[str, Any], b: dict[str, Any], free: tuple[str, ..
 
 
 #: fields whose default changed behaviour when they were added: configs without them ran like this
-LEGACY_DEFAULTS: dict[str, Any] = {"fused_adam": False}
+LEGACY_DEFAULTS: dict[str, Any] = {"fused_adam": False, "generator_training": "always"}
 
 _PRESETS: dict[str, dict[str, Any]] = {
     # §6.2 as written (batch size, τ, exploration σ and γ are this project's choices)

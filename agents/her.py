@@ -14,13 +14,16 @@ goal ``g'`` enters the compositional target like any goal — ``m = G_t(s, a, g'
 trained on it too; the grounding update ``Q(s, a, achieved goal of s') → γ`` does not use the goal,
 so relabelling leaves it as it is.
 
-Episodes run side by side, so their transitions interleave in the ring buffer; :class:`EpisodeIndex`
-keeps, for every episode, the buffer indices of its stored transitions in step order.
+Episodes run side by side, so their transitions interleave in the ring buffer. Every add holds one
+transition per env slot, in slot order, and an episode stays in its slot, so an episode's consecutive
+steps lie ``stride`` rows apart (the add's size, modulo the capacity): :class:`EpisodeTable` keeps per
+episode its first stored row and step and how many it has, and every pick below is array arithmetic
+on them, with no Python loop over the batch. The draws are those of a loop that calls
+``rng.integers(m)`` row by row (``Generator.integers`` with an array of bounds draws the same stream),
+so the batches are bit for bit those of the per-row code this replaced (``tests/test_her.py``).
 """
 
 from __future__ import annotations
-
-from collections import deque
 
 import numpy as np
 import torch
@@ -28,38 +31,77 @@ import torch
 STRATEGIES = ("none", "future", "final", "episode")
 
 
-class EpisodeIndex:
-    """Buffer indices of each episode's transitions, oldest first, kept in step with ring overwrites
-    (the ring overwrites in insertion order, so an episode always loses its oldest transition first)."""
+class EpisodeTable:
+    """Per episode id (a dense integer): the ring row and episode step of its oldest stored transition
+    and how many it has stored; the ring's ``stride`` (transitions per add) and ``capacity``."""
 
-    def __init__(self) -> None:
-        self.indices: dict[int, deque[int]] = {}
+    def __init__(self, capacity: int) -> None:
+        self.capacity = int(capacity)
+        self.stride = 0
+        self.first_row = np.zeros(0, dtype=np.int64)
+        self.first_step = np.zeros(0, dtype=np.int64)
+        self.count = np.zeros(0, dtype=np.int64)
 
-    def overwrite(self, episode: int) -> None:
-        """The oldest stored transition of ``episode`` has been overwritten."""
-        q = self.indices[episode]
-        q.popleft()
-        if not q:
-            del self.indices[episode]
+    def _grow(self, top: int) -> None:
+        if top < len(self.count):
+            return
+        n = max(top + 1, 2 * len(self.count), 64)
+        for name in ("first_row", "first_step", "count"):
+            old = getattr(self, name)
+            new = np.zeros(n, dtype=np.int64)
+            new[: len(old)] = old
+            setattr(self, name, new)
 
-    def add(self, episode: int, index: int) -> None:
-        self.indices.setdefault(episode, deque()).append(index)
+    def record(self, rows: np.ndarray, episodes: np.ndarray, steps: np.ndarray,
+               overwritten: np.ndarray | None, any_size: bool = False) -> None:
+        """Rows ``rows`` (one add, in slot order) now hold step ``steps`` of ``episodes``; where
+        ``overwritten`` (the episode ids the rows held, or -1) is set, that episode lost its oldest
+        stored transition. A ``ValueError`` if the add breaks the layout the picks rely on
+        (``any_size``: a rebuild from stored rows, whose chunks need not be whole adds)."""
+        n = len(rows)
+        if self.stride == 0:
+            self.stride = n
+        elif n != self.stride and not any_size:
+            raise ValueError(f"hindsight relabelling needs every add to hold one transition per env slot: "
+                             f"{n} after {self.stride}")
+        if episodes.min() < 0:
+            raise ValueError(f"episode ids must be >= 0, got {int(episodes.min())}")
+        self._grow(int(episodes.max()))
+        if overwritten is not None:
+            old = overwritten[overwritten >= 0]
+            if len(old):
+                if len(np.unique(old)) != len(old) or np.any(self.first_row[old] != rows[overwritten >= 0]):
+                    raise ValueError("the ring overwrote a transition that is not its episode's oldest")
+                self.first_row[old] = (self.first_row[old] + self.stride) % self.capacity
+                self.first_step[old] += 1
+                self.count[old] -= 1
+        fresh = self.count[episodes] == 0
+        self.first_row[episodes[fresh]] = rows[fresh]
+        self.first_step[episodes[fresh]] = steps[fresh]
+        go_on = ~fresh
+        e = episodes[go_on]
+        if np.any(self.row_at_step(e, self.first_step[e] + self.count[e]) != rows[go_on]) or \
+                np.any(self.first_step[e] + self.count[e] != steps[go_on]):
+            raise ValueError("an episode must go on in its own slot, one step at a time")
+        self.count[episodes] += 1
 
-    def pick(self, episode: int, index: int, steps: np.ndarray, strategy: str,
-             rng: np.random.Generator) -> int:
-        """A buffer index whose achieved goal relabels the transition at ``index``."""
-        q = self.indices[episode]
-        if strategy == "final":
-            return q[-1]
-        if strategy == "episode":
-            return q[int(rng.integers(len(q)))]
-        # future: this transition or a later one. An episode's stored steps are consecutive (it loses
-        # only its oldest ones), so this transition sits at position step - first step.
-        pos = int(steps[index] - steps[q[0]])
-        return q[pos + int(rng.integers(len(q) - pos))]
+    def row_at_step(self, episodes: np.ndarray, steps: np.ndarray) -> np.ndarray:
+        """The ring row of step ``steps`` of ``episodes`` (stored or, one past the last, the next)."""
+        return (self.first_row[episodes] + self.stride * (steps - self.first_step[episodes])) % self.capacity
+
+    def last_step(self, episodes: np.ndarray) -> np.ndarray:
+        return self.first_step[episodes] + self.count[episodes] - 1
+
+    def rows(self, episode: int) -> list[int]:
+        """The stored rows of ``episode``, oldest first (for tests and audits)."""
+        e = np.full(int(self.count[episode]), episode)
+        return self.row_at_step(e, self.first_step[episode] + np.arange(len(e))).tolist()
+
+    def episode_ids(self) -> np.ndarray:
+        return np.flatnonzero(self.count > 0)
 
 
-def relabel(batch_idx: np.ndarray, buffer, index: EpisodeIndex, strategy: str, k: int,
+def relabel(batch_idx: np.ndarray, buffer, table: EpisodeTable, strategy: str, k: int,
             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """For each sampled buffer index, the index whose achieved goal becomes its goal (``-1``: keep the
     original goal), and the mask of relabelled rows."""
@@ -68,13 +110,20 @@ def relabel(batch_idx: np.ndarray, buffer, index: EpisodeIndex, strategy: str, k
     if strategy == "none" or k == 0:
         return chosen, chosen >= 0
     rows = np.flatnonzero(rng.random(n) < k / (k + 1))
-    for r in rows:
-        i = int(batch_idx[r])
-        chosen[r] = index.pick(int(buffer.episode[i]), i, buffer.step, strategy, rng)
+    i = batch_idx[rows]
+    e, t = buffer.episode[i], buffer.step[i]
+    last = table.last_step(e)
+    if strategy == "final":
+        u = last
+    elif strategy == "episode":
+        u = table.first_step[e] + rng.integers(table.count[e])
+    else:  # future: this transition's step or a later one
+        u = t + rng.integers(last - t + 1)
+    chosen[rows] = table.row_at_step(e, u)
     return chosen, chosen >= 0
 
 
-def in_sample_subgoals(batch_idx: np.ndarray, chosen: np.ndarray, buffer, index: EpisodeIndex,
+def in_sample_subgoals(batch_idx: np.ndarray, chosen: np.ndarray, buffer, table: EpisodeTable,
                        rng: np.random.Generator) -> np.ndarray:
     """In-sample subgoals (Transitive RL, Park et al. 2026) for relabelled rows: the transition at
     buffer index ``i`` (episode step t) whose goal is the achieved goal of index ``j`` (step u > t) of
@@ -83,28 +132,24 @@ def in_sample_subgoals(batch_idx: np.ndarray, chosen: np.ndarray, buffer, index:
     ``Q(s, a, m)·V(s'_k, g)`` composes two values of that path. ``-1`` for rows with none: goal not
     relabelled, or relabelled to its own next state (u = t, a terminal row) or to an earlier step."""
     out = np.full(len(batch_idx), -1, dtype=np.int64)
-    steps = buffer.step
-    for r in np.flatnonzero(chosen >= 0):
-        i, j = int(batch_idx[r]), int(chosen[r])
-        span = int(steps[j] - steps[i])
-        if span > 0:
-            q = index.indices[int(buffer.episode[i])]
-            out[r] = q[int(steps[i] - steps[q[0]]) + int(rng.integers(span))]
+    rows = np.flatnonzero(chosen >= 0)
+    i = batch_idx[rows]
+    span = buffer.step[chosen[rows]] - buffer.step[i]
+    rows, i, span = rows[span > 0], i[span > 0], span[span > 0]
+    out[rows] = table.row_at_step(buffer.episode[i], buffer.step[i] + rng.integers(span))
     return out
 
 
-def following(indices: np.ndarray, buffer, index: EpisodeIndex) -> np.ndarray:
+def following(indices: np.ndarray, buffer, table: EpisodeTable) -> np.ndarray:
     """The buffer index of the transition one step after each of ``indices`` in its episode, whose
     action is the one the episode took from that transition's ``s'`` (``second_factor=stored``);
     ``-1`` where there is none (the episode's last stored step, or an index of ``-1``)."""
     out = np.full(len(indices), -1, dtype=np.int64)
-    steps = buffer.step
-    for r in np.flatnonzero(indices >= 0):
-        i = int(indices[r])
-        q = index.indices[int(buffer.episode[i])]
-        pos = int(steps[i] - steps[q[0]]) + 1
-        if pos < len(q):
-            out[r] = q[pos]
+    rows = np.flatnonzero(indices >= 0)
+    i = indices[rows]
+    e, t = buffer.episode[i], buffer.step[i]
+    on = t < table.last_step(e)
+    out[rows[on]] = table.row_at_step(e[on], t[on] + 1)
     return out
 
 

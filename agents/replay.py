@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.her import EpisodeIndex
+from agents.her import EpisodeTable
 
 
 class ReplayBuffer:
@@ -36,7 +36,7 @@ class ReplayBuffer:
         self.ptr = 0
         self.size = 0
         # per-episode indices, for hindsight relabelling (agents.her)
-        self.episodes = EpisodeIndex() if track_episodes else None
+        self.episodes = EpisodeTable(self.capacity) if track_episodes else None
 
     def __len__(self) -> int:
         return self.size
@@ -46,11 +46,10 @@ class ReplayBuffer:
         n = len(terminal)
         idx = (self.ptr + np.arange(n)) % self.capacity
         if self.episodes is not None:
-            eps = np.broadcast_to(np.asarray(episode), (n,))
-            for i, e in zip(idx, eps, strict=True):
-                if self.size == self.capacity or i < self.size:
-                    self.episodes.overwrite(int(self.episode[i]))
-                self.episodes.add(int(e), int(i))
+            eps = np.broadcast_to(np.asarray(episode, dtype=np.int64), (n,))
+            steps = np.broadcast_to(np.asarray(step, dtype=np.int64), (n,))
+            held = (idx < self.size) | (self.size == self.capacity)
+            self.episodes.record(idx, eps, steps, np.where(held, self.episode[idx], -1))
         for k, v in zip(self.FIELDS, (state, action, next_state, goal, next_achieved), strict=True):
             self.data[k][idx] = v
         self.terminal[idx] = terminal
@@ -79,8 +78,23 @@ class ReplayBuffer:
         for k in self.data:
             self.data[k][:n] = d[k]
         self.terminal[:n], self.episode[:n], self.step[:n] = d["terminal"], d["episode"], d["step"]
-        if self.episodes is not None:  # rebuild in insertion order: oldest first
-            self.episodes = EpisodeIndex()
+        if self.episodes is not None:  # rebuild in insertion order, ``stride`` rows at a time
+            self.episodes = EpisodeTable(self.capacity)
+            stride = self.stride_of_layout()
             order = np.arange(n) if n < self.capacity else (self.ptr + np.arange(n)) % self.capacity
-            for i in order:
-                self.episodes.add(int(self.episode[i]), int(i))
+            self.episodes.stride = stride or 1
+            for start in range(0, n, self.episodes.stride):
+                rows = order[start:start + self.episodes.stride]
+                self.episodes.record(rows, self.episode[rows], self.step[rows], None, any_size=True)
+            self.episodes.stride = stride  # 0: no episode has two steps yet; the next add sets it
+
+    def stride_of_layout(self) -> int:
+        """Rows between consecutive steps of an episode (the adds' size), read from the stored
+        episodes and steps; 0 if no episode has two stored steps."""
+        n = self.size
+        order = np.lexsort((self.step[:n], self.episode[:n]))
+        e, t = self.episode[:n][order], self.step[:n][order]
+        pair = np.flatnonzero((e[1:] == e[:-1]) & (t[1:] == t[:-1] + 1))
+        if not len(pair):
+            return 0
+        return int((order[pair[0] + 1] - order[pair[0]]) % self.capacity)

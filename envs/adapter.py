@@ -448,8 +448,19 @@ def _pointmaze_adapter(env_id: str) -> StateGoalAdapter:
         action_high=act.high.astype(np.float64), success_radius=POINTMAZE_RADIUS, inclusive=True,
         max_episode_steps=int(steps), velocity_scale=5.0, make_kwargs=kwargs,
         step_length=step_length, ramp_steps=ramp, free_cells=free, cell_size=float(maze.maze_size_scaling),
-        walls=walls,
+        walls=walls, _batch_factory=lambda n: pointmaze_batch(env_id, n, kwargs),
     )
+
+
+def pointmaze_batch(env_id: str, num_envs: int, kwargs: dict[str, Any]):
+    """The batch of PointMaze episodes the trainer steps: :class:`envs.maze_batch.PointMazeBatch` (one
+    compiled model, the gymnasium env's trajectories bit for bit) for the adapter's task, else the
+    serial batch of gymnasium envs."""
+    from envs.maze_batch import BATCHED_KWARGS, PointMazeBatch
+
+    if kwargs == BATCHED_KWARGS:
+        return PointMazeBatch(env_id, num_envs, **kwargs)
+    return SerialBatch([gym.make(env_id, **kwargs) for _ in range(num_envs)])
 
 
 def _pointmaze_step_length(point_env) -> tuple[float, float]:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from tqdm import tqdm
 
-from agents.her import relabel
+from agents.her import following, in_sample_subgoals, relabel
 from coe_base.errors import ConfigError
 from coe_mj.training.config import preset_config
 from coe_mj.training.trainer import Trainer
@@ -48,7 +48,7 @@ def test_relabelling_stays_in_the_episode(tmp_path, strategy):
     if strategy == "future":
         assert np.all(b.step[j] >= b.step[i])
     if strategy == "final":
-        last = {e: max(q, key=lambda x: b.step[x]) for e, q in b.episodes.indices.items()}
+        last = {e: max(b.episodes.rows(e), key=lambda x: b.step[x]) for e in b.episodes.episode_ids()}
         assert all(jj == last[b.episode[ii]] for ii, jj in zip(i, j, strict=True))
     if strategy == "episode":
         assert np.any(b.step[j] < b.step[i])
@@ -59,8 +59,9 @@ def test_episode_index_survives_a_checkpoint(tmp_path):
     state = tr.buffer.state_dict()
     tr2 = Trainer(tr.cfg, tmp_path / "2")
     tr2.buffer.load_state_dict(state)
-    assert {e: list(q) for e, q in tr2.buffer.episodes.indices.items()} == \
-        {e: list(q) for e, q in tr.buffer.episodes.indices.items()}
+    t1, t2 = tr.buffer.episodes, tr2.buffer.episodes
+    assert np.array_equal(t2.episode_ids(), t1.episode_ids()) and t2.stride == t1.stride == tr.cfg.num_envs
+    assert all(t2.rows(e) == t1.rows(e) for e in t1.episode_ids())
 
 
 @pytest.mark.parametrize("algo, extra", [
@@ -122,3 +123,82 @@ def test_random_actions_replace_the_policy_s_at_the_given_rate(tmp_path):
     with pytest.raises(ConfigError, match="ε-greedy"):
         preset_config("smoke", algo="dqn", env="coe_mj/ContinuousGridDiscrete-v0",
                       random_action_prob=0.1).validate()
+
+
+# ---- the array picks against the per-row loop over per-episode deques they replaced -----------------
+
+class DequeIndex:
+    """The per-row reference: every episode's buffer rows in step order, kept by replaying the adds."""
+
+    def __init__(self, buffer):
+        from collections import deque
+
+        self.q = {}
+        n = len(buffer)
+        order = np.arange(n) if n < buffer.capacity else (buffer.ptr + np.arange(n)) % buffer.capacity
+        for i in order:
+            self.q.setdefault(int(buffer.episode[i]), deque()).append(int(i))
+
+    def relabel(self, idx, b, strategy, k, rng):
+        chosen = np.full(len(idx), -1, dtype=np.int64)
+        for r in np.flatnonzero(rng.random(len(idx)) < k / (k + 1)):
+            i = int(idx[r])
+            q = self.q[int(b.episode[i])]
+            if strategy == "final":
+                chosen[r] = q[-1]
+            elif strategy == "episode":
+                chosen[r] = q[int(rng.integers(len(q)))]
+            else:
+                pos = int(b.step[i] - b.step[q[0]])
+                chosen[r] = q[pos + int(rng.integers(len(q) - pos))]
+        return chosen
+
+    def in_sample(self, idx, chosen, b, rng):
+        out = np.full(len(idx), -1, dtype=np.int64)
+        for r in np.flatnonzero(chosen >= 0):
+            i, j = int(idx[r]), int(chosen[r])
+            span = int(b.step[j] - b.step[i])
+            if span > 0:
+                q = self.q[int(b.episode[i])]
+                out[r] = q[int(b.step[i] - b.step[q[0]]) + int(rng.integers(span))]
+        return out
+
+    def following(self, idx, b):
+        out = np.full(len(idx), -1, dtype=np.int64)
+        for r in np.flatnonzero(idx >= 0):
+            q = self.q[int(b.episode[idx[r]])]
+            pos = int(b.step[idx[r]] - b.step[q[0]]) + 1
+            if pos < len(q):
+                out[r] = q[pos]
+        return out
+
+
+@pytest.mark.parametrize("strategy", ["future", "final", "episode"])
+@pytest.mark.parametrize("capacity", [1200, 1205, 50_000])  # wrapped (a multiple of the stride or not), not
+def test_the_array_picks_are_the_per_row_loop_bit_for_bit(tmp_path, strategy, capacity):
+    tr = filled(tmp_path, strategy, steps=3000, replay_capacity=capacity, batch_size=128)
+    b, ref = tr.buffer, DequeIndex(tr.buffer)
+    assert {e: list(q) for e, q in ref.q.items()} == \
+        {int(e): b.episodes.rows(e) for e in b.episodes.episode_ids()}
+    for seed in range(3):
+        idx = np.random.default_rng(seed).integers(0, len(b), size=2000)
+        r1, r2 = np.random.default_rng(seed), np.random.default_rng(seed)
+        chosen, mask = relabel(idx, b, b.episodes, strategy, 4, r1)
+        assert np.array_equal(chosen, ref.relabel(idx, b, strategy, 4, r2))
+        k = in_sample_subgoals(idx, chosen, b, b.episodes, r1)
+        assert np.array_equal(k, ref.in_sample(idx, chosen, b, r2))
+        assert r1.random() == r2.random()  # the same draws, the same number of them
+        assert np.array_equal(following(idx, b, b.episodes), ref.following(idx, b))
+        assert np.array_equal(following(np.full(3, -1), b, b.episodes), [-1, -1, -1])
+
+
+def test_adds_that_break_the_slot_layout_are_refused():
+    from agents.replay import ReplayBuffer
+
+    b = ReplayBuffer(100, 2, 2, 2, track_episodes=True)
+    z = np.zeros((3, 2))
+    b.add(z, z, z, z, z, np.zeros(3, bool), np.array([0, 1, 2]), np.zeros(3))
+    with pytest.raises(ValueError, match="one transition per env slot"):
+        b.add(z[:2], z[:2], z[:2], z[:2], z[:2], np.zeros(2, bool), np.array([0, 1]), np.ones(2))
+    with pytest.raises(ValueError, match="its own slot"):  # episodes swapped slots
+        b.add(z, z, z, z, z, np.zeros(3, bool), np.array([1, 0, 2]), np.ones(3))

@@ -26,7 +26,6 @@ so the batches are bit for bit those of the per-row code this replaced (``tests/
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 STRATEGIES = ("none", "future", "final", "episode")
 
@@ -153,14 +152,11 @@ def following(indices: np.ndarray, buffer, table: EpisodeTable) -> np.ndarray:
     return out
 
 
-def apply_relabel(batch: dict[str, torch.Tensor], buffer, chosen: np.ndarray, mask: np.ndarray,
-                  success) -> dict[str, torch.Tensor]:
-    """Replace goals of the masked rows by ``next_achieved[chosen]`` and recompute ``terminal``."""
-    if not mask.any():
-        return batch
-    goal = batch["goal"].cpu().numpy().copy()
-    goal[mask] = buffer.data["next_achieved"][chosen[mask]]
-    terminal = batch["terminal"].cpu().numpy().copy()
-    terminal[mask] = success(batch["next_achieved"].cpu().numpy()[mask], goal[mask])
-    dev = batch["goal"].device
-    return {**batch, "goal": torch.from_numpy(goal).to(dev), "terminal": torch.from_numpy(terminal).to(dev)}
+def apply_relabel(batch: dict[str, np.ndarray], buffer, chosen: np.ndarray, mask: np.ndarray,
+                  success) -> dict[str, np.ndarray]:
+    """Replace goals of the masked rows of the numpy ``batch`` (in place; it holds fresh copies) by
+    ``next_achieved[chosen]`` and recompute ``terminal``."""
+    if mask.any():
+        batch["goal"][mask] = buffer.data["next_achieved"][chosen[mask]]
+        batch["terminal"][mask] = success(batch["next_achieved"][mask], batch["goal"][mask])
+    return batch

@@ -10,6 +10,11 @@ import torch
 from agents.her import EpisodeTable
 
 
+def to_tensors(arrays: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
+    """A batch of numpy arrays as tensors on ``device`` (no copy on the CPU)."""
+    return {k: torch.from_numpy(v).to(device) for k, v in arrays.items()}
+
+
 class ReplayBuffer:
     """Transitions ``(s, a, s', g, achieved goal of s', terminal)`` in preallocated float32 arrays.
 
@@ -63,9 +68,11 @@ class ReplayBuffer:
         return self.batch(rng.integers(0, self.size, size=batch_size), device)
 
     def batch(self, idx: np.ndarray, device: torch.device) -> dict[str, torch.Tensor]:
-        out = {k: torch.from_numpy(self.data[k][idx]).to(device) for k in self.FIELDS}
-        out["terminal"] = torch.from_numpy(self.terminal[idx]).to(device)
-        return out
+        return to_tensors(self.arrays(idx), device)
+
+    def arrays(self, idx: np.ndarray) -> dict[str, np.ndarray]:
+        """The rows ``idx`` of every field and ``terminal`` (fresh copies)."""
+        return {**{k: self.data[k][idx] for k in self.FIELDS}, "terminal": self.terminal[idx]}
 
     def state_dict(self) -> dict[str, Any]:
         return {"ptr": self.ptr, "size": self.size, "terminal": self.terminal[: self.size].copy(),

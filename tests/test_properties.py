@@ -118,7 +118,6 @@ def test_goal_to_state_round_trip(env_id, data):
 @given(seed=SEEDS, lengths=st.lists(st.integers(1, 12), min_size=1, max_size=8),
        capacity=st.integers(8, 60), strategy=st.sampled_from(["future", "final", "episode"]))
 def test_her_relabelling_invariants(seed, lengths, capacity, strategy):
-    import torch
 
     from agents.her import apply_relabel, relabel
     from agents.replay import ReplayBuffer
@@ -144,14 +143,14 @@ def test_her_relabelling_invariants(seed, lengths, capacity, strategy):
             assert buf.step[j] >= buf.step[i]
         if strategy == "final":
             assert buf.step[j] == last_step[int(buf.episode[i])]
-    batch = apply_relabel(buf.batch(idx, "cpu"), buf, chosen, mask, adapter.success)
-    goal = batch["goal"].numpy()
+    batch = apply_relabel(buf.arrays(idx), buf, chosen, mask, adapter.success)
+    goal = batch["goal"]
     np.testing.assert_array_equal(goal[mask], buf.data["next_achieved"][chosen[mask]])
-    reward = env.unwrapped.compute_reward(batch["next_achieved"].numpy(), goal, None)
-    terminal = batch["terminal"].numpy()
+    reward = env.unwrapped.compute_reward(batch["next_achieved"], goal, None)
+    terminal = batch["terminal"]
     assert np.array_equal(terminal[mask], reward[mask] == 1.0)  # a relabelled row's reward: compute_reward
     assert np.array_equal(terminal[~mask], buf.terminal[idx[~mask]])  # the others keep what was stored
-    assert batch["terminal"].dtype == torch.bool
+    assert batch["terminal"].dtype == np.bool_
 
 
 # ---- CLI fuzz -------------------------------------------------------------------------------------

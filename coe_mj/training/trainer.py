@@ -28,7 +28,7 @@ import torch
 
 from agents import make_agent
 from agents.her import apply_relabel, following, in_sample_subgoals, relabel
-from agents.replay import ReplayBuffer
+from agents.replay import ReplayBuffer, to_tensors
 from coe_base.errors import ConfigError, WriteError
 from coe_mj.artifacts import (
     atomic_write_bytes,
@@ -377,25 +377,25 @@ class Trainer:
                 "losses": {k: float(np.mean(v)) for k, v in losses.items()}}
 
     def sample(self) -> dict[str, torch.Tensor]:
-        b = self.buffer
-        if self.cfg.her == "none":
-            return b.sample(self.cfg.batch_size, self.rng, self.agent.device)
-        idx = self.rng.integers(0, len(b), size=self.cfg.batch_size)
-        chosen, mask = relabel(idx, b, b.episodes, self.cfg.her, self.cfg.her_k, self.rng)
-        batch = apply_relabel(b.batch(idx, self.agent.device), b, chosen, mask, self.adapter.success)
-        if self.cfg.subgoals != "generator" and self.cfg.algo.startswith("coe-"):
+        """A batch for one update: uniform rows, HER's relabelled goals and, for COE agents with
+        in-sample subgoals, each row's subgoal (all in numpy, then tensors once)."""
+        b, cfg = self.buffer, self.cfg
+        if cfg.her == "none":
+            return b.sample(cfg.batch_size, self.rng, self.agent.device)
+        idx = self.rng.integers(0, len(b), size=cfg.batch_size)
+        chosen, mask = relabel(idx, b, b.episodes, cfg.her, cfg.her_k, self.rng)
+        batch = apply_relabel(b.arrays(idx), b, chosen, mask, self.adapter.success)
+        if cfg.subgoals != "generator" and cfg.algo.startswith("coe-"):
             k = in_sample_subgoals(idx, chosen, b, b.episodes, self.rng)
             has = k >= 0
             kk = np.where(has, k, idx)
-            dev = self.agent.device
-            batch["subgoal"] = torch.from_numpy(b.data["next_achieved"][kk]).to(dev)
-            batch["subgoal_state"] = torch.from_numpy(b.data["next_state"][kk]).to(dev)
-            batch["has_subgoal"] = torch.from_numpy(has & ~batch["terminal"].cpu().numpy()).to(dev)
-            if self.cfg.second_factor == "stored":  # the action the episode took from s'_k
+            batch["subgoal"] = b.data["next_achieved"][kk]
+            batch["subgoal_state"] = b.data["next_state"][kk]
+            batch["has_subgoal"] = has & ~batch["terminal"]
+            if cfg.second_factor == "stored":  # the action the episode took from s'_k
                 nxt = following(k, b, b.episodes)
-                batch["subgoal_action"] = torch.from_numpy(b.data["action"][np.where(nxt >= 0, nxt, idx)]
-                                                           ).to(dev)
-        return batch
+                batch["subgoal_action"] = b.data["action"][np.where(nxt >= 0, nxt, idx)]
+        return to_tensors(batch, self.agent.device)
 
     def update(self) -> dict[str, float]:
         if self.state.updates == 0:

@@ -69,6 +69,17 @@ def step(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
     opt.step()
 
 
+def step_only(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
+    """One step of ``opt`` on ``loss`` with the gradients of ``opt``'s own parameters only: what
+    :func:`step` under :func:`frozen` computes for them, bit for bit, without the gradients of every
+    other network the loss passes through (the actor's step through the critic: no critic weight
+    gradients, no ``requires_grad`` flips)."""
+    params = [p for group in opt.param_groups for p in group["params"]]
+    for p, g in zip(params, torch.autograd.grad(loss, params), strict=True):
+        p.grad = g
+    opt.step()
+
+
 class GoalAgent(AgentBase):
     """The shared shape of DDPG and DQN (and, through :class:`agents.coe.COEMixin`, their COE forms)."""
 

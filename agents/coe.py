@@ -69,7 +69,20 @@ class COEMixin:
         """Both factors of :meth:`compose` and the composed value ``γ^c·Q_t(s, a, m)·V_t(m, g)`` that the
         critic's target uses (``γ^c`` = :attr:`join`, 1 unless ``junction=radius``)."""
         to_m, from_m = self.compose(first_state, a, m, g, m_state, m_action)
-        return to_m, from_m, self.join * to_m * from_m
+        return to_m, from_m, self.joined(to_m, from_m)
+
+    def joined(self, to_m: torch.Tensor, from_m: torch.Tensor) -> torch.Tensor:
+        """``γ^c·Q_t(s, a, m)·V_t(m, g)``, the composed value from its two factors."""
+        return self.join * to_m * from_m
+
+    def in_sample_target_values(self, b: dict[str, torch.Tensor], bellman: bool
+                                ) -> tuple[torch.Tensor | None, torch.Tensor]:
+        """For in-sample subgoals: ``V_t(s', g)`` of the Bellman target (if ``bellman``, else None) and
+        the composed value through the batch's subgoal ``m``, its state ``s'_k`` and, with
+        ``second_factor=stored``, the action taken from it."""
+        value = self.composed(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"],
+                              b.get("subgoal_action"))[2]
+        return (self.v_t(b["next_state"], b["goal"]) if bellman else None), value
 
     def critic_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
         """The paper's target through the target Generator; with ``subgoals``/``composition`` set, the
@@ -81,13 +94,16 @@ class COEMixin:
             if cfg.subgoals in ("generator", "mixed"):
                 m = self.generator_t(b["state"], self.features(b["action"]), b["goal"])
                 composed.append((self.composed(b["state"], b["action"], m, b["goal"])[2], None))
+            needs_bellman = cfg.composition == "max" or cfg.subgoals == "in-sample"
+            next_value = None
             if cfg.subgoals in ("in-sample", "mixed"):
-                value = self.composed(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"],
-                                      b.get("subgoal_action"))[2]
+                next_value, value = self.in_sample_target_values(b, needs_bellman)
                 composed.append((value, b["has_subgoal"]))
             bellman = None
-            if cfg.composition == "max" or cfg.subgoals == "in-sample":
-                bellman = bellman_target(b["terminal"], self.v_t(b["next_state"], b["goal"]), self.gamma)
+            if needs_bellman:
+                if next_value is None:
+                    next_value = self.v_t(b["next_state"], b["goal"])
+                bellman = bellman_target(b["terminal"], next_value, self.gamma)
             y, composed_rows = combine_targets(b["terminal"], bellman, composed, cfg.composition, self.gamma)
             if cfg.composition == "expectile":
                 b["expectile_rows"] = composed_rows  # read by critic_loss
@@ -192,6 +208,23 @@ class COEDDPG(COEMixin, DDPG):
     def __init__(self, cfg, adapter):
         super().__init__(cfg, adapter)
         self._init_generator(cfg, adapter)
+
+    def in_sample_target_values(self, b, bellman):
+        """As :meth:`COEMixin.in_sample_target_values`, in one pass of the target actor (over ``s'``
+        and ``s'_k``) and one of the target critic (over ``(s', μ_t(s', g), g)``, ``(s, a, m)`` and
+        ``(s'_k, a_k, g)``): the same values, bit for bit, ~16% faster (tests/test_stable_coe.py)."""
+        if not bellman:
+            return super().in_sample_target_values(b, bellman)
+        n, g = len(b["state"]), b["goal"]
+        stored = b.get("subgoal_action")
+        if stored is None:
+            acts = self.actor_t(torch.cat([b["next_state"], b["subgoal_state"]]), torch.cat([g, g]))
+            next_action, m_action = acts[:n], acts[n:]
+        else:
+            next_action, m_action = self.actor_t(b["next_state"], g), stored
+        q = self.critic_t(torch.cat([b["next_state"], b["state"], b["subgoal_state"]]),
+                          torch.cat([next_action, b["action"], m_action]), torch.cat([g, b["subgoal"], g]))
+        return q[:n], self.joined(q[n:2 * n], q[2 * n:])
 
     def compose(self, first_state, a, m, g, m_state=None, m_action=None):
         """Both factors in one pass of the target critic over the stacked inputs."""

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.base import GoalAgent, adam, frozen, step, target_copy
+from agents.base import GoalAgent, adam, step_only, target_copy
 from agents.networks import Actor, Critic, InputScales, TwinCritic
 
 
@@ -68,9 +68,8 @@ class DDPG(GoalAgent):
 
     def policy_step(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
         """Gradient ascent on Q(s, μ(s, g), g) (Algorithm 3, line 18)."""
-        with frozen(self.critic):
-            loss = -self.critic(b["state"], self.actor(b["state"], b["goal"]), b["goal"]).mean()
-            step(self.actor_opt, loss)
+        loss = -self.critic(b["state"], self.actor(b["state"], b["goal"]), b["goal"]).mean()
+        step_only(self.actor_opt, loss)  # the critic's weights get no gradient
         return {"actor_loss": loss.item()}
 
     def target_pairs(self):

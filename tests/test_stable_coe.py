@@ -393,3 +393,24 @@ def test_generator_training_is_free_for_reuse_and_old_configs_train_it():
     assert config_differences(TrainConfig.from_dict(old).to_dict(), cfg.to_dict()) == []
     with pytest.raises(ConfigError, match="generator_training"):
         preset_config("smoke", generator_training="never").validate()
+
+
+@pytest.mark.parametrize("extra", [[], ["second_factor=stored"], ["critics=1", "composition=replace"]])
+def test_the_one_pass_in_sample_target_is_the_plain_one_bit_for_bit(tmp_path, extra):
+    """COE-DDPG's fused target (one target-actor and one target-critic pass) against the mixin's
+    separate calls, on the recommended variant and its kin."""
+    from agents.coe import COEMixin
+
+    algo, sets = VARIANTS["coe-ddpg-insample-twin-junction"]
+    cfg = apply_overrides(preset_config("smoke", algo=algo, her="future"), [*sets, *extra]).validate()
+    tr = Trainer(cfg, tmp_path)
+    tr._bar = tqdm(disable=True)
+    tr.collect(2000, epoch=0, learn=False)
+    for _ in range(5):
+        b = tr.sample()
+        with torch.no_grad():
+            fused = tr.agent.in_sample_target_values(b, True)
+            plain = COEMixin.in_sample_target_values(tr.agent, b, True)
+        assert torch.equal(fused[0], plain[0]) and torch.equal(fused[1], plain[1])
+        y = tr.agent.critic_target(b)
+        assert y.shape == (cfg.batch_size,) and torch.all((y > 0) & (y <= cfg.gamma))

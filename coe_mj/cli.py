@@ -210,32 +210,62 @@ def cmd_train(args: argparse.Namespace) -> int:
 def _add_demo(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="the main job: brief COE-DDPG and DDPG runs, curves and a video",
                        description="Train COE-DDPG and DDPG briefly (fast preset) on the numpy continuous "
-                                   "gridworld, write their learning curves and a rollout video of COE-DDPG "
+                                   "gridworld, side by side with one torch thread each where there are two "
+                                   "cores, write their learning curves and a rollout video of COE-DDPG "
                                    "with its generated subgoals.")
     p.add_argument("--env", default="coe_mj/ContinuousGrid-v0")
-    p.add_argument("--epochs", type=int, default=4, help="epochs per algorithm (default 4)")
+    p.add_argument("--epochs", type=int, default=3,
+                   help="epochs per algorithm (default 3: COE-DDPG solves the default task at epoch 3)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("runs/demo"))
     p.set_defaults(func=cmd_demo)
 
 
-def cmd_demo(args: argparse.Namespace) -> int:
+def _demo_run(env: str, algo: str, seed: int, epochs: int, run_dir: Path, progress: bool,
+              threads: int | None) -> dict:
+    """One of the demo's runs (resumed if its folder holds one); ``threads``: torch threads to use."""
     from coe_mj.training.config import preset_config
     from coe_mj.training.trainer import train
+
+    if threads is not None:
+        import torch
+
+        torch.set_num_threads(threads)
+    cfg = preset_config("fast", env=env, algo=algo, seed=seed, epochs=epochs).validate()
+    return train(cfg, run_dir, resume=(run_dir / "checkpoint.pt").is_file(), progress_bar=progress)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """COE-DDPG in this process and, with two cores or more, DDPG beside it in a second process, one
+    torch thread each (two processes of two threads on two cores slow each other down many times)."""
+    import os
+
     from coe_mj.training.video import record_video
 
     if args.epochs < 1:
         raise ConfigError(f"--epochs must be >= 1, got {args.epochs}")
     tty = sys.stderr.isatty()
+    algos = ("coe-ddpg", "ddpg")
+    side_by_side = (os.cpu_count() or 1) >= 2
+    summaries: dict[str, dict] = {}
+    if side_by_side:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
+            beside = pool.submit(_demo_run, args.env, algos[1], args.seed, args.epochs, args.out / algos[1],
+                                 False, 1)
+            summaries[algos[0]] = _demo_run(args.env, algos[0], args.seed, args.epochs, args.out / algos[0],
+                                            tty, 1)
+            summaries[algos[1]] = beside.result()
+    else:
+        for algo in algos:
+            summaries[algo] = _demo_run(args.env, algo, args.seed, args.epochs, args.out / algo, tty, None)
     lines = []
-    for algo in ("coe-ddpg", "ddpg"):
-        run_dir = args.out / algo
-        cfg = preset_config("fast", env=args.env, algo=algo, seed=args.seed, epochs=args.epochs).validate()
-        resume = (run_dir / "checkpoint.pt").is_file()
-        s = train(cfg, run_dir, resume=resume, progress_bar=tty)
+    for algo, s in summaries.items():
         solved = f"solved at epoch {s['solved_epoch']}" if s["solved_epoch"] else "not solved yet"
         lines.append(f"{algo:>8}: {solved}; last epoch success {s['final_success_rate']:.2f}, fixed eval "
-                     f"{s['final_eval_success_rate']:.2f} -> {run_dir / 'learning_curve.png'}")
+                     f"{s['final_eval_success_rate']:.2f} -> {args.out / algo / 'learning_curve.png'}")
     video = record_video(args.env, str(args.out / "coe-ddpg"), 3, args.out / "coe-ddpg.mp4", seed=args.seed,
                          progress=tty)
     print("\n".join(lines))

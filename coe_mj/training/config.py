@@ -19,6 +19,8 @@ ALGOS = ("ddpg", "coe-ddpg", "dqn", "coe-dqn")
 PRESETS = ("smoke", "fast", "paper")
 GENERATOR_OBJECTIVES = ("paper", "consistent")
 GENERATOR_TRAINING = ("auto", "always")
+PLANNERS = ("none", "landmarks")
+PLANNER_SELECTIONS = ("farthest", "uniform")
 GROUNDING_MODES = ("separate", "joint", "none")
 CRITIC_BOUNDS = ("one", "gamma")
 SUBGOAL_SOURCES = ("generator", "in-sample", "mixed")
@@ -156,6 +158,28 @@ class TrainConfig:
     (:mod:`agents.her`)."""
     her_k: int = 4
     """HER: relabelled goals per original one; a fraction k / (k + 1) of each batch is relabelled."""
+    planner: str = "none"
+    """``landmarks``: plan over landmarks from the replay buffer with the agent's learned distances at
+    act time (:mod:`agents.planner`: Search on the Replay Buffer, Eysenbach et al. 2019; shortest
+    paths by COE's (min,+) squaring). Every evaluation then runs the fixed set twice, with the actor
+    (``eval_success_rate``, as always) and with the planner (``eval_planner_*``). ``none``: the paper's
+    agents. Not the paper's."""
+    planner_landmarks: int = 100
+    """Planner: landmarks K (SoRB's replay-buffer graph size)."""
+    planner_max_steps: float = 40.0
+    """Planner: edges of more learned steps than this are cut (SoRB's MaxDist); the goal is pursued
+    directly once it is nearer. 40 steps: about two PointMaze cells at its top speed."""
+    planner_selection: str = "farthest"
+    """Planner: ``farthest`` (farthest-point over the achieved goals) or ``uniform`` landmarks."""
+    planner_tolerance: float = 1.0
+    """Planner: paths within this many learned steps of the best count as best; their first landmark
+    farthest from the state is the waypoint (so a landmark the agent stands on is passed)."""
+    planner_collect: bool = False
+    """Planner: also act through the planner while collecting data (refreshed every
+    ``planner_refresh`` env steps); false: the planner is used for evaluation only."""
+    planner_refresh: int = 10_000
+    """Planner with ``planner_collect``: env steps between refreshes of the landmark graph (it is
+    always refreshed before an evaluation)."""
     value_diagnostics: bool = True
     """Record, after every epoch, the critic's value error by true distance on a fixed probe set and
     the evaluation success by distance (:mod:`coe_mj.training.values`); costs a few forward passes."""
@@ -185,6 +209,16 @@ class TrainConfig:
         _choice("preset", self.preset, PRESETS)
         _choice("generator_objective", self.generator_objective, GENERATOR_OBJECTIVES)
         _choice("generator_training", self.generator_training, GENERATOR_TRAINING)
+        _choice("planner", self.planner, PLANNERS)
+        _choice("planner_selection", self.planner_selection, PLANNER_SELECTIONS)
+        if not isinstance(self.planner_landmarks, int) or self.planner_landmarks < 2:
+            raise ConfigError(f"planner_landmarks must be an integer >= 2, got {self.planner_landmarks!r}")
+        if not self.planner_max_steps > 0 or not self.planner_tolerance >= 0:
+            raise ConfigError(f"planner_max_steps must be > 0 and planner_tolerance >= 0, got "
+                              f"{self.planner_max_steps!r} and {self.planner_tolerance!r}")
+        if not isinstance(self.planner_refresh, int) or self.planner_refresh < 1:
+            raise ConfigError(f"planner_refresh must be an integer >= 1 (env steps), got "
+                              f"{self.planner_refresh!r}")
         _choice("grounding", self.grounding, GROUNDING_MODES)
         _choice("her", self.her, HER_STRATEGIES)
         _choice("critic_bound", self.critic_bound, CRITIC_BOUNDS)

@@ -193,6 +193,7 @@ class Trainer:
         self._tb = None
         self.probe = ValueProbe.for_adapter(a) if cfg.value_diagnostics else None
         self._eval_truth: tuple[np.ndarray, np.ndarray] | None = None
+        self.planner = make_planner(cfg, self.agent) if cfg.planner != "none" else None
         #: the epoch of the checkpoint in the run folder (0: exploration done; None: none yet)
         self.saved_epoch: int | None = None
 
@@ -345,9 +346,13 @@ class Trainer:
         per_step = cfg.updates_per_epoch * n / cfg.steps_per_epoch if learn else 0.0
         successes, episodes = 0, 0
         losses: dict[str, list[float]] = {}
+        plan = self.planner is not None and cfg.planner_collect and learn
         for _ in range(n_steps // n):
             s, g = a.state(obs), a.goal(obs)
-            action = self.agent.act(s, g, cfg.exploration_noise, self.rng)
+            if plan and (not self.planner.ready or st.env_steps % cfg.planner_refresh < n):
+                self.refresh_planner(st.env_steps)
+            pursue = self.planner.waypoints(s, g)[0] if plan else g
+            action = self.agent.act(s, pursue, cfg.exploration_noise, self.rng)
             if cfg.random_action_prob > 0:  # HER's ε-random actions (drawn only when on)
                 swap = self.rng.random(n) < cfg.random_action_prob
                 k_swap = (int(swap.sum()), action.shape[-1])
@@ -412,12 +417,29 @@ class Trainer:
         the successes; with ``value_diagnostics`` the success by true distance and around walls), with
         the value error by distance on the probe set (``values``) first."""
         edges = None if self.probe is None else self.probe.edges
+        t0 = time.perf_counter()
         out, self._eval_truth = fixed_set_metrics(self.adapter, self.eval_envs, self.agent.act, edges,
                                                   self._eval_truth)
         rate = out.pop("eval_success_rate")
+        if self.planner is not None:  # the same pairs again, the actor pursuing the planner's waypoints
+            actor_seconds = time.perf_counter() - t0
+            self.refresh_planner(self.state.env_steps)
+            t1 = time.perf_counter()
+            planned, _ = fixed_set_metrics(self.adapter, self.eval_envs, self.planner.policy(self.agent.act),
+                                           edges, self._eval_truth)
+            out.update({k.replace("eval_", "eval_planner_", 1): v for k, v in planned.items()})
+            out.update(self.planner.cost(), eval_seconds_actor=actor_seconds,
+                       eval_seconds_planner=time.perf_counter() - t1)
         if self.probe is not None:
             out = {"values": self.probe.report(self.agent, self.adapter), **out}
         return rate, out
+
+    def refresh_planner(self, env_steps: int) -> None:
+        """New landmarks from the buffer, drawn with their own generator (seeded by the run's seed and
+        the env steps), so an evaluation-only planner leaves the training run exactly as it is."""
+        n = len(self.buffer)
+        rng = np.random.default_rng([self.cfg.seed, env_steps, 7])
+        self.planner.refresh(self.buffer.data["next_state"][:n], self.buffer.data["next_achieved"][:n], rng)
 
     def finish(self) -> dict[str, Any]:
         m = self.state.metrics
@@ -437,6 +459,23 @@ class Trainer:
             plot_learning_curve(m, self.run_dir / "learning_curve.png",
                                 title=f"{self.cfg.algo} on {self.cfg.env} (seed {self.cfg.seed})")
         return summary
+
+
+def make_planner(cfg: TrainConfig, agent):
+    """The landmark planner (:mod:`agents.planner`) on the agent's target value ``v_t`` (DDPG, COE-DDPG,
+    DQN and their kin) or, for an agent without one, its ``value``."""
+    from agents.planner import LandmarkPlanner
+
+    if hasattr(agent, "v_t"):
+        fn = agent.v_t
+    elif callable(getattr(agent, "value", None)):
+        def fn(s: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+            return torch.as_tensor(agent.value(s.cpu().numpy(), g.cpu().numpy()))
+    else:
+        raise ConfigError(f"planner={cfg.planner!r} plans with the agent's values, and {cfg.algo} has "
+                          f"neither v_t nor value")
+    return LandmarkPlanner(fn, cfg.gamma, cfg.planner_landmarks, cfg.planner_max_steps, cfg.planner_selection,
+                           cfg.planner_tolerance, device=getattr(agent, "device", "cpu"))
 
 
 def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, progress_bar: bool = False,

@@ -1,0 +1,159 @@
+"""The landmark planner (agents/planner.py): exact shortest paths by (min,+) squaring, learned steps from
+values, waypoints that make progress, a planner over the true distances that takes a policy that
+learns nothing around the U-maze's wall, and a training run whose evaluation-only planner leaves the
+training exactly as it is."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from agents.planner import LandmarkPlanner, farthest_points, shortest_paths, steps_of
+from coe_base.errors import ConfigError
+from coe_mj.training.config import preset_config
+
+
+def test_shortest_paths_by_squaring_are_floyd_warshall():
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 5, 17, 40):
+        d = rng.uniform(1, 10, (n, n))
+        d[rng.random((n, n)) < 0.7] = np.inf
+        ref = d.copy()
+        np.fill_diagonal(ref, 0)
+        for m in range(n):
+            ref = np.minimum(ref, ref[:, m:m + 1] + ref[m:m + 1, :])
+        got = shortest_paths(torch.as_tensor(d)).numpy()
+        np.testing.assert_allclose(got, ref, rtol=1e-12)
+        assert np.array_equal(np.isinf(got), np.isinf(ref))
+
+
+def test_learned_steps_invert_gamma_to_the_d():
+    d = np.array([0.0, 1.0, 7.0, 250.0])
+    np.testing.assert_allclose(steps_of(0.99 ** d, 0.99), d, atol=1e-9)
+    assert steps_of(np.array([0.0]), 0.99)[0] == math.inf
+    np.testing.assert_allclose(steps_of(torch.tensor(0.9 ** d), 0.9).numpy(), d, atol=1e-6)
+
+
+def test_farthest_points_cover_the_points():
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-5, 5, (2000, 2))
+    pick = farthest_points(pts, 50, rng)
+    assert len(set(pick.tolist())) == 50
+    cover = np.linalg.norm(pts[:, None] - pts[pick][None], axis=-1).min(axis=1).max()
+    uniform = np.linalg.norm(pts[:, None] - pts[rng.choice(2000, 50, replace=False)][None], axis=-1)
+    assert cover < uniform.min(axis=1).max()  # farthest-point leaves no point as far from a landmark
+
+
+@pytest.fixture(scope="module")
+def umaze():
+    from envs.adapter import make_adapter
+
+    return make_adapter("PointMaze_UMaze-v3")
+
+
+def true_value(adapter, gamma):
+    """``γ^d`` with ``d`` the true steps between positions (states' first two entries)."""
+    def value(s: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        steps = adapter.true_steps(s[:, :2].numpy(), g.numpy())
+        return torch.as_tensor(np.where(steps >= 0, gamma ** steps.astype(np.float64), 0.0))
+    return value
+
+
+def landmarks_of(adapter, n, seed):
+    rng = np.random.default_rng(seed)
+    goals = adapter.sample_positions(rng, n)
+    return adapter.goal_to_state(goals), goals
+
+
+def test_waypoints_around_the_wall_are_reachable_and_nearer_the_goal(umaze):
+    gamma = 0.99
+    planner = LandmarkPlanner(true_value(umaze, gamma), gamma, landmarks=40, max_steps=30.0)
+    states, goals = landmarks_of(umaze, 3000, 0)
+    planner.refresh(states, goals, np.random.default_rng(0))
+    # starts and goals on the two arms of the U: the straight line crosses the wall
+    starts = umaze.goal_to_state(np.array([[-1.0, 1.0], [-1.2, 1.1], [-1.0, 0.9]]))
+    far = np.array([[-1.0, -1.0], [-0.8, -1.1], [-1.1, -1.0]])
+    assert umaze.detour(starts[:, :2], far).all()
+    way, is_landmark = planner.waypoints(starts, far)
+    assert is_landmark.all()
+    assert np.all(umaze.true_steps(starts[:, :2], way) <= 30)  # within the cut
+    assert np.all(umaze.path_length(way, far) < umaze.path_length(starts[:, :2], far))  # progress
+    near = starts[:, :2] + 0.3
+    way, is_landmark = planner.waypoints(starts, near)
+    assert not is_landmark.any() and np.array_equal(way, near.astype(way.dtype))  # near: the goal itself
+
+
+def episodes_around_the_wall(umaze, act, n=6, seed=0) -> int:
+    """Successes of ``act(states, goals)`` from the U-maze's top-left cell to its bottom-left cell (the
+    straight line crosses the wall), ``n`` episodes side by side."""
+    import gymnasium as gym
+
+    envs = [gym.make("PointMaze_UMaze-v3", **umaze.make_kwargs) for _ in range(n)]
+    obs = [e.reset(seed=seed + i, options={"reset_cell": np.array([1, 1]), "goal_cell": np.array([3, 1])})[0]
+           for i, e in enumerate(envs)]
+    live, success = np.ones(n, bool), np.zeros(n, bool)
+    for _ in range(umaze.max_episode_steps):
+        states = np.stack([o["observation"] for o in obs])
+        actions = act(states, np.stack([o["desired_goal"] for o in obs]))
+        for i in np.flatnonzero(live):
+            obs[i], _, term, trunc, _ = envs[i].step(actions[i])
+            success[i] |= term
+            live[i] = not (term or trunc)
+        if not live.any():
+            break
+    return int(success.sum())
+
+
+def test_a_planner_on_true_distances_takes_the_straight_push_around_the_wall(umaze):
+    """The straight push (which learns nothing) cannot get around the U-maze's wall; pushing straight
+    at the planner's waypoints instead does. (A check of the planner's mechanics, independent of any
+    learned value.)"""
+    gamma = 0.99
+    planner = LandmarkPlanner(true_value(umaze, gamma), gamma, landmarks=30, max_steps=30.0)
+    states, goals = landmarks_of(umaze, 2000, 1)
+    planner.refresh(states, goals, np.random.default_rng(0))
+    assert episodes_around_the_wall(umaze, umaze.straight_action) == 0
+    assert episodes_around_the_wall(umaze, planner.policy(umaze.straight_action)) >= 5
+    cost = planner.cost()
+    assert cost["planner_refreshes"] == 1 and cost["planner_seconds_per_step"] > 0
+
+
+def test_planner_config_is_checked():
+    for bad, words in ((dict(planner="sorb"), "planner"), (dict(planner_landmarks=1), "planner_landmarks"),
+                       (dict(planner_max_steps=0.0), "planner_max_steps"),
+                       (dict(planner_max_steps=float("nan")), "planner_max_steps"),
+                       (dict(planner_refresh=0), "planner_refresh")):
+        with pytest.raises(ConfigError, match=words):
+            preset_config("smoke", **bad).validate()
+
+
+def test_an_evaluation_only_planner_leaves_the_training_as_it_is(tmp_path):
+    from coe_mj.training.trainer import train
+
+    base = dict(env="PointMaze_UMaze-v3", algo="ddpg", epochs=2, updates_per_epoch=60, tensorboard=False)
+    train(preset_config("smoke", **base).validate(), tmp_path / "plain")
+    train(preset_config("smoke", **base, planner="landmarks", planner_landmarks=20).validate(),
+          tmp_path / "planned")
+    rows = {k: [json.loads(x) for x in (tmp_path / k / "metrics.jsonl").read_text().splitlines()]
+            for k in ("plain", "planned")}
+    same = ("env_steps", "updates", "success_rate", "eval_success_rate", "critic_loss", "actor_loss")
+    for a, b in zip(rows["plain"], rows["planned"], strict=True):
+        assert {k: a[k] for k in same} == {k: b[k] for k in same}
+        assert 0.0 <= b["eval_planner_success_rate"] <= 1.0
+        assert b["planner_seconds_per_step"] > 0 and b["eval_seconds_planner"] > 0
+
+
+def test_collecting_through_the_planner_trains(tmp_path):
+    from coe_mj.training.trainer import train
+
+    cfg = preset_config("smoke", env="PointMaze_UMaze-v3", algo="coe-ddpg", epochs=1, updates_per_epoch=30,
+                        tensorboard=False, planner="landmarks", planner_landmarks=10, planner_collect=True,
+                        planner_refresh=200).validate()
+    s = train(cfg, tmp_path / "r")
+    assert s["epochs_run"] == 1
+    row = json.loads((tmp_path / "r" / "metrics.jsonl").read_text().splitlines()[-1])
+    assert row["planner_refreshes"] >= 3  # 600 collected steps, refreshed every 200, and before the eval

@@ -38,6 +38,9 @@ import numpy as np
 import torch
 
 SELECTIONS = ("farthest", "uniform")
+#: ``step``: a new best path at every step; ``reach``: SoRB's way, a path planned when a slot's goal is
+#: new and followed landmark by landmark, each passed once the agent is within a step of it
+REPLANS = ("step", "reach")
 #: values below this are treated as unreachable (``D = ∞``)
 V_FLOOR = 1e-12
 
@@ -53,15 +56,22 @@ def steps_of(values: np.ndarray | torch.Tensor, gamma: float):
         return np.where(v > V_FLOOR, np.log(np.maximum(v, V_FLOOR)) / math.log(gamma), np.inf).clip(min=0.0)
 
 
-def shortest_paths(d: torch.Tensor) -> torch.Tensor:
+def shortest_paths(d: torch.Tensor, with_next: bool = False):
     """All-pairs shortest path lengths of the float distance matrix ``d`` (``∞`` = no edge) by
     repeated (min,+) squaring, ``P ← min(P, min_m P[:, m] + P[m, :])``: paths of up to ``2^k`` edges
-    after ``k`` squarings, so ``⌈log₂ K⌉`` of them reach every shortest path (paper §4.2, Table 1)."""
+    after ``k`` squarings, so ``⌈log₂ K⌉`` of them reach every shortest path (paper §4.2, Table 1).
+    ``with_next``: also the first hop of each path, ``nxt[i, j]`` (``j`` for an edge, ``i`` for ``i = j``;
+    ``-1`` where no path), kept through the squarings: a path improved through ``m`` starts as ``i → m``."""
     p = d.clone()
     p.fill_diagonal_(0.0)
-    for _ in range(max(1, math.ceil(math.log2(max(len(p), 2))))):
-        p = torch.minimum(p, (p[:, :, None] + p[None, :, :]).amin(dim=1))
-    return p
+    k = len(p)
+    nxt = torch.where(torch.isfinite(p), torch.arange(k).expand(k, k), torch.full((k, k), -1))
+    for _ in range(max(1, math.ceil(math.log2(max(k, 2))))):
+        via, m = (p[:, :, None] + p[None, :, :]).min(dim=1)
+        better = via < p
+        nxt = torch.where(better, nxt.gather(1, m), nxt)
+        p = torch.where(better, via, p)
+    return (p, nxt) if with_next else p
 
 
 def farthest_points(points: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
@@ -85,9 +95,16 @@ class LandmarkPlanner:
 
     def __init__(self, value_fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor], gamma: float,
                  landmarks: int = 100, max_steps: float = 30.0, selection: str = "farthest",
-                 tolerance: float = 1.0, candidates: int = 20_000, device: str | torch.device = "cpu"):
+                 tolerance: float = 1.0, candidates: int = 20_000, device: str | torch.device = "cpu",
+                 replan: str = "step"):
         if selection not in SELECTIONS:
             raise ValueError(f"planner selection must be one of {SELECTIONS}, got {selection!r}")
+        if replan not in REPLANS:
+            raise ValueError(f"planner replan must be one of {REPLANS}, got {replan!r}")
+        self.replan = replan
+        #: ``reach``: per slot, the goal planned for, the landmark pursued and the path's last landmark
+        #: (``-1``: the goal itself), and the steps since the landmark was set
+        self._slot: dict[str, np.ndarray] | None = None
         self.value_fn = value_fn
         self.gamma = float(gamma)
         self.k = int(landmarks)
@@ -130,8 +147,9 @@ class LandmarkPlanner:
         rows, cols = torch.meshgrid(torch.arange(k, device=dev), torch.arange(k, device=dev), indexing="ij")
         d = self.distances(self.states[rows.reshape(-1)], self.goals[cols.reshape(-1)]).reshape(k, k)
         d = torch.where(d <= self.max_steps, d, torch.full_like(d, math.inf))
-        self.paths = shortest_paths(d)
+        self.paths, self.next_hop = shortest_paths(d, with_next=True)
         self._to_goal = None
+        self._slot = None
         self.seconds["refresh"] += time.perf_counter() - t0
         self.calls["refresh"] += 1
 
@@ -150,9 +168,51 @@ class LandmarkPlanner:
 
     def waypoints(self, states: np.ndarray, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The goal each slot's actor should pursue now, and whether it is a landmark (not the goal)."""
-        t0 = time.perf_counter()
         if not self.ready:
             raise RuntimeError("refresh() the planner before asking it for waypoints")
+        if self.replan == "reach":
+            return self._follow(states, goals)
+        return self._best(states, goals)[:2]
+
+    def _follow(self, states: np.ndarray, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``reach``: plan where a slot's goal is new (or its landmark has not been reached within
+        ``2·max_steps`` steps), else pass each landmark once within a learned step of it."""
+        t0 = time.perf_counter()
+        b = len(states)
+        slot = self._slot
+        if slot is None or len(slot["goal"]) != b:
+            slot = self._slot = {"goal": np.full_like(goals, np.nan), "at": np.full(b, -1),
+                                 "last": np.full(b, -1), "age": np.zeros(b, dtype=np.int64)}
+        new = ~np.all(slot["goal"] == goals, axis=1) | (slot["age"] > 2 * self.max_steps)
+        if new.any():
+            _, is_landmark, first, last = self._best(states[new], goals[new], count=False)
+            slot["goal"][new] = goals[new]
+            slot["at"][new] = np.where(is_landmark, first, -1)
+            slot["last"][new] = np.where(is_landmark, last, -1)
+            slot["age"][new] = 0
+        on = slot["at"] >= 0
+        if on.any():  # pass the landmarks reached
+            idx = np.flatnonzero(on)
+            s = torch.as_tensor(states[idx], dtype=torch.float32, device=self.device)
+            here = self.distances(s, self.goals[slot["at"][idx]]).cpu().numpy()
+            for r, d in zip(idx, here, strict=True):
+                if d < 1.0:
+                    at, last = slot["at"][r], slot["last"][r]
+                    slot["at"][r] = -1 if at == last else int(self.next_hop[at, last])
+                    slot["age"][r] = 0
+        slot["age"] += 1
+        on = slot["at"] >= 0
+        out = goals.copy()
+        out[on] = self.goals[slot["at"][on]].cpu().numpy().astype(goals.dtype)
+        self.seconds["plan"] += time.perf_counter() - t0
+        self.calls["plan"] += 1
+        self.calls["plan_rows"] += b
+        return out, on
+
+    def _best(self, states: np.ndarray, goals: np.ndarray, count: bool = True):
+        """``step``: the waypoint of the best path now, whether it is a landmark, and the path's first
+        and last landmarks."""
+        t0 = time.perf_counter()
         b, k = len(states), len(self.goals)
         s = torch.as_tensor(states, dtype=torch.float32, device=self.device)
         g = torch.as_tensor(goals, dtype=torch.float32, device=self.device)
@@ -162,7 +222,7 @@ class LandmarkPlanner:
         # counts as reaching it, so such a landmark would stand still as the waypoint)
         usable = (from_s <= self.max_steps) & (from_s >= 1.0)
         from_s = torch.where(usable, from_s, torch.full_like(from_s, math.inf))
-        rest = (self.paths[:, :, None] + self._landmarks_to(goals)[None]).amin(dim=1)  # [K, B]: l_i → g
+        rest, last = (self.paths[:, :, None] + self._landmarks_to(goals)[None]).min(dim=1)  # [K, B]: l_i → g
         total = from_s + rest.T  # [B, K]: s → l_i → … → g
         best = total.amin(dim=1)
         near_best = (total <= best[:, None] + self.tolerance) & torch.isfinite(total)
@@ -170,10 +230,12 @@ class LandmarkPlanner:
         use_goal = (direct <= self.max_steps) | (direct <= best) | ~torch.isfinite(best)
         use_goal = use_goal.cpu().numpy()
         out = np.where(use_goal[:, None], goals, self.goals[pick].cpu().numpy().astype(goals.dtype))
-        self.seconds["plan"] += time.perf_counter() - t0
-        self.calls["plan"] += 1
-        self.calls["plan_rows"] += b
-        return out, ~use_goal
+        if count:
+            self.seconds["plan"] += time.perf_counter() - t0
+            self.calls["plan"] += 1
+            self.calls["plan_rows"] += b
+        first = pick.cpu().numpy()
+        return out, ~use_goal, first, last.T.gather(1, pick[:, None]).squeeze(1).cpu().numpy()
 
     def policy(self, act: Callable[[np.ndarray, np.ndarray], np.ndarray]
                ) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:

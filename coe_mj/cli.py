@@ -515,6 +515,8 @@ EXPERIMENTS = (
      "the paper's Table 2 and Figure 1: epochs to solve, N seeds per variant, as one sweep"),
     ("evaluate", "coe_mj.experiments.evaluate",
      "any policy (run, SB3 .zip, callable, random, straight) on an env's fixed evaluation protocol"),
+    ("plan", "coe_mj.experiments.planning",
+     "agents evaluated with and without the landmark planner over their own learned distances"),
 )
 #: ``coe-mj audit KIND``: the audits of finished runs
 AUDITS = (

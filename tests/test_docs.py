@@ -86,3 +86,11 @@ def test_table2_at_32_seeds():
     assert f"**{t['sweep_wall_seconds'] / 60:.1f} min**" in DOCS
     assert f"{t['job_seconds_total'] / 60:.1f} min" in DOCS
     assert f"**{t['speedup_over_one_after_another']:.2f}×**" in DOCS
+
+
+def test_whole_run_speed_levers_quote_the_committed_bench():
+    d = results("bench_runs.json")["runs"]
+    ddpg, coe = d["ddpg+her"]["seconds"], d["coe-ddpg-insample-twin-junction+her"]["seconds"]
+    sampling = "batch sampling and HER relabelling"
+    assert f"11.5 s → {ddpg[sampling]:.1f} s (DDPG+HER), 23.8 s → {coe[sampling]:.1f} s (COE)" in DOCS
+    assert f"evaluation 9.2 s → {ddpg['evaluation (fixed set)']:.1f} s" in DOCS

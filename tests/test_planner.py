@@ -31,6 +31,26 @@ def test_shortest_paths_by_squaring_are_floyd_warshall():
         assert np.array_equal(np.isinf(got), np.isinf(ref))
 
 
+def test_the_first_hops_rebuild_the_shortest_paths():
+    rng = np.random.default_rng(3)
+    n = 30
+    d = rng.uniform(1, 10, (n, n))
+    d[rng.random((n, n)) < 0.8] = np.inf
+    p, nxt = shortest_paths(torch.as_tensor(d), with_next=True)
+    p, nxt = p.numpy(), nxt.numpy()
+    for i in range(n):
+        for j in range(n):
+            if not np.isfinite(p[i, j]):
+                assert nxt[i, j] == -1
+                continue
+            length, at = 0.0, i
+            while at != j:  # walk the first hops: every hop an edge, the lengths add up to the path
+                hop = nxt[at, j]
+                length += d[at, hop]
+                at = hop
+            assert length == pytest.approx(p[i, j], rel=1e-12)
+
+
 def test_learned_steps_invert_gamma_to_the_d():
     d = np.array([0.0, 1.0, 7.0, 250.0])
     np.testing.assert_allclose(steps_of(0.99 ** d, 0.99), d, atol=1e-9)
@@ -120,6 +140,10 @@ def test_a_planner_on_true_distances_takes_the_straight_push_around_the_wall(uma
     assert episodes_around_the_wall(umaze, planner.policy(umaze.straight_action)) >= 5
     cost = planner.cost()
     assert cost["planner_refreshes"] == 1 and cost["planner_seconds_per_step"] > 0
+    # SoRB's way: one path per goal, followed landmark by landmark
+    follow = LandmarkPlanner(true_value(umaze, gamma), gamma, landmarks=30, max_steps=30.0, replan="reach")
+    follow.refresh(states, goals, np.random.default_rng(0))
+    assert episodes_around_the_wall(umaze, follow.policy(umaze.straight_action)) >= 5
 
 
 def test_planner_config_is_checked():
@@ -157,3 +181,27 @@ def test_collecting_through_the_planner_trains(tmp_path):
     assert s["epochs_run"] == 1
     row = json.loads((tmp_path / "r" / "metrics.jsonl").read_text().splitlines()[-1])
     assert row["planner_refreshes"] >= 3  # 600 collected steps, refreshed every 200, and before the eval
+
+
+def test_coe_mj_plan_trains_and_summarises_actor_and_planner(tmp_path, capsys):
+    from coe_mj.cli import main
+
+    out = tmp_path / "plan"
+    assert main(["plan", "--env", "PointMaze_UMaze-v3", "--preset", "smoke", "--seeds", "1", "--epochs", "1",
+                 "--variants", "ddpg+her", "--set", "planner_landmarks=10", "--set", "updates_per_epoch=30",
+                 "--set", "tensorboard=false", "--max-parallel", "1", "--out", str(out)]) == 0
+    d = json.loads((out / "planner.json").read_text())
+    (run,) = d["runs"]
+    assert run["run"] == "ddpg+her-seed0" and run["planner_landmarks"] == 10
+    row = d["summary"]["ddpg+her-seed0"]
+    assert 0 <= row["final_planner"] <= 1 and row["planner_seconds_per_step"] > 0
+    assert (out / "planner.md").is_file() and (out / "planner_curves.png").is_file()
+    assert d["command"].startswith("coe-mj plan") or "plan" in d["command"]
+    # a run trained without the planner cannot be summarised as one: one line
+    from coe_mj.training.trainer import train
+
+    train(preset_config("smoke", env="PointMaze_UMaze-v3", algo="ddpg", epochs=1, updates_per_epoch=20,
+                        tensorboard=False).validate(), tmp_path / "plain")
+    capsys.readouterr()
+    assert main(["plan", "--summarise", str(tmp_path / "plain"), "--out", str(tmp_path / "s")]) == 2
+    assert "was not evaluated with the planner" in capsys.readouterr().err

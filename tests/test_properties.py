@@ -193,6 +193,7 @@ def stubbed(monkeypatch, tmp_path):
     import coe_mj.experiments.cap_gap
     import coe_mj.experiments.compare
     import coe_mj.experiments.evaluate
+    import coe_mj.experiments.planning
     import coe_mj.experiments.site
     import coe_mj.experiments.sweep
     import coe_mj.experiments.table2
@@ -208,6 +209,8 @@ def stubbed(monkeypatch, tmp_path):
                       (coe_mj.experiments.compare, "run_jobs"), (coe_mj.experiments.table2, "run_all"),
                       (coe_mj.experiments.evaluate, "evaluate_policy"), (coe_mj.experiments.site, "outputs"),
                       (coe_mj.experiments.audit_policy, "audit"),
+                      (coe_mj.experiments.planning, "train_all"),
+                      (coe_mj.experiments.planning, "run_summary"),
                       (coe_mj.experiments.audit_composition, "audit"),
                       (coe_mj.experiments.cap_gap, "cap_gaps")):
         monkeypatch.setattr(mod, name, reached)

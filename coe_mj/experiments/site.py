@@ -53,7 +53,7 @@ PAGES = {
     None: ("speed", "Speed: the benches"),
 }
 #: figures shown on a results page (the other files are listed and linked)
-FIGURES = re.compile(r"(her_curves|figure1|report_.*|value_error)\.png$")
+FIGURES = re.compile(r"(her_curves|planner_curves|figure1|report_.*|value_error)\.png$")
 #: the files a results page links (a folder's .md summaries are what its page shows, made from the JSON)
 DATA = {".json", ".png", ".gif", ".mp4", ".txt", ".jsonl", ".toml"}
 #: today's commands for the ones recorded by earlier versions (the same flags)
@@ -193,6 +193,19 @@ def _policy_audit(entry: Entry, d: dict[str, Any], rel: str) -> None:
                              d.get("correlations", [])).replace("\n## ", "\n#### "), ""]
 
 
+def _planner(entry: Entry, d: dict[str, Any], rel: str) -> None:
+    from coe_mj.experiments.planning import markdown
+
+    _provenance(entry, d)
+    entry.env = d["env"]
+    entry.seeds = str(len({r["seed"] for r in d["runs"]}))
+    entry.budget = f"{max(t['env_steps'] for t in d['summary'].values()):,} env steps"
+    entry.headline = "; ".join(f"{name}: actor {_fmt(t['final_actor'])}, planner {_fmt(t['final_planner'])}"
+                               for name, t in d["summary"].items())
+    text = markdown(d["env"], d["runs"], d["summary"], modern(d.get("command", "—")))
+    entry.sections += [f"**Planner** (`{rel}`):", "", text.split("\n", 2)[2], ""]
+
+
 def _run_summary(entry: Entry, d: dict[str, Any], path: Path) -> None:
     entry.env = d["env"]
     entry.seeds = "1"
@@ -239,6 +252,8 @@ def folder_entry(path: Path, question: str) -> Entry:
             _report(e, d, rel)
         elif p.name == "policy_audit.json":
             _policy_audit(e, d, rel)
+        elif p.name == "planner.json":
+            _planner(e, d, rel)
         elif p.name.endswith("_summary.json"):
             _run_summary(e, d, p)
     return e

@@ -21,6 +21,7 @@ GENERATOR_OBJECTIVES = ("paper", "consistent")
 GENERATOR_TRAINING = ("auto", "always")
 PLANNERS = ("none", "landmarks")
 PLANNER_SELECTIONS = ("farthest", "uniform")
+PLANNER_REPLANS = ("step", "reach")
 GROUNDING_MODES = ("separate", "joint", "none")
 CRITIC_BOUNDS = ("one", "gamma")
 SUBGOAL_SOURCES = ("generator", "in-sample", "mixed")
@@ -174,6 +175,11 @@ class TrainConfig:
     planner_tolerance: float = 1.0
     """Planner: paths within this many learned steps of the best count as best; their first landmark
     farthest from the state is the waypoint (so a landmark the agent stands on is passed)."""
+    planner_replan: str = "step"
+    """Planner: ``step`` — a new best path at every step (the waypoint: the first landmark of it);
+    ``reach`` — SoRB's way: a path per goal, followed landmark by landmark, each passed once the agent is
+    within one learned step of it (replanned if a landmark is not reached within ``2·planner_max_steps``
+    steps)."""
     planner_collect: bool = False
     """Planner: also act through the planner while collecting data (refreshed every
     ``planner_refresh`` env steps); false: the planner is used for evaluation only."""
@@ -211,6 +217,7 @@ class TrainConfig:
         _choice("generator_training", self.generator_training, GENERATOR_TRAINING)
         _choice("planner", self.planner, PLANNERS)
         _choice("planner_selection", self.planner_selection, PLANNER_SELECTIONS)
+        _choice("planner_replan", self.planner_replan, PLANNER_REPLANS)
         if not isinstance(self.planner_landmarks, int) or self.planner_landmarks < 2:
             raise ConfigError(f"planner_landmarks must be an integer >= 2, got {self.planner_landmarks!r}")
         if not self.planner_max_steps > 0 or not self.planner_tolerance >= 0:

@@ -475,7 +475,8 @@ def make_planner(cfg: TrainConfig, agent):
         raise ConfigError(f"planner={cfg.planner!r} plans with the agent's values, and {cfg.algo} has "
                           f"neither v_t nor value")
     return LandmarkPlanner(fn, cfg.gamma, cfg.planner_landmarks, cfg.planner_max_steps, cfg.planner_selection,
-                           cfg.planner_tolerance, device=getattr(agent, "device", "cpu"))
+                           cfg.planner_tolerance, device=getattr(agent, "device", "cpu"),
+                           replan=cfg.planner_replan)
 
 
 def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, progress_bar: bool = False,

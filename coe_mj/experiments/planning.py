@@ -1,0 +1,194 @@
+"""Agents with the landmark planner (``planner=landmarks``, :mod:`agents.planner`): every evaluation runs
+the fixed set with the actor alone and through the planner's waypoints, so each run says, epoch by
+epoch, what planning over its own learned distances adds. The same planner on DDPG+HER's critic is
+Search on the Replay Buffer (Eysenbach et al. 2019): the comparison is then whether COE's values make
+better plans than Bellman's.
+
+    .venv/bin/coe-mj plan --env PointMaze_Large-v3 --seeds 5 --epochs 20 \\
+        --set steps_per_epoch=20000 --set updates_per_epoch=5000 --out results/planner_large
+    .venv/bin/coe-mj plan --summarise results/planner_large_pilot/runs/* --out results/planner_large_pilot
+
+The runs are the jobs of one sweep in ``OUT`` (:mod:`coe_mj.experiments.sweep`: finished runs are not
+run again, interrupted ones resume); ``--summarise RUN…`` only reads finished run folders. Variants are
+HER variants (``NAME+her``: ``ddpg+her``, ``coe-ddpg-insample-twin-junction+her``, …). Writes
+``OUT/planner.json`` (per run and epoch: the actor's and the planner's success, around the wall, mean
+steps of the successes, the evaluation's seconds with and without the planner, the planner's cost per
+refresh and per planned step; command, git revision, machine), ``OUT/planner.md`` and
+``OUT/planner_curves.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from coe_base.errors import ConfigError
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, folder_lock, provenance
+from coe_mj.training.variants import variant
+
+ROW_KEYS = ("env_steps", "eval_success_rate", "eval_planner_success_rate", "eval_success_detour",
+            "eval_planner_success_detour", "eval_mean_steps_success", "eval_planner_mean_steps_success",
+            "eval_seconds_actor", "eval_seconds_planner", "planner_seconds_per_step",
+            "planner_seconds_per_refresh")
+
+
+def run_summary(run_dir: Path) -> dict[str, Any]:
+    """One finished run with the planner: its config's name, seed and its per-epoch rows."""
+    from coe_mj.training.checkpoint import read_config
+
+    cfg = read_config(run_dir)
+    file = run_dir / "metrics.jsonl"
+    if not file.is_file():
+        raise ConfigError(f"{str(run_dir)!r} has no metrics.jsonl: no finished epoch yet")
+    rows = [json.loads(x) for x in file.read_text().splitlines() if x.strip()]
+    if not rows or "eval_planner_success_rate" not in rows[-1]:
+        raise ConfigError(f"{str(run_dir)!r} was not evaluated with the planner (set planner=landmarks)")
+    made = json.loads((run_dir / "config.json").read_text())
+    return {"run": run_dir.name, "algo": cfg["algo"], "env": cfg["env"], "seed": cfg["seed"],
+            "command": made.get("command"), "git_revision": made.get("git_revision"),
+            "planner_landmarks": cfg["planner_landmarks"], "planner_max_steps": cfg["planner_max_steps"],
+            "planner_collect": cfg["planner_collect"],
+            "rows": [{k: r.get(k) for k in ROW_KEYS} for r in rows],
+            "wall_seconds": float(sum(r["wall_seconds"] for r in rows))}
+
+
+def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per run: the final and best evaluation with the actor and with the planner, around the wall,
+    and the planner's cost beside the actor's."""
+    def best(rows: list[dict[str, Any]], key: str) -> float | None:
+        vals = [x[key] for x in rows if x.get(key) is not None]
+        return max(vals) if vals else None
+
+    out = {}
+    for r in runs:
+        rows = r["rows"]
+        last = rows[-1]
+        out[r["run"]] = {
+            "env_steps": last["env_steps"], "epochs": len(rows),
+            "final_actor": last["eval_success_rate"], "final_planner": last["eval_planner_success_rate"],
+            "final_actor_detour": last["eval_success_detour"],
+            "final_planner_detour": last["eval_planner_success_detour"],
+            "best_actor": best(rows, "eval_success_rate"),
+            "best_planner": best(rows, "eval_planner_success_rate"),
+            "mean_actor": float(np.mean([x["eval_success_rate"] for x in rows])),
+            "mean_planner": float(np.mean([x["eval_planner_success_rate"] for x in rows])),
+            "eval_seconds_actor": float(np.mean([x["eval_seconds_actor"] for x in rows])),
+            "eval_seconds_planner": float(np.mean([x["eval_seconds_planner"] for x in rows])),
+            "planner_seconds_per_step": last["planner_seconds_per_step"],
+            "planner_seconds_per_refresh": last["planner_seconds_per_refresh"],
+        }
+    return out
+
+
+def _f(x: float | None, digits: int = 2) -> str:
+    return "—" if x is None else f"{x:.{digits}f}"
+
+
+def markdown(env: str, runs: list[dict[str, Any]], table: dict[str, Any], command: str) -> str:
+    lines = [f"# The landmark planner on {env}", "",
+             "Every evaluation runs the fixed set twice: with the actor alone, and with the actor pursuing "
+             "the planner's waypoints (landmarks from the replay buffer, learned distances from the agent's "
+             "target value, shortest paths by (min,+) squaring). Success on the fixed evaluation set:",
+             "", "| run | env steps | actor, final | planner, final | actor around the wall | planner "
+             "around the wall | actor, best | planner, best | eval seconds: actor / planner | planner ms "
+             "per step |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for name, t in table.items():
+        lines.append(f"| {name} | {t['env_steps']:,} | {_f(t['final_actor'])} | {_f(t['final_planner'])} "
+                     f"| {_f(t['final_actor_detour'])} | {_f(t['final_planner_detour'])} "
+                     f"| {_f(t['best_actor'])} | {_f(t['best_planner'])} "
+                     f"| {t['eval_seconds_actor']:.1f} / {t['eval_seconds_planner']:.1f} "
+                     f"| {1e3 * t['planner_seconds_per_step']:.3f} |")
+    lines += ["", "Per evaluation (actor → planner):", ""]
+    for r in runs:
+        seq = ", ".join(f"{x['env_steps'] // 1000}k {_f(x['eval_success_rate'])}→"
+                        f"{_f(x['eval_planner_success_rate'])}" for x in r["rows"])
+        lines.append(f"- {r['run']}: {seq}")
+    lines += ["", "The runs were trained by:", ""]
+    lines += [f"- {r['run']}: `{r.get('command') or '—'}` at {(r.get('git_revision') or '—')[:7]}"
+              for r in runs]
+    lines += ["", f"Made by `{command}`.", ""]
+    return "\n".join(lines)
+
+
+def plot(env: str, runs: list[dict[str, Any]], path: Path) -> None:
+    from coe_mj.training.plots import pyplot, save_png
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    for i, r in enumerate(runs):
+        x = [row["env_steps"] for row in r["rows"]]
+        color = f"C{i}"
+        ax.plot(x, [row["eval_success_rate"] for row in r["rows"]], color=color, label=f"{r['run']}: actor")
+        ax.plot(x, [row["eval_planner_success_rate"] for row in r["rows"]], color=color, ls="--",
+                label=f"{r['run']}: planner")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("success on the fixed evaluation set")
+    ax.set_ylim(0, 1.02)
+    ax.set_title(f"{env}: the actor alone and through the landmark planner")
+    ax.legend(fontsize=7)
+    save_png(fig, path)
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The flags of ``coe-mj plan``."""
+    ap.add_argument("--env", default="PointMaze_Large-v3")
+    ap.add_argument("--preset", default="fast", choices=("smoke", "fast", "paper"))
+    ap.add_argument("--seeds", type=int, default=1)
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--epochs", type=int, default=10)
+    ap.add_argument("--variants", default="ddpg+her,coe-ddpg-insample-twin-junction+her",
+                    help="comma-separated HER variants, NAME+her")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="config override for every run (planner=landmarks is always set)")
+    ap.add_argument("--max-parallel", type=int, default=None, help="jobs at once (default: one per CPU)")
+    ap.add_argument("--summarise", nargs="+", type=Path, metavar="RUN",
+                    help="run nothing: summarise these finished run folders (trained with the planner)")
+    ap.add_argument("--out", type=Path, default=Path("results/planner"))
+
+
+def train_all(args: argparse.Namespace, names: list[str]) -> list[Path]:
+    from coe_mj.experiments.sweep import Grid, Variant, run_sweep
+
+    variants = []
+    for name in names:
+        if not name.endswith("+her"):
+            raise ConfigError(f"--variants takes HER variants NAME+her, got {name!r}")
+        algo, sets = variant(name.removesuffix("+her"), "--variants")
+        variants.append(Variant(name, algo, [*sets, "her=future"]))
+    grid = Grid(envs=[args.env], variants=variants, seeds=list(range(args.first_seed,
+                                                                      args.first_seed + args.seeds)),
+                preset=args.preset, epochs=args.epochs, overrides=["planner=landmarks", *args.set])
+    states = run_sweep(grid, args.out, max_parallel=args.max_parallel, progress=sys.stderr.isatty())
+    failed = {k: v["error"] for k, v in states.items() if v["state"] != "done"}
+    if failed:
+        raise RuntimeError(f"jobs failed: {failed}")
+    env = args.env.split("/")[-1]
+    return [args.out / "runs" / env / f"{v.name}-seed{s}" for v in variants for s in grid.seeds]
+
+
+def run(args: argparse.Namespace) -> int:
+    """``coe-mj plan``: bad input raises :class:`ConfigError` (one line, exit 2)."""
+    names = [v.strip() for v in args.variants.split(",") if v.strip()]
+    if args.seeds < 1 or args.epochs < 1:
+        raise ConfigError(f"--seeds and --epochs must be >= 1, got {args.seeds} and {args.epochs}")
+    prov = provenance()
+    with folder_lock(args.out, "coe-mj plan"):
+        run_dirs = list(args.summarise) if args.summarise else train_all(args, names)
+        runs = [run_summary(p) for p in run_dirs]
+        envs = sorted({r["env"] for r in runs})
+        if len(envs) != 1:
+            raise ConfigError(f"the runs are on {len(envs)} envs ({', '.join(envs)}); summarise one env at a "
+                              f"time")
+        table = summarise(runs)
+        atomic_write_json(args.out / "planner.json", {"env": envs[0], "runs": runs, "summary": table, **prov})
+        text = markdown(envs[0], runs, table, prov["command"])
+        atomic_write_bytes(args.out / "planner.md", text.encode())
+        plot(envs[0], runs, args.out / "planner_curves.png")
+        print(text)
+    return 0

@@ -1,0 +1,89 @@
+#!/usr/bin/env python
+"""The landmark planner's settings on finished runs: each run folder's checkpoint (agent and replay
+buffer) evaluated on its fixed set with the actor alone and through planners of several settings
+(landmarks K, the cut in learned steps, replanning every step or SoRB's follow-until-reached), and,
+with ``--graph``, how the landmark graph's kept edges compare with the true steps (wormholes: kept
+edges whose true distance is over twice the cut; missed: truly short pairs the cut removes).
+
+    .venv/bin/python scripts/planner_settings.py results/planner_large_pilot/runs/ddpg+her \\
+        --json results/planner_large_pilot/settings_ddpg+her.json --graph
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from agents.planner import LandmarkPlanner, steps_of  # noqa: E402
+from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
+from coe_mj.training.checkpoint import read_config  # noqa: E402
+from coe_mj.training.config import TrainConfig  # noqa: E402
+from coe_mj.training.trainer import Trainer, fixed_set_metrics  # noqa: E402
+
+SETTINGS = [(100, 40.0, "step"), (100, 20.0, "step"), (100, 80.0, "step"), (200, 40.0, "step"),
+            (50, 40.0, "step"), (100, 40.0, "reach"), (50, 40.0, "reach"), (100, 80.0, "reach"),
+            (100, 20.0, "reach")]
+
+
+def graph_truth(tr: Trainer, planner: LandmarkPlanner, cut: float) -> dict:
+    k = len(planner.goals)
+    i, j = (a.ravel() for a in np.meshgrid(np.arange(k), np.arange(k), indexing="ij"))
+    with torch.no_grad():
+        learned = steps_of(tr.agent.v_t(planner.states[i], planner.goals[j]), tr.cfg.gamma).numpy()
+    s = planner.states.numpy()[i][:, :2]
+    true = tr.adapter.true_steps(s, planner.goals.numpy().astype(np.float64)[j]).astype(float)
+    off = i != j
+    kept, short = off & (learned <= cut), off & (true <= cut)
+    return {"cut": cut, "kept_edges": int(kept.sum()), "true_short_pairs": int(short.sum()),
+            "wormholes": int((kept & (true > 2 * cut)).sum()),
+            "missed_short_fraction": float((short & ~kept).sum() / max(short.sum(), 1)),
+            "median_learned_over_true_kept": float(np.median(learned[kept] / np.maximum(true[kept], 1)))}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--json", type=Path, required=True)
+    ap.add_argument("--graph", action="store_true", help="also the graph against the true steps (slow)")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    cfg = TrainConfig.from_dict(read_config(args.run)).validate()
+    tr = Trainer(cfg, args.run)
+    tr.restore()
+    edges = tr.probe.edges if tr.probe else None
+    t = time.perf_counter()
+    actor, truth = fixed_set_metrics(tr.adapter, tr.eval_envs, tr.agent.act, edges)
+    out = {"run": str(args.run), "env_steps": tr.state.env_steps,
+           "actor": {"success": actor["eval_success_rate"], "detour": actor.get("eval_success_detour"),
+                     "seconds": time.perf_counter() - t}, "settings": [], "graph": []}
+    print("actor", out["actor"], flush=True)
+    n = len(tr.buffer)
+    for k, cut, replan in SETTINGS:
+        p = LandmarkPlanner(tr.agent.v_t, cfg.gamma, k, cut, "farthest", 1.0, replan=replan)
+        p.refresh(tr.buffer.data["next_state"][:n], tr.buffer.data["next_achieved"][:n],
+                  np.random.default_rng([cfg.seed, 1]))
+        t = time.perf_counter()
+        m, _ = fixed_set_metrics(tr.adapter, tr.eval_envs, p.policy(tr.agent.act), edges, truth)
+        row = {"landmarks": k, "max_steps": cut, "replan": replan, "success": m["eval_success_rate"],
+               "detour": m.get("eval_success_detour"), "seconds": time.perf_counter() - t,
+               "planner_seconds_per_step": p.cost()["planner_seconds_per_step"]}
+        print(row, flush=True)
+        out["settings"].append(row)
+        if args.graph and replan == "step" and k == 100:
+            out["graph"].append(graph_truth(tr, p, cut))
+            print(out["graph"][-1], flush=True)
+    atomic_write_json(args.json, {**out, **provenance()})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -196,7 +196,7 @@ def test_coe_mj_plan_trains_and_summarises_actor_and_planner(tmp_path, capsys):
     row = d["summary"]["ddpg+her-seed0"]
     assert 0 <= row["final_planner"] <= 1 and row["planner_seconds_per_step"] > 0
     assert (out / "planner.md").is_file() and (out / "planner_curves.png").is_file()
-    assert d["command"].startswith("coe-mj plan") or "plan" in d["command"]
+    assert d["command"] and d["git_revision"]  # provenance (the command is whatever ran it: pytest here)
     # a run trained without the planner cannot be summarised as one: one line
     from coe_mj.training.trainer import train
 

@@ -75,6 +75,7 @@ def test_coe_target_composes_through_the_target_generator_subgoal(env):
 
 
 def test_generator_objective_switch_changes_the_first_state():
+    torch.manual_seed(1)  # the tiny nets' initial weights, whatever ran before in this process
     cfg, coe = tiny("coe-ddpg")
     b = batch(seed=2)
     b["terminal"][:] = False

@@ -9,8 +9,6 @@ target, critic step(s), policy step, extra steps (the COE Generator), target-net
 from __future__ import annotations
 
 import copy
-from collections.abc import Iterator
-from contextlib import contextmanager
 
 import numpy as np
 import torch
@@ -32,19 +30,6 @@ def target_copy(net: nn.Module) -> nn.Module:
 def polyak(target: nn.Module, source: nn.Module, tau: float) -> None:
     """θ_t ← (1 − τ) θ_t + τ θ."""
     torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
-
-
-@contextmanager
-def frozen(net: nn.Module) -> Iterator[None]:
-    """Gradients flow through ``net`` to its inputs but not into its parameters."""
-    params = list(net.parameters())
-    for p in params:
-        p.requires_grad_(False)
-    try:
-        yield
-    finally:
-        for p in params:
-            p.requires_grad_(True)
 
 
 def adam(net: nn.Module, lr: float, fused: bool = True) -> torch.optim.Optimizer:
@@ -71,9 +56,9 @@ def step(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
 
 def step_only(opt: torch.optim.Optimizer, loss: torch.Tensor) -> None:
     """One step of ``opt`` on ``loss`` with the gradients of ``opt``'s own parameters only: what
-    :func:`step` under :func:`frozen` computes for them, bit for bit, without the gradients of every
-    other network the loss passes through (the actor's step through the critic: no critic weight
-    gradients, no ``requires_grad`` flips)."""
+    :func:`step` computes for them with every other network's parameters frozen, bit for bit, without
+    the gradients of the networks the loss passes through (the actor's step through the critic: no
+    critic weight gradients, no ``requires_grad`` flips)."""
     params = [p for group in opt.param_groups for p in group["params"]]
     for p, g in zip(params, torch.autograd.grad(loss, params), strict=True):
         p.grad = g

@@ -130,6 +130,10 @@ class LandmarkPlanner:
         with torch.no_grad():
             return steps_of(self.value_fn(states, goals), self.gamma)
 
+    def cut(self, d: torch.Tensor, at_least: float = 0.0) -> torch.Tensor:
+        """``d`` where it is in ``[at_least, max_steps]`` (an edge the graph keeps), else ``∞``."""
+        return torch.where((d <= self.max_steps) & (d >= at_least), d, torch.full_like(d, math.inf))
+
     def refresh(self, next_states: np.ndarray, achieved: np.ndarray, rng: np.random.Generator) -> None:
         """Choose the landmarks from stored transitions (``s'`` and its achieved goal) and rebuild the
         graph: the ``K × K`` learned distances, edges over ``max_steps`` cut, shortest paths."""
@@ -146,7 +150,7 @@ class LandmarkPlanner:
         k = len(pick)
         rows, cols = torch.meshgrid(torch.arange(k, device=dev), torch.arange(k, device=dev), indexing="ij")
         d = self.distances(self.states[rows.reshape(-1)], self.goals[cols.reshape(-1)]).reshape(k, k)
-        d = torch.where(d <= self.max_steps, d, torch.full_like(d, math.inf))
+        d = self.cut(d)
         self.paths, self.next_hop = shortest_paths(d, with_next=True)
         self._to_goal = None
         self._slot = None
@@ -161,8 +165,7 @@ class LandmarkPlanner:
             return self._to_goal[1]
         k, b = len(self.goals), len(goals)
         g = torch.as_tensor(goals, dtype=torch.float32, device=self.device)
-        d = self.distances(self.states.repeat_interleave(b, dim=0), g.repeat(k, 1)).reshape(k, b)
-        d = torch.where(d <= self.max_steps, d, torch.full_like(d, math.inf))
+        d = self.cut(self.distances(self.states.repeat_interleave(b, dim=0), g.repeat(k, 1)).reshape(k, b))
         self._to_goal = (goals.copy(), d)
         return d
 
@@ -170,14 +173,16 @@ class LandmarkPlanner:
         """The goal each slot's actor should pursue now, and whether it is a landmark (not the goal)."""
         if not self.ready:
             raise RuntimeError("refresh() the planner before asking it for waypoints")
-        if self.replan == "reach":
-            return self._follow(states, goals)
-        return self._best(states, goals)[:2]
+        t0 = time.perf_counter()
+        out = self._follow(states, goals) if self.replan == "reach" else self._best(states, goals)[:2]
+        self.seconds["plan"] += time.perf_counter() - t0
+        self.calls["plan"] += 1
+        self.calls["plan_rows"] += len(states)
+        return out
 
     def _follow(self, states: np.ndarray, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``reach``: plan where a slot's goal is new (or its landmark has not been reached within
         ``2·max_steps`` steps), else pass each landmark once within a learned step of it."""
-        t0 = time.perf_counter()
         b = len(states)
         slot = self._slot
         if slot is None or len(slot["goal"]) != b:
@@ -185,7 +190,7 @@ class LandmarkPlanner:
                                  "last": np.full(b, -1), "age": np.zeros(b, dtype=np.int64)}
         new = ~np.all(slot["goal"] == goals, axis=1) | (slot["age"] > 2 * self.max_steps)
         if new.any():
-            _, is_landmark, first, last = self._best(states[new], goals[new], count=False)
+            _, is_landmark, first, last = self._best(states[new], goals[new])
             slot["goal"][new] = goals[new]
             slot["at"][new] = np.where(is_landmark, first, -1)
             slot["last"][new] = np.where(is_landmark, last, -1)
@@ -204,15 +209,11 @@ class LandmarkPlanner:
         on = slot["at"] >= 0
         out = goals.copy()
         out[on] = self.goals[slot["at"][on]].cpu().numpy().astype(goals.dtype)
-        self.seconds["plan"] += time.perf_counter() - t0
-        self.calls["plan"] += 1
-        self.calls["plan_rows"] += b
         return out, on
 
-    def _best(self, states: np.ndarray, goals: np.ndarray, count: bool = True):
+    def _best(self, states: np.ndarray, goals: np.ndarray):
         """``step``: the waypoint of the best path now, whether it is a landmark, and the path's first
         and last landmarks."""
-        t0 = time.perf_counter()
         b, k = len(states), len(self.goals)
         s = torch.as_tensor(states, dtype=torch.float32, device=self.device)
         g = torch.as_tensor(goals, dtype=torch.float32, device=self.device)
@@ -220,8 +221,7 @@ class LandmarkPlanner:
         from_s = self.distances(s.repeat_interleave(k, dim=0), self.goals.repeat(b, 1)).reshape(b, k)
         # a landmark within the cut, and not reached already (under one learned step: the goal's radius
         # counts as reaching it, so such a landmark would stand still as the waypoint)
-        usable = (from_s <= self.max_steps) & (from_s >= 1.0)
-        from_s = torch.where(usable, from_s, torch.full_like(from_s, math.inf))
+        from_s = self.cut(from_s, at_least=1.0)
         rest, last = (self.paths[:, :, None] + self._landmarks_to(goals)[None]).min(dim=1)  # [K, B]: l_i → g
         total = from_s + rest.T  # [B, K]: s → l_i → … → g
         best = total.amin(dim=1)
@@ -230,10 +230,6 @@ class LandmarkPlanner:
         use_goal = (direct <= self.max_steps) | (direct <= best) | ~torch.isfinite(best)
         use_goal = use_goal.cpu().numpy()
         out = np.where(use_goal[:, None], goals, self.goals[pick].cpu().numpy().astype(goals.dtype))
-        if count:
-            self.seconds["plan"] += time.perf_counter() - t0
-            self.calls["plan"] += 1
-            self.calls["plan_rows"] += b
         first = pick.cpu().numpy()
         return out, ~use_goal, first, last.T.gather(1, pick[:, None]).squeeze(1).cpu().numpy()
 

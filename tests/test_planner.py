@@ -150,7 +150,8 @@ def test_planner_config_is_checked():
     for bad, words in ((dict(planner="sorb"), "planner"), (dict(planner_landmarks=1), "planner_landmarks"),
                        (dict(planner_max_steps=0.0), "planner_max_steps"),
                        (dict(planner_max_steps=float("nan")), "planner_max_steps"),
-                       (dict(planner_refresh=0), "planner_refresh")):
+                       (dict(planner_refresh=0), "planner_refresh"),
+                       (dict(planner_eval_every=0), "planner_eval_every")):
         with pytest.raises(ConfigError, match=words):
             preset_config("smoke", **bad).validate()
 
@@ -158,15 +159,19 @@ def test_planner_config_is_checked():
 def test_an_evaluation_only_planner_leaves_the_training_as_it_is(tmp_path):
     from coe_mj.training.trainer import train
 
-    base = dict(env="PointMaze_UMaze-v3", algo="ddpg", epochs=2, updates_per_epoch=60, tensorboard=False)
+    base = dict(env="PointMaze_UMaze-v3", algo="ddpg", epochs=3, updates_per_epoch=60, tensorboard=False)
     train(preset_config("smoke", **base).validate(), tmp_path / "plain")
-    train(preset_config("smoke", **base, planner="landmarks", planner_landmarks=20).validate(),
-          tmp_path / "planned")
+    train(preset_config("smoke", **base, planner="landmarks", planner_landmarks=20,
+                        planner_eval_every=2).validate(), tmp_path / "planned")
     rows = {k: [json.loads(x) for x in (tmp_path / k / "metrics.jsonl").read_text().splitlines()]
             for k in ("plain", "planned")}
     same = ("env_steps", "updates", "success_rate", "eval_success_rate", "critic_loss", "actor_loss")
+    # planner_eval_every=2 plans at epoch 2 and at the last one (3), not at epoch 1
+    assert ["eval_planner_success_rate" in r for r in rows["planned"]] == [False, True, True]
     for a, b in zip(rows["plain"], rows["planned"], strict=True):
         assert {k: a[k] for k in same} == {k: b[k] for k in same}
+        if "eval_planner_success_rate" not in b:
+            continue
         assert 0.0 <= b["eval_planner_success_rate"] <= 1.0
         assert b["planner_seconds_per_step"] > 0 and b["eval_seconds_planner"] > 0
 
@@ -205,3 +210,29 @@ def test_coe_mj_plan_trains_and_summarises_actor_and_planner(tmp_path, capsys):
     capsys.readouterr()
     assert main(["plan", "--summarise", str(tmp_path / "plain"), "--out", str(tmp_path / "s")]) == 2
     assert "was not evaluated with the planner" in capsys.readouterr().err
+
+
+def test_the_summary_groups_seeds_by_variant_and_compares_planners_with_rliable():
+    from coe_mj.experiments.planning import by_variant, variant_of
+
+    assert variant_of("coe-ddpg-insample-twin-junction+her-seed12") == "coe-ddpg-insample-twin-junction+her"
+
+    def run(actor, planner):
+        return {"final_actor": actor, "final_planner": planner, "final_actor_detour": actor / 2,
+                "final_planner_detour": planner / 2}
+
+    table = {f"ddpg+her-seed{i}": run(0.5, 0.3 + 0.01 * i) for i in range(3)}
+    table |= {f"coe+her-seed{i}": run(0.6, 0.7 + 0.01 * i) for i in range(3)}
+    d = by_variant(table, reps=200)
+    assert d["baseline"] == "ddpg+her"
+    assert d["variants"]["coe+her"]["final_planner"] == [0.7, 0.71, 0.72]
+    assert d["variants"]["ddpg+her"]["mean_final_planner"] == pytest.approx(0.31)
+    poi = d["probability_of_improvement"]
+    # every COE planner final beats every DDPG one: P = 1; DDPG's planner is below its actor: P = 0
+    assert poi["coe+her/planner over ddpg+her/planner"]["p"] == pytest.approx(1.0)
+    assert poi["coe+her/actor over ddpg+her/actor"]["p"] == pytest.approx(1.0)
+    assert poi["ddpg+her/planner over ddpg+her/actor"]["p"] == pytest.approx(0.0)
+    assert set(poi) == {"coe+her/planner over ddpg+her/planner", "coe+her/actor over ddpg+her/actor",
+                        "coe+her/planner over coe+her/actor", "ddpg+her/planner over ddpg+her/actor"}
+    # one seed per variant: the means only, no intervals
+    assert by_variant({"a-seed0": run(0.5, 0.5), "b-seed0": run(0.4, 0.4)})["probability_of_improvement"] == {}

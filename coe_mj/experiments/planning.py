@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -57,31 +58,80 @@ def run_summary(run_dir: Path) -> dict[str, Any]:
             "wall_seconds": float(sum(r["wall_seconds"] for r in rows))}
 
 
+def _planned(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows evaluated through the planner too (``planner_eval_every`` thins them)."""
+    return [x for x in rows if x.get("eval_planner_success_rate") is not None]
+
+
 def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """Per run: the final and best evaluation with the actor and with the planner, around the wall,
-    and the planner's cost beside the actor's."""
+    and the planner's cost beside the actor's (means over the evaluations that ran both)."""
     def best(rows: list[dict[str, Any]], key: str) -> float | None:
         vals = [x[key] for x in rows if x.get(key) is not None]
         return max(vals) if vals else None
 
     out = {}
     for r in runs:
-        rows = r["rows"]
+        rows, both = r["rows"], _planned(r["rows"])
         last = rows[-1]
         out[r["run"]] = {
-            "env_steps": last["env_steps"], "epochs": len(rows),
+            "env_steps": last["env_steps"], "epochs": len(rows), "planned_epochs": len(both),
             "final_actor": last["eval_success_rate"], "final_planner": last["eval_planner_success_rate"],
             "final_actor_detour": last["eval_success_detour"],
             "final_planner_detour": last["eval_planner_success_detour"],
             "best_actor": best(rows, "eval_success_rate"),
             "best_planner": best(rows, "eval_planner_success_rate"),
             "mean_actor": float(np.mean([x["eval_success_rate"] for x in rows])),
-            "mean_planner": float(np.mean([x["eval_planner_success_rate"] for x in rows])),
-            "eval_seconds_actor": float(np.mean([x["eval_seconds_actor"] for x in rows])),
-            "eval_seconds_planner": float(np.mean([x["eval_seconds_planner"] for x in rows])),
+            "mean_planner": float(np.mean([x["eval_planner_success_rate"] for x in both])),
+            "eval_seconds_actor": float(np.mean([x["eval_seconds_actor"] for x in both])),
+            "eval_seconds_planner": float(np.mean([x["eval_seconds_planner"] for x in both])),
             "planner_seconds_per_step": last["planner_seconds_per_step"],
             "planner_seconds_per_refresh": last["planner_seconds_per_refresh"],
         }
+    return out
+
+
+def variant_of(run_name: str) -> str:
+    """A sweep's run folder ``VARIANT-seedN`` → ``VARIANT``."""
+    return re.sub(r"-seed\d+$", "", run_name)
+
+
+def by_variant(table: dict[str, Any], reps: int = 2000, seed: int = 0) -> dict[str, Any]:
+    """Per variant (the runs' folder names without ``-seedN``): the per-seed finals of the actor and of
+    the planner and their means; with two or more variants of two or more seeds each, rliable's
+    probability of improvement (95% interval) of every ``VARIANT/planner`` and ``VARIANT/actor`` over
+    the baseline's (``ddpg+her`` where present, else the first variant) and of each variant's planner
+    over its own actor."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for name, t in table.items():
+        groups.setdefault(variant_of(name), []).append(t)
+    out: dict[str, Any] = {"variants": {}, "baseline": None, "probability_of_improvement": {}}
+    for v, ts in groups.items():
+        row = {"runs": len(ts)}
+        for k in ("final_actor", "final_planner", "final_actor_detour", "final_planner_detour"):
+            row[k] = [t[k] for t in ts]
+            row[f"mean_{k}"] = float(np.mean([x for x in row[k] if x is not None])) if any(
+                x is not None for x in row[k]) else None
+        out["variants"][v] = row
+    if len(groups) < 2 or min(len(ts) for ts in groups.values()) < 2:
+        return out
+    from coe_mj.experiments.report import improvement_over
+
+    base = "ddpg+her" if "ddpg+her" in groups else next(iter(groups))
+    scores = {f"{v}/{mode}": {"final_success": np.array(out["variants"][v][f"final_{mode}"], dtype=float)}
+              for v in groups for mode in ("actor", "planner")}
+    better = {"final_success": True}
+    poi: dict[str, Any] = {}
+    for mode in ("planner", "actor"):
+        ref = f"{base}/{mode}"
+        same = {k: x for k, x in scores.items() if k.endswith(f"/{mode}")}
+        for k, r in improvement_over(ref, same, better, ["final_success"], reps, seed).items():
+            poi[f"{k} over {ref}"] = r["final_success"]
+    for v in groups:
+        pair = {f"{v}/planner": scores[f"{v}/planner"], f"{v}/actor": scores[f"{v}/actor"]}
+        for k, r in improvement_over(f"{v}/actor", pair, better, ["final_success"], reps, seed).items():
+            poi[f"{k} over {v}/actor"] = r["final_success"]
+    out["baseline"], out["probability_of_improvement"] = base, poi
     return out
 
 
@@ -89,7 +139,12 @@ def _f(x: float | None, digits: int = 2) -> str:
     return "—" if x is None else f"{x:.{digits}f}"
 
 
-def markdown(env: str, runs: list[dict[str, Any]], table: dict[str, Any], command: str) -> str:
+def _seeds(xs: list[float | None]) -> str:
+    return "[" + ", ".join(_f(x) for x in xs) + "]"
+
+
+def markdown(env: str, runs: list[dict[str, Any]], table: dict[str, Any], command: str,
+             variants: dict[str, Any] | None = None) -> str:
     lines = [f"# The landmark planner on {env}", "",
              "Every evaluation runs the fixed set twice: with the actor alone, and with the actor pursuing "
              "the planner's waypoints (landmarks from the replay buffer, learned distances from the agent's "
@@ -104,10 +159,24 @@ def markdown(env: str, runs: list[dict[str, Any]], table: dict[str, Any], comman
                      f"| {_f(t['best_actor'])} | {_f(t['best_planner'])} "
                      f"| {t['eval_seconds_actor']:.1f} / {t['eval_seconds_planner']:.1f} "
                      f"| {1e3 * t['planner_seconds_per_step']:.3f} |")
-    lines += ["", "Per evaluation (actor → planner):", ""]
+    if variants and any(v["runs"] > 1 for v in variants["variants"].values()):
+        lines += ["", "Per variant, final evaluation (per seed, mean):", "",
+                  "| variant | runs | actor, final | planner, final | actor around the wall | planner around "
+                  "the wall |", "| --- | ---: | --- | --- | ---: | ---: |"]
+        for name, v in variants["variants"].items():
+            lines.append(f"| {name} | {v['runs']} | {_f(v['mean_final_actor'])} {_seeds(v['final_actor'])} "
+                         f"| {_f(v['mean_final_planner'])} {_seeds(v['final_planner'])} "
+                         f"| {_f(v['mean_final_actor_detour'])} | {_f(v['mean_final_planner_detour'])} |")
+        if variants["probability_of_improvement"]:
+            lines += ["", "Probability of improvement in final success (rliable, 95% stratified bootstrap "
+                      "interval; an interval that includes 0.5 is no evidence either way):", "",
+                      "| comparison | P(improvement) [95% CI] |", "| --- | ---: |"]
+            lines += [f"| {k} | {p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}] |"
+                      for k, p in variants["probability_of_improvement"].items()]
+    lines += ["", "Per evaluation (actor → planner, where planned):", ""]
     for r in runs:
         seq = ", ".join(f"{x['env_steps'] // 1000}k {_f(x['eval_success_rate'])}→"
-                        f"{_f(x['eval_planner_success_rate'])}" for x in r["rows"])
+                        f"{_f(x['eval_planner_success_rate'])}" for x in _planned(r["rows"]))
         lines.append(f"- {r['run']}: {seq}")
     lines += ["", "The runs were trained by:", ""]
     lines += [f"- {r['run']}: `{r.get('command') or '—'}` at {(r.get('git_revision') or '—')[:7]}"
@@ -125,8 +194,9 @@ def plot(env: str, runs: list[dict[str, Any]], path: Path) -> None:
         x = [row["env_steps"] for row in r["rows"]]
         color = f"C{i}"
         ax.plot(x, [row["eval_success_rate"] for row in r["rows"]], color=color, label=f"{r['run']}: actor")
-        ax.plot(x, [row["eval_planner_success_rate"] for row in r["rows"]], color=color, ls="--",
-                label=f"{r['run']}: planner")
+        both = _planned(r["rows"])
+        ax.plot([row["env_steps"] for row in both], [row["eval_planner_success_rate"] for row in both],
+                color=color, ls="--", marker=".", label=f"{r['run']}: planner")
     ax.set_xlabel("env steps")
     ax.set_ylabel("success on the fixed evaluation set")
     ax.set_ylim(0, 1.02)
@@ -186,8 +256,10 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"the runs are on {len(envs)} envs ({', '.join(envs)}); summarise one env at a "
                               f"time")
         table = summarise(runs)
-        atomic_write_json(args.out / "planner.json", {"env": envs[0], "runs": runs, "summary": table, **prov})
-        text = markdown(envs[0], runs, table, prov["command"])
+        variants = by_variant(table)
+        atomic_write_json(args.out / "planner.json", {"env": envs[0], "runs": runs, "summary": table,
+                                                      "by_variant": variants, **prov})
+        text = markdown(envs[0], runs, table, prov["command"], variants)
         atomic_write_bytes(args.out / "planner.md", text.encode())
         plot(envs[0], runs, args.out / "planner_curves.png")
         print(text)

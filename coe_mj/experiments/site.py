@@ -202,7 +202,7 @@ def _planner(entry: Entry, d: dict[str, Any], rel: str) -> None:
     entry.budget = f"{max(t['env_steps'] for t in d['summary'].values()):,} env steps"
     entry.headline = "; ".join(f"{name}: actor {_fmt(t['final_actor'])}, planner {_fmt(t['final_planner'])}"
                                for name, t in d["summary"].items())
-    text = markdown(d["env"], d["runs"], d["summary"], modern(d.get("command", "—")))
+    text = markdown(d["env"], d["runs"], d["summary"], modern(d.get("command", "—")), d.get("by_variant"))
     entry.sections += [f"**Planner** (`{rel}`):", "", text.split("\n", 2)[2], ""]
 
 

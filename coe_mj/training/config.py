@@ -186,6 +186,10 @@ class TrainConfig:
     planner_refresh: int = 10_000
     """Planner with ``planner_collect``: env steps between refreshes of the landmark graph (it is
     always refreshed before an evaluation)."""
+    planner_eval_every: int = 1
+    """Planner: run the fixed set through the planner at every this many-th evaluation and at the last
+    epoch (1: at every one). A planned evaluation costs ~10x the actor's on PointMaze_Large; an
+    evaluation-only planner changes no training, so this only thins the ``eval_planner_*`` rows."""
     value_diagnostics: bool = True
     """Record, after every epoch, the critic's value error by true distance on a fixed probe set and
     the evaluation success by distance (:mod:`coe_mj.training.values`); costs a few forward passes."""
@@ -226,6 +230,9 @@ class TrainConfig:
         if not isinstance(self.planner_refresh, int) or self.planner_refresh < 1:
             raise ConfigError(f"planner_refresh must be an integer >= 1 (env steps), got "
                               f"{self.planner_refresh!r}")
+        if not isinstance(self.planner_eval_every, int) or self.planner_eval_every < 1:
+            raise ConfigError(f"planner_eval_every must be an integer >= 1 (evaluations), got "
+                              f"{self.planner_eval_every!r}")
         _choice("grounding", self.grounding, GROUNDING_MODES)
         _choice("her", self.her, HER_STRATEGIES)
         _choice("critic_bound", self.critic_bound, CRITIC_BOUNDS)
@@ -315,7 +322,7 @@ class TrainConfig:
 
 #: fields that change what a run logs or how fast, never its critic and policy (``generator_training``:
 #: only an unused Generator's weights)
-LOGGING_FIELDS = ("tensorboard", "generator_training")
+LOGGING_FIELDS = ("tensorboard", "generator_training", "planner_eval_every")
 
 
 def normalised(config: dict[str, Any]) -> dict[str, Any]:

@@ -304,7 +304,7 @@ class Trainer:
         t0 = time.perf_counter()
         steps0, updates0 = self.state.env_steps, self.state.updates
         stats = self.collect(self.cfg.steps_per_epoch, epoch=epoch, learn=True)
-        eval_rate, diagnostics = self.evaluate_detail()
+        eval_rate, diagnostics = self.evaluate_detail(epoch)
         wall = time.perf_counter() - t0
         row = {
             "epoch": epoch, "env_steps": self.state.env_steps, "updates": self.state.updates,
@@ -412,16 +412,20 @@ class Trainer:
         """Success rate of the deterministic policy on the fixed evaluation pairs (no diagnostics)."""
         return evaluate_fixed_set(self.adapter, self.eval_envs, self.agent.act)
 
-    def evaluate_detail(self) -> tuple[float, dict[str, Any]]:
+    def evaluate_detail(self, epoch: int | None = None) -> tuple[float, dict[str, Any]]:
         """:meth:`evaluate`'s success rate and the rest of :func:`fixed_set_metrics` (the mean steps of
         the successes; with ``value_diagnostics`` the success by true distance and around walls), with
-        the value error by distance on the probe set (``values``) first."""
+        the value error by distance on the probe set (``values``) first. With a planner, the same pairs
+        through it too, at epochs that are multiples of ``planner_eval_every``, the last one and when
+        ``epoch`` is None."""
         edges = None if self.probe is None else self.probe.edges
         t0 = time.perf_counter()
         out, self._eval_truth = fixed_set_metrics(self.adapter, self.eval_envs, self.agent.act, edges,
                                                   self._eval_truth)
         rate = out.pop("eval_success_rate")
-        if self.planner is not None:  # the same pairs again, the actor pursuing the planner's waypoints
+        every = self.cfg.planner_eval_every
+        planned_now = epoch is None or epoch % every == 0 or epoch == self.cfg.epochs
+        if self.planner is not None and planned_now:  # the same pairs, the actor pursuing the waypoints
             actor_seconds = time.perf_counter() - t0
             self.refresh_planner(self.state.env_steps)
             t1 = time.perf_counter()

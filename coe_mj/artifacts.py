@@ -152,12 +152,27 @@ def git_revision() -> str | None:
         return None
 
 
+def cpu_model() -> str | None:
+    """The CPU's model name (/proc/cpuinfo), or None where it cannot be read. A run repeats bit for bit
+    on the same CPU; another CPU model (its vector units: oneDNN/MKL pick kernels by them) rounds the
+    matrix products differently, and the runs part after the first updates (docs/protocol.md)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return None
+
+
 def machine_info() -> dict[str, Any]:
     import torch
 
     info: dict[str, Any] = {
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
+        "cpu_model": cpu_model(),
         "cpu_count": os.cpu_count(),
         "python": sys.version.split()[0],
         "torch": torch.__version__,

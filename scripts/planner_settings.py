@@ -4,9 +4,13 @@ buffer) evaluated on its fixed set with the actor alone and through planners of 
 (landmarks K, the cut in learned steps, replanning every step or SoRB's follow-until-reached), and,
 with ``--graph``, how the landmark graph's kept edges compare with the true steps (wormholes: kept
 edges whose true distance is over twice the cut; missed: truly short pairs the cut removes).
+``--draws N`` repeats every setting with N landmark draws (draw 0 is the one the run's own last
+evaluation used, :meth:`Trainer.refresh_planner`), so the spread a draw alone makes is measured.
 
     .venv/bin/python scripts/planner_settings.py results/planner_large_pilot/runs/ddpg+her \\
         --json results/planner_large_pilot/settings_ddpg+her.json --graph
+    .venv/bin/python scripts/planner_settings.py RUN --json OUT.json --settings 100:40:step,50:40:step \\
+        --draws 3
 """
 
 from __future__ import annotations
@@ -34,6 +38,18 @@ SETTINGS = [(100, 40.0, "step"), (100, 20.0, "step"), (100, 80.0, "step"), (200,
             (100, 20.0, "reach")]
 
 
+def parse_setting(text: str) -> tuple[int, float, str]:
+    """``K:CUT:REPLAN`` (e.g. ``50:40:step``) → (landmarks, max steps, replan)."""
+    try:
+        k, cut, replan = text.split(":")
+        out = int(k), float(cut), replan
+    except ValueError:
+        raise SystemExit(f"planner_settings.py: --settings takes K:CUT:REPLAN items, got {text!r}") from None
+    if out[0] < 2 or not out[1] > 0 or replan not in ("step", "reach"):
+        raise SystemExit(f"planner_settings.py: {text!r}: K >= 2, CUT > 0, REPLAN step or reach")
+    return out
+
+
 def graph_truth(tr: Trainer, planner: LandmarkPlanner, cut: float) -> dict:
     k = len(planner.goals)
     i, j = (a.ravel() for a in np.meshgrid(np.arange(k), np.arange(k), indexing="ij"))
@@ -54,7 +70,13 @@ def main() -> int:
     ap.add_argument("run", type=Path)
     ap.add_argument("--json", type=Path, required=True)
     ap.add_argument("--graph", action="store_true", help="also the graph against the true steps (slow)")
+    ap.add_argument("--settings", default=None, metavar="K:CUT:REPLAN,...",
+                    help="the settings to run (default: the pilot's nine)")
+    ap.add_argument("--draws", type=int, default=1, help="landmark draws per setting (default 1)")
     args = ap.parse_args()
+    settings = SETTINGS if args.settings is None else [parse_setting(x) for x in args.settings.split(",")]
+    if args.draws < 1:
+        ap.error(f"--draws must be >= 1, got {args.draws}")
     torch.set_num_threads(1)
     cfg = TrainConfig.from_dict(read_config(args.run)).validate()
     tr = Trainer(cfg, args.run)
@@ -66,21 +88,22 @@ def main() -> int:
            "actor": {"success": actor["eval_success_rate"], "detour": actor.get("eval_success_detour"),
                      "seconds": time.perf_counter() - t}, "settings": [], "graph": []}
     print("actor", out["actor"], flush=True)
-    n = len(tr.buffer)
-    for k, cut, replan in SETTINGS:
-        p = LandmarkPlanner(tr.agent.v_t, cfg.gamma, k, cut, "farthest", 1.0, replan=replan)
-        p.refresh(tr.buffer.data["next_state"][:n], tr.buffer.data["next_achieved"][:n],
-                  np.random.default_rng([cfg.seed, 1]))
-        t = time.perf_counter()
-        m, _ = fixed_set_metrics(tr.adapter, tr.eval_envs, p.policy(tr.agent.act), edges, truth)
-        row = {"landmarks": k, "max_steps": cut, "replan": replan, "success": m["eval_success_rate"],
-               "detour": m.get("eval_success_detour"), "seconds": time.perf_counter() - t,
-               "planner_seconds_per_step": p.cost()["planner_seconds_per_step"]}
-        print(row, flush=True)
-        out["settings"].append(row)
-        if args.graph and replan == "step" and k == 100:
-            out["graph"].append(graph_truth(tr, p, cut))
-            print(out["graph"][-1], flush=True)
+    for k, cut, replan in settings:
+        for draw in range(args.draws):
+            p = LandmarkPlanner(tr.agent.v_t, cfg.gamma, k, cut, cfg.planner_selection, cfg.planner_tolerance,
+                                replan=replan)
+            tr.refresh_planner(tr.state.env_steps, p, draw)
+            t = time.perf_counter()
+            m, _ = fixed_set_metrics(tr.adapter, tr.eval_envs, p.policy(tr.agent.act), edges, truth)
+            row = {"landmarks": k, "max_steps": cut, "replan": replan, "draw": draw,
+                   "success": m["eval_success_rate"], "detour": m.get("eval_success_detour"),
+                   "seconds": time.perf_counter() - t,
+                   "planner_seconds_per_step": p.cost()["planner_seconds_per_step"]}
+            print(row, flush=True)
+            out["settings"].append(row)
+            if args.graph and replan == "step" and k == 100 and draw == 0:
+                out["graph"].append(graph_truth(tr, p, cut))
+                print(out["graph"][-1], flush=True)
     atomic_write_json(args.json, {**out, **provenance()})
     return 0
 

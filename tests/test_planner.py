@@ -235,4 +235,29 @@ def test_the_summary_groups_seeds_by_variant_and_compares_planners_with_rliable(
     assert set(poi) == {"coe+her/planner over ddpg+her/planner", "coe+her/actor over ddpg+her/actor",
                         "coe+her/planner over coe+her/actor", "ddpg+her/planner over ddpg+her/actor"}
     # one seed per variant: the means only, no intervals
-    assert by_variant({"a-seed0": run(0.5, 0.5), "b-seed0": run(0.4, 0.4)})["probability_of_improvement"] == {}
+    one = by_variant({"a-seed0": run(0.5, 0.5), "b-seed0": run(0.4, 0.4)})
+    assert one["probability_of_improvement"] == {} and one["variants"]["a"]["mean_final_actor"] == 0.5
+
+
+def test_draw_zero_on_a_checkpoint_repeats_the_runs_last_planned_evaluation(tmp_path):
+    from coe_mj.training.config import TrainConfig
+    from coe_mj.training.trainer import Trainer, fixed_set_metrics, train
+
+    cfg = preset_config("smoke", env="PointMaze_UMaze-v3", algo="ddpg", epochs=1, updates_per_epoch=60,
+                        tensorboard=False, planner="landmarks", planner_landmarks=12).validate()
+    train(cfg, tmp_path / "r")
+    last = json.loads((tmp_path / "r" / "metrics.jsonl").read_text().splitlines()[-1])
+    tr = Trainer(TrainConfig.from_dict(cfg.to_dict()).validate(), tmp_path / "r")
+    tr.restore()
+    edges = tr.probe.edges if tr.probe else None
+    landmarks = []
+    for draw in (0, 1):
+        p = LandmarkPlanner(tr.agent.v_t, cfg.gamma, 12, cfg.planner_max_steps, cfg.planner_selection,
+                            cfg.planner_tolerance, replan=cfg.planner_replan)
+        tr.refresh_planner(tr.state.env_steps, p, draw)
+        if draw == 0:
+            m, _ = fixed_set_metrics(tr.adapter, tr.eval_envs, p.policy(tr.agent.act), edges)
+            assert m["eval_success_rate"] == last["eval_planner_success_rate"]
+            assert m.get("eval_success_detour") == last.get("eval_planner_success_detour")
+        landmarks.append(p.states.numpy().copy())
+    assert not np.array_equal(landmarks[0], landmarks[1])  # another draw: other landmarks

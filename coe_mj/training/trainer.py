@@ -438,12 +438,15 @@ class Trainer:
             out = {"values": self.probe.report(self.agent, self.adapter), **out}
         return rate, out
 
-    def refresh_planner(self, env_steps: int) -> None:
-        """New landmarks from the buffer, drawn with their own generator (seeded by the run's seed and
-        the env steps), so an evaluation-only planner leaves the training run exactly as it is."""
+    def refresh_planner(self, env_steps: int, planner=None, draw: int = 0) -> None:
+        """New landmarks from the buffer for ``planner`` (default: the run's), drawn with their own
+        generator (seeded by the run's seed, the env steps and, past draw 0, ``draw``), so an
+        evaluation-only planner leaves the training run exactly as it is, and draw 0 on a checkpoint
+        is the draw its run evaluated with."""
         n = len(self.buffer)
-        rng = np.random.default_rng([self.cfg.seed, env_steps, 7])
-        self.planner.refresh(self.buffer.data["next_state"][:n], self.buffer.data["next_achieved"][:n], rng)
+        rng = np.random.default_rng([self.cfg.seed, env_steps, 7] + ([draw] if draw else []))
+        (planner or self.planner).refresh(self.buffer.data["next_state"][:n],
+                                          self.buffer.data["next_achieved"][:n], rng)
 
     def finish(self) -> dict[str, Any]:
         m = self.state.metrics

@@ -11,6 +11,11 @@ evaluation used, :meth:`Trainer.refresh_planner`), so the spread a draw alone ma
         --json results/planner_large_pilot/settings_ddpg+her.json --graph
     .venv/bin/python scripts/planner_settings.py RUN --json OUT.json --settings 100:40:step,50:40:step \\
         --draws 3
+    .venv/bin/python scripts/planner_settings.py --table DIR    # DIR/settings_*.json → settings.md/.json
+
+``--table`` groups the runs of ``DIR/settings_*.json`` by variant (their folder names without
+``-seedN``) and writes, per variant and setting, the mean success over seeds (each seed the mean over
+its draws), the per-seed means, and the mean spread (max − min) the landmark draw alone makes.
 """
 
 from __future__ import annotations
@@ -65,7 +70,58 @@ def graph_truth(tr: Trainer, planner: LandmarkPlanner, cut: float) -> dict:
             "median_learned_over_true_kept": float(np.median(learned[kept] / np.maximum(true[kept], 1)))}
 
 
+def table(folder: Path) -> int:
+    """``--table``: the settings of every ``settings_*.json`` in ``folder``, per variant."""
+    import json
+
+    from coe_mj.artifacts import atomic_write_bytes
+    from coe_mj.experiments.planning import variant_of
+
+    files = sorted(folder.glob("settings_*.json"))
+    if not files:
+        raise SystemExit(f"planner_settings.py: no settings_*.json in {str(folder)!r}")
+    groups: dict[str, dict] = {}
+    for f in files:
+        d = json.loads(f.read_text())
+        g = groups.setdefault(variant_of(Path(d["run"]).name), {"actor": [], "settings": {}, "runs": []})
+        g["runs"].append(Path(d["run"]).name)
+        g["actor"].append(d["actor"]["success"])
+        per: dict[str, list[float]] = {}
+        for r in d["settings"]:
+            per.setdefault(f"{r['landmarks']}:{r['max_steps']:g}:{r['replan']}", []).append(r["success"])
+        for key, xs in per.items():
+            g["settings"].setdefault(key, []).append(xs)
+    out = {}
+    lines = [f"# Planner settings on the final checkpoints ({folder.name})", "",
+             "Success on the fixed evaluation set; a setting is `landmarks:cut:replan`; each seed's number "
+             "is the mean over its landmark draws; spread: the mean over seeds of (best − worst draw).", "",
+             "| variant | setting | seeds | mean | per seed | draws | draw spread |",
+             "| --- | --- | ---: | ---: | --- | ---: | ---: |"]
+    for v, g in groups.items():
+        out[v] = {"runs": g["runs"], "actor": g["actor"], "actor_mean": float(np.mean(g["actor"])),
+                  "settings": {}}
+        lines.append(f"| {v} | actor alone | {len(g['actor'])} | {np.mean(g['actor']):.2f} | "
+                     f"[{', '.join(f'{x:.2f}' for x in g['actor'])}] | — | — |")
+        for key, per_seed in g["settings"].items():
+            means = [float(np.mean(x)) for x in per_seed]
+            spread = float(np.mean([max(x) - min(x) for x in per_seed]))
+            out[v]["settings"][key] = {"per_seed_draws": per_seed, "per_seed": means,
+                                       "mean": float(np.mean(means)), "draw_spread": spread}
+            lines.append(f"| {v} | {key} | {len(means)} | {np.mean(means):.2f} | "
+                         f"[{', '.join(f'{x:.2f}' for x in means)}] | {len(per_seed[0])} | {spread:.2f} |")
+    prov = provenance()
+    lines += ["", f"Made by `{prov['command']}` from {len(files)} files.", ""]
+    atomic_write_json(folder / "settings.json", {"variants": out, **prov})
+    atomic_write_bytes(folder / "settings.md", "\n".join(lines).encode())
+    print("\n".join(lines))
+    return 0
+
+
 def main() -> int:
+    if sys.argv[1:2] == ["--table"]:
+        if len(sys.argv) != 3:
+            raise SystemExit("planner_settings.py --table DIR")
+        return table(Path(sys.argv[2]))
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path)
     ap.add_argument("--json", type=Path, required=True)

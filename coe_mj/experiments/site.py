@@ -200,8 +200,13 @@ def _planner(entry: Entry, d: dict[str, Any], rel: str) -> None:
     entry.env = d["env"]
     entry.seeds = str(len({r["seed"] for r in d["runs"]}))
     entry.budget = f"{max(t['env_steps'] for t in d['summary'].values()):,} env steps"
-    entry.headline = "; ".join(f"{name}: actor {_fmt(t['final_actor'])}, planner {_fmt(t['final_planner'])}"
-                               for name, t in d["summary"].items())
+    groups = (d.get("by_variant") or {}).get("variants", {})
+    if groups and any(v["runs"] > 1 for v in groups.values()):  # seeds: the means per variant
+        entry.headline = "; ".join(f"{name} ({v['runs']} seeds): actor {_fmt(v['mean_final_actor'])}, "
+                                   f"planner {_fmt(v['mean_final_planner'])}" for name, v in groups.items())
+    else:
+        entry.headline = "; ".join(f"{name}: actor {_fmt(t['final_actor'])}, planner "
+                                   f"{_fmt(t['final_planner'])}" for name, t in d["summary"].items())
     text = markdown(d["env"], d["runs"], d["summary"], modern(d.get("command", "—")), d.get("by_variant"))
     entry.sections += [f"**Planner** (`{rel}`):", "", text.split("\n", 2)[2], ""]
 

@@ -49,6 +49,25 @@ def test_probe_is_fixed_and_stratified():
     assert list(counts) == [40] * (len(a.edges) - 1)
 
 
+def test_the_maze_probe_computed_in_chunks_is_the_probe_of_all_draws():
+    """The maze probe stops computing geodesics once every bucket is full; the pairs it keeps are the
+    ones the distances of all 3,000 draws would give (the first 40 per bucket in draw order)."""
+    from coe_mj.training.values import PROBE_SEED, bucket_edges
+
+    adapter = make_adapter("PointMaze_UMaze-v3")
+    probe = ValueProbe.for_adapter(adapter)
+    rng = np.random.default_rng(PROBE_SEED)
+    p, g = adapter.sample_positions(rng, 3_000), adapter.sample_positions(rng, 3_000)
+    d = adapter.true_steps(p, g)
+    edges = bucket_edges(adapter.env_id)
+    b = bucket_of(d, edges)
+    keep = np.sort(np.concatenate([np.flatnonzero(b == i)[:40] for i in range(len(edges) - 1)]))
+    np.testing.assert_array_equal(probe.starts, p[keep])
+    np.testing.assert_array_equal(probe.goals, g[keep])
+    np.testing.assert_array_equal(probe.steps, d[keep])
+    assert keep.max() < 1_000  # the early stop did save geodesics here (799 draws fill the U-maze's buckets)
+
+
 def test_rows_and_success_by_distance_by_hand():
     steps = np.array([1, 4, 5, 12])
     value = GAMMA ** np.array([1.0, 6.0, 3.0, 12.0])

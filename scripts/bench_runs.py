@@ -142,6 +142,16 @@ def main(argv: list[str] | None = None) -> int:
     from coe_mj.experiments.compare import preset_updates_per_step
 
     torch.set_num_threads(1)
+    # once-per-process costs, paid here before the clock of any run (they would otherwise fall on
+    # whichever run is timed first): PyTorch imports torch._dynamo the first time any optimiser is
+    # built (2-3 s), and the env's family imports its packages (gymnasium-robotics: ~1 s)
+    from envs.adapter import make_adapter
+
+    t = time.perf_counter()
+    torch.optim.Adam([torch.nn.Parameter(torch.zeros(1))])
+    make_adapter(args.env)
+    warm_up = time.perf_counter() - t
+    print(f"process warm-up (torch._dynamo import, the env family's imports): {warm_up:.1f} s", flush=True)
     run_args = argparse.Namespace(env=args.env, preset=args.preset, steps=args.steps,
                                   eval_every=args.eval_every, updates_per_step=None, set=[],
                                   sb3_continuing=False)
@@ -161,7 +171,8 @@ def main(argv: list[str] | None = None) -> int:
     print("\n" + "\n".join(f"{k}: {x:.2f}x" for k, x in ratios.items()))
     atomic_write_json(args.json, {"env": args.env, "steps": args.steps, "eval_every": args.eval_every,
                                   "preset": args.preset, "torch_threads": torch.get_num_threads(),
-                                  "runs": rows, "ratios": ratios, **provenance()})
+                                  "process_warm_up_seconds": warm_up, "runs": rows, "ratios": ratios,
+                                  **provenance()})
     print(f"wrote {args.json}")
     return 0
 

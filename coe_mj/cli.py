@@ -235,20 +235,14 @@ def _demo_run(env: str, algo: str, seed: int, epochs: int, run_dir: Path, progre
     return train(cfg, run_dir, resume=(run_dir / "checkpoint.pt").is_file(), progress_bar=progress)
 
 
-def cmd_demo(args: argparse.Namespace) -> int:
-    """COE-DDPG in this process and, with two cores or more, DDPG beside it in a second process, one
-    torch thread each (two processes of two threads on two cores slow each other down many times)."""
+def _demo_runs(args: argparse.Namespace, algos: tuple[str, str], tty: bool) -> dict[str, dict]:
+    """The demo's two runs: with two cores or more the second in a spawned process beside the first,
+    one torch thread each (two processes of two threads on two cores slow each other down many
+    times); else one after the other."""
     import os
 
-    from coe_mj.training.video import record_video
-
-    if args.epochs < 1:
-        raise ConfigError(f"--epochs must be >= 1, got {args.epochs}")
-    tty = sys.stderr.isatty()
-    algos = ("coe-ddpg", "ddpg")
-    side_by_side = (os.cpu_count() or 1) >= 2
     summaries: dict[str, dict] = {}
-    if side_by_side:
+    if (os.cpu_count() or 1) >= 2:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
@@ -261,6 +255,22 @@ def cmd_demo(args: argparse.Namespace) -> int:
     else:
         for algo in algos:
             summaries[algo] = _demo_run(args.env, algo, args.seed, args.epochs, args.out / algo, tty, None)
+    return summaries
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """COE-DDPG and DDPG (:func:`_demo_runs`), their curves and a video of COE-DDPG. Both configs are
+    checked before any run starts, so bad input is one line and no process is spawned."""
+    from coe_mj.training.config import preset_config
+    from coe_mj.training.video import record_video
+
+    if args.epochs < 1:
+        raise ConfigError(f"--epochs must be >= 1, got {args.epochs}")
+    tty = sys.stderr.isatty()
+    algos = ("coe-ddpg", "ddpg")
+    for algo in algos:
+        preset_config("fast", env=args.env, algo=algo, seed=args.seed, epochs=args.epochs).validate()
+    summaries = _demo_runs(args, algos, tty)
     lines = []
     for algo, s in summaries.items():
         solved = f"solved at epoch {s['solved_epoch']}" if s["solved_epoch"] else "not solved yet"

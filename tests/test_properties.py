@@ -188,6 +188,7 @@ SUBCOMMANDS = _subcommands()
 def stubbed(monkeypatch, tmp_path):
     """The commands' heavy work (training, rendering, sweeps, the tabular run) replaced by a stub that
     says the arguments got through; everything before it (parsing, validation) runs for real."""
+    import coe_mj.cli
     import coe_mj.experiments.audit_composition
     import coe_mj.experiments.audit_policy
     import coe_mj.experiments.cap_gap
@@ -204,7 +205,9 @@ def stubbed(monkeypatch, tmp_path):
     def reached(*a, **k):
         raise _Reached
 
-    for mod, name in ((coe_mj.training.trainer, "train"), (coe_mj.training.video, "record_video"),
+    # the demo's runs as a whole: its second run trains in a spawned process, out of a stub's reach
+    for mod, name in ((coe_mj.cli, "_demo_runs"),
+                      (coe_mj.training.trainer, "train"), (coe_mj.training.video, "record_video"),
                       (coe_mj.experiments.sweep, "run_sweep"), (coe_mj.tabular.table1, "run_table1"),
                       (coe_mj.experiments.compare, "run_jobs"), (coe_mj.experiments.table2, "run_all"),
                       (coe_mj.experiments.evaluate, "evaluate_policy"), (coe_mj.experiments.site, "outputs"),

@@ -6,6 +6,9 @@ with ``--graph``, how the landmark graph's kept edges compare with the true step
 edges whose true distance is over twice the cut; missed: truly short pairs the cut removes).
 ``--draws N`` repeats every setting with N landmark draws (draw 0 is the one the run's own last
 evaluation used, :meth:`Trainer.refresh_planner`), so the spread a draw alone makes is measured.
+``--audit`` also says how the failing episodes of the actor and of each setting's draw 0 end
+(``coe_mj.experiments.audit_policy.end_rows``: the fraction stalled — pinned — and the true steps
+left), from the same episodes.
 
     .venv/bin/python scripts/planner_settings.py results/planner_large_pilot/runs/ddpg+her \\
         --json results/planner_large_pilot/settings_ddpg+her.json --graph
@@ -70,6 +73,14 @@ def graph_truth(tr: Trainer, planner: LandmarkPlanner, cut: float) -> dict:
             "median_learned_over_true_kept": float(np.median(learned[kept] / np.maximum(true[kept], 1)))}
 
 
+def _pins(row: dict) -> dict | None:
+    """The ``all`` group of a row's ``episode_ends`` (``--audit``): failures, stalled fraction, steps left."""
+    if "episode_ends" not in row:
+        return None
+    (r,) = [x for x in row["episode_ends"] if x["group"] == "all"]
+    return {k: r[k] for k in ("failures", "stalled_fraction", "steps_left")}
+
+
 def table(folder: Path) -> int:
     """``--table``: the settings of every ``settings_*.json`` in ``folder``, per variant."""
     import json
@@ -86,9 +97,13 @@ def table(folder: Path) -> int:
         g = groups.setdefault(variant_of(Path(d["run"]).name), {"actor": [], "settings": {}, "runs": []})
         g["runs"].append(Path(d["run"]).name)
         g["actor"].append(d["actor"]["success"])
+        g.setdefault("pins", {}).setdefault("actor alone", []).append(_pins(d["actor"]))
         per: dict[str, list[float]] = {}
         for r in d["settings"]:
-            per.setdefault(f"{r['landmarks']}:{r['max_steps']:g}:{r['replan']}", []).append(r["success"])
+            key = f"{r['landmarks']}:{r['max_steps']:g}:{r['replan']}"
+            per.setdefault(key, []).append(r["success"])
+            if "episode_ends" in r:
+                g["pins"].setdefault(key, []).append(_pins(r))
         for key, xs in per.items():
             g["settings"].setdefault(key, []).append(xs)
     out = {}
@@ -109,6 +124,21 @@ def table(folder: Path) -> int:
                                        "mean": float(np.mean(means)), "draw_spread": spread}
             lines.append(f"| {v} | {key} | {len(means)} | {np.mean(means):.2f} | "
                          f"[{', '.join(f'{x:.2f}' for x in means)}] | {len(per_seed[0])} | {spread:.2f} |")
+    if any(x is not None for g in groups.values() for xs in g["pins"].values() for x in xs):
+        lines += ["", "How the failures end (`--audit`: the actor's episodes and each setting's draw 0; "
+                  "failures out of 50 pairs, and the fraction of them stalled — the ball moved under 0.1 "
+                  "cell over its last 50 steps: a pin), mean over seeds:", "",
+                  "| variant | policy | failures | stalled fraction | true steps left |",
+                  "| --- | --- | ---: | ---: | ---: |"]
+        for v, g in groups.items():
+            out[v]["pins"] = g["pins"]
+            for key, xs in g["pins"].items():
+                xs = [x for x in xs if x is not None]
+                if not xs:
+                    continue
+                mean = {k: np.mean([x[k] for x in xs if x[k] is not None] or [np.nan]) for k in xs[0]}
+                lines.append(f"| {v} | {key} | {mean['failures']:.1f} | {mean['stalled_fraction']:.2f} "
+                             f"| {mean['steps_left']:.0f} |")
     prov = provenance()
     lines += ["", f"Made by `{prov['command']}` from {len(files)} files.", ""]
     atomic_write_json(folder / "settings.json", {"variants": out, **prov})
@@ -129,6 +159,8 @@ def main() -> int:
     ap.add_argument("--settings", default=None, metavar="K:CUT:REPLAN,...",
                     help="the settings to run (default: the pilot's nine)")
     ap.add_argument("--draws", type=int, default=1, help="landmark draws per setting (default 1)")
+    ap.add_argument("--audit", action="store_true",
+                    help="how the failures end (stalled or moving), for the actor and each draw 0")
     args = ap.parse_args()
     settings = SETTINGS if args.settings is None else [parse_setting(x) for x in args.settings.split(",")]
     if args.draws < 1:
@@ -138,11 +170,27 @@ def main() -> int:
     tr = Trainer(cfg, args.run)
     tr.restore()
     edges = tr.probe.edges if tr.probe else None
+    truth = None
+
+    def evaluate(policy, audit: bool) -> dict:
+        """Success and around-the-wall success of ``policy`` on the fixed set; with ``audit``, from
+        the audit's own run of the same episodes, with how the failures end."""
+        nonlocal truth
+        if audit:
+            from coe_mj.experiments.audit_policy import end_rows, episode_ends
+
+            ends = episode_ends(tr.adapter, policy, tr.eval_envs, tr.agent.value, cfg.gamma)
+            det = ends["detour"]
+            return {"success": float(ends["success"].mean()),
+                    "detour": float(ends["success"][det].mean()) if det.any() else None,
+                    "episode_ends": end_rows(ends, tr.adapter.cell_size)}
+        m, truth = fixed_set_metrics(tr.adapter, tr.eval_envs, policy, edges, truth)
+        return {"success": m["eval_success_rate"], "detour": m.get("eval_success_detour")}
+
     t = time.perf_counter()
-    actor, truth = fixed_set_metrics(tr.adapter, tr.eval_envs, tr.agent.act, edges)
+    actor = evaluate(tr.agent.act, args.audit)
     out = {"run": str(args.run), "env_steps": tr.state.env_steps,
-           "actor": {"success": actor["eval_success_rate"], "detour": actor.get("eval_success_detour"),
-                     "seconds": time.perf_counter() - t}, "settings": [], "graph": []}
+           "actor": {**actor, "seconds": time.perf_counter() - t}, "settings": [], "graph": []}
     print("actor", out["actor"], flush=True)
     for k, cut, replan in settings:
         for draw in range(args.draws):
@@ -150,9 +198,8 @@ def main() -> int:
                                 replan=replan)
             tr.refresh_planner(tr.state.env_steps, p, draw)
             t = time.perf_counter()
-            m, _ = fixed_set_metrics(tr.adapter, tr.eval_envs, p.policy(tr.agent.act), edges, truth)
-            row = {"landmarks": k, "max_steps": cut, "replan": replan, "draw": draw,
-                   "success": m["eval_success_rate"], "detour": m.get("eval_success_detour"),
+            m = evaluate(p.policy(tr.agent.act), args.audit and draw == 0)
+            row = {"landmarks": k, "max_steps": cut, "replan": replan, "draw": draw, **m,
                    "seconds": time.perf_counter() - t,
                    "planner_seconds_per_step": p.cost()["planner_seconds_per_step"]}
             print(row, flush=True)

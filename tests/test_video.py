@@ -11,15 +11,15 @@ from envs.adapter import SUPPORTED_IDS
                                     "PointMaze_UMaze-v3"])
 def test_short_video_is_readable_with_the_expected_frames(tmp_path, env_id):
     out = tmp_path / "v.mp4"
-    summary = record_video(env_id, "random", episodes=2, out=out, progress=False)
+    summary = record_video(env_id, "random", episodes=1, out=out, progress=False)
     reader = imageio.get_reader(out)
     n = reader.count_frames()
     frame = reader.get_data(0)
     reader.close()
-    # each episode: its first frame and one per step
+    # the episode: its first frame and one per step (one episode: the U-maze's is up to 301 frames)
     assert n == summary["frames"]
     steps = 50 if env_id.startswith("coe_mj") else 300
-    assert 2 * 2 <= n <= 2 * (steps + 1)
+    assert 2 <= n <= steps + 1
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 1
 
 

@@ -184,8 +184,11 @@ def machine_info() -> dict[str, Any]:
 
 def provenance() -> dict[str, Any]:
     """What made an artifact: the command line, git revision and machine."""
+    name = Path(sys.argv[0]).name
+    if name == "cli.py" and Path(sys.argv[0]).parent.name == "coe_mj":  # python -m coe_mj.cli
+        name = "coe-mj"
     return {
-        "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+        "command": " ".join([name, *sys.argv[1:]]),
         "git_revision": git_revision(),
         "machine": machine_info(),
     }

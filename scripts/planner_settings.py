@@ -86,7 +86,7 @@ def table(folder: Path) -> int:
     import json
 
     from coe_mj.artifacts import atomic_write_bytes
-    from coe_mj.experiments.planning import variant_of
+    from coe_mj.experiments.planning import settings_markdown, variant_of
 
     files = sorted(folder.glob("settings_*.json"))
     if not files:
@@ -107,43 +107,19 @@ def table(folder: Path) -> int:
         for key, xs in per.items():
             g["settings"].setdefault(key, []).append(xs)
     out = {}
-    lines = [f"# Planner settings on the final checkpoints ({folder.name})", "",
-             "Success on the fixed evaluation set; a setting is `landmarks:cut:replan`; each seed's number "
-             "is the mean over its landmark draws; spread: the mean over seeds of (best − worst draw).", "",
-             "| variant | setting | seeds | mean | per seed | draws | draw spread |",
-             "| --- | --- | ---: | ---: | --- | ---: | ---: |"]
     for v, g in groups.items():
         out[v] = {"runs": g["runs"], "actor": g["actor"], "actor_mean": float(np.mean(g["actor"])),
-                  "settings": {}}
-        lines.append(f"| {v} | actor alone | {len(g['actor'])} | {np.mean(g['actor']):.2f} | "
-                     f"[{', '.join(f'{x:.2f}' for x in g['actor'])}] | — | — |")
+                  "settings": {}, "pins": g["pins"]}
         for key, per_seed in g["settings"].items():
             means = [float(np.mean(x)) for x in per_seed]
-            spread = float(np.mean([max(x) - min(x) for x in per_seed]))
             out[v]["settings"][key] = {"per_seed_draws": per_seed, "per_seed": means,
-                                       "mean": float(np.mean(means)), "draw_spread": spread}
-            lines.append(f"| {v} | {key} | {len(means)} | {np.mean(means):.2f} | "
-                         f"[{', '.join(f'{x:.2f}' for x in means)}] | {len(per_seed[0])} | {spread:.2f} |")
-    if any(x is not None for g in groups.values() for xs in g["pins"].values() for x in xs):
-        lines += ["", "How the failures end (`--audit`: the actor's episodes and each setting's draw 0; "
-                  "failures out of 50 pairs, and the fraction of them stalled — the ball moved under 0.1 "
-                  "cell over its last 50 steps: a pin), mean over seeds:", "",
-                  "| variant | policy | failures | stalled fraction | true steps left |",
-                  "| --- | --- | ---: | ---: | ---: |"]
-        for v, g in groups.items():
-            out[v]["pins"] = g["pins"]
-            for key, xs in g["pins"].items():
-                xs = [x for x in xs if x is not None]
-                if not xs:
-                    continue
-                mean = {k: np.mean([x[k] for x in xs if x[k] is not None] or [np.nan]) for k in xs[0]}
-                lines.append(f"| {v} | {key} | {mean['failures']:.1f} | {mean['stalled_fraction']:.2f} "
-                             f"| {mean['steps_left']:.0f} |")
+                                       "mean": float(np.mean(means)),
+                                       "draw_spread": float(np.mean([max(x) - min(x) for x in per_seed]))}
     prov = provenance()
-    lines += ["", f"Made by `{prov['command']}` from {len(files)} files.", ""]
-    atomic_write_json(folder / "settings.json", {"variants": out, **prov})
-    atomic_write_bytes(folder / "settings.md", "\n".join(lines).encode())
-    print("\n".join(lines))
+    text = settings_markdown(out, prov["command"], len(files))
+    atomic_write_json(folder / "settings.json", {"variants": out, "files": len(files), **prov})
+    atomic_write_bytes(folder / "settings.md", text.encode())
+    print(text)
     return 0
 
 

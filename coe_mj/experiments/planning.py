@@ -139,6 +139,14 @@ def _f(x: float | None, digits: int = 2) -> str:
     return "—" if x is None else f"{x:.{digits}f}"
 
 
+def _trained_by(command: str | None) -> str:
+    """A run's recorded command, or where a sweep's job ran on a Ray worker (whose command line is the
+    worker's), what names it: the sweep's ``sweep.json``."""
+    if command and command.startswith("default_worker.py"):
+        return "a job of its folder's sweep (its command: `sweep.json`, or `her.json` for a comparison)"
+    return f"`{command or '—'}`"
+
+
 def _seeds(xs: list[float | None]) -> str:
     return "[" + ", ".join(_f(x) for x in xs) + "]"
 
@@ -179,9 +187,41 @@ def markdown(env: str, runs: list[dict[str, Any]], table: dict[str, Any], comman
                         f"{_f(x['eval_planner_success_rate'])}" for x in _planned(r["rows"]))
         lines.append(f"- {r['run']}: {seq}")
     lines += ["", "The runs were trained by:", ""]
-    lines += [f"- {r['run']}: `{r.get('command') or '—'}` at {(r.get('git_revision') or '—')[:7]}"
+    lines += [f"- {r['run']}: {_trained_by(r.get('command'))} at {(r.get('git_revision') or '—')[:7]}"
               for r in runs]
     lines += ["", f"Made by `{command}`.", ""]
+    return "\n".join(lines)
+
+
+def settings_markdown(variants: dict[str, Any], command: str, files: int) -> str:
+    """``scripts/planner_settings.py --table``'s page, from its ``settings.json``: per variant the actor
+    and each setting (mean over seeds, each seed the mean over its landmark draws, the draw's spread)
+    and, where ``--audit`` ran, how the failures end."""
+    lines = ["# Planner settings on the final checkpoints", "",
+             "Success on the fixed evaluation set; a setting is `landmarks:cut:replan`; each seed's number "
+             "is the mean over its landmark draws; spread: the mean over seeds of (best − worst draw).", "",
+             "| variant | setting | seeds | mean | per seed | draws | draw spread |",
+             "| --- | --- | ---: | ---: | --- | ---: | ---: |"]
+    for v, g in variants.items():
+        lines.append(f"| {v} | actor alone | {len(g['actor'])} | {g['actor_mean']:.2f} "
+                     f"| {_seeds(g['actor'])} | — | — |")
+        for key, t in g["settings"].items():
+            lines.append(f"| {v} | {key} | {len(t['per_seed'])} | {t['mean']:.2f} | {_seeds(t['per_seed'])} "
+                         f"| {len(t['per_seed_draws'][0])} | {t['draw_spread']:.2f} |")
+    pins = [(v, key, [x for x in xs if x is not None]) for v, g in variants.items()
+            for key, xs in g.get("pins", {}).items()]
+    if any(xs for _, _, xs in pins):
+        lines += ["", "How the failures end (`--audit`: the actor's episodes and each setting's draw 0; "
+                  "failures out of the fixed set's pairs, and the fraction of them stalled — the ball moved "
+                  "under 0.1 cell over its last 50 steps: a pin), mean over seeds:", "",
+                  "| variant | policy | failures | stalled fraction | true steps left |",
+                  "| --- | --- | ---: | ---: | ---: |"]
+        for v, key, xs in pins:
+            if xs:
+                mean = {k: np.mean([x[k] for x in xs if x[k] is not None] or [np.nan]) for k in xs[0]}
+                lines.append(f"| {v} | {key} | {mean['failures']:.1f} | {mean['stalled_fraction']:.2f} "
+                             f"| {mean['steps_left']:.0f} |")
+    lines += ["", f"Made by `{command}` from {files} files.", ""]
     return "\n".join(lines)
 
 

@@ -59,7 +59,7 @@ DATA = {".json", ".png", ".gif", ".mp4", ".txt", ".jsonl", ".toml"}
 #: today's commands for the ones recorded by earlier versions (the same flags)
 COMMANDS = (("compare_her.py", "coe-mj compare"), ("reproduce_table2.py", "coe-mj table2"),
             ("audit_policy.py", "coe-mj audit policy"), ("audit_composition.py", "coe-mj audit composition"),
-            ("cap_gap.py", "coe-mj audit cap-gap"))
+            ("cap_gap.py", "coe-mj audit cap-gap"), ("cli.py ", "coe-mj "))  # cli.py: python -m coe_mj.cli
 
 #: the README's headline tables: (family, budget, [(folder, report file, variants)])
 HEADLINE_ROWS: list[tuple[str, list[tuple[str, str, list[str]]]]] = [
@@ -115,7 +115,7 @@ class Entry:
 def modern(command: str) -> str:
     """A recorded command in today's form: the experiment scripts are ``coe-mj`` subcommands, the benches
     ``python scripts/…``, paths relative to the repository."""
-    cmd = re.sub(r"/\S*?/(results|runs)/", r"\1/", command)
+    cmd = re.sub(r"(?<!\S)/\S*?/(results|runs)/", r"\1/", command)  # absolute paths only
     for old, new in COMMANDS:
         if cmd.startswith(old):
             return new + cmd[len(old):]
@@ -211,6 +211,13 @@ def _planner(entry: Entry, d: dict[str, Any], rel: str) -> None:
     entry.sections += [f"**Planner** (`{rel}`):", "", text.split("\n", 2)[2], ""]
 
 
+def _planner_settings(entry: Entry, d: dict[str, Any], rel: str) -> None:
+    from coe_mj.experiments.planning import settings_markdown
+
+    text = settings_markdown(d["variants"], modern(d.get("command", "—")), d["files"])
+    entry.sections += [f"**Planner settings** (`{rel}`):", "", text.split("\n", 2)[2], ""]
+
+
 def _run_summary(entry: Entry, d: dict[str, Any], path: Path) -> None:
     entry.env = d["env"]
     entry.seeds = "1"
@@ -259,6 +266,8 @@ def folder_entry(path: Path, question: str) -> Entry:
             _policy_audit(e, d, rel)
         elif p.name == "planner.json":
             _planner(e, d, rel)
+        elif p.name == "settings.json" and isinstance(d, dict) and "variants" in d and "files" in d:
+            _planner_settings(e, d, rel)
         elif p.name.endswith("_summary.json"):
             _run_summary(e, d, p)
     return e

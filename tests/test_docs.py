@@ -92,5 +92,21 @@ def test_whole_run_speed_levers_quote_the_committed_bench():
     d = results("bench_runs.json")["runs"]
     ddpg, coe = d["ddpg+her"]["seconds"], d["coe-ddpg-insample-twin-junction+her"]["seconds"]
     sampling = "batch sampling and HER relabelling"
-    assert f"11.5 s → {ddpg[sampling]:.1f} s (DDPG+HER), 23.8 s → {coe[sampling]:.1f} s (COE)" in DOCS
-    assert f"evaluation 9.2 s → {ddpg['evaluation (fixed set)']:.1f} s" in DOCS
+    assert f"{ddpg[sampling]:.1f} s (DDPG+HER) and {coe[sampling]:.1f} s (COE)" in DOCS
+    assert f"the fixed-set evaluations {ddpg['evaluation (fixed set)']:.1f} s" in DOCS
+    ratios = results("bench_runs.json")["ratios"]
+    assert f"**{ratios['ddpg+her_vs_sb3_td3']:.2f}×** TD3+HER's wall time" in DOCS
+
+
+def test_the_400k_planner_findings_quote_the_committed_results():
+    d = results("her_large_planner/planner.json")["by_variant"]
+    seeds = lambda xs: "[" + ", ".join(f"{x:.2f}" for x in xs) + "]"  # noqa: E731
+    coe = "coe-ddpg-insample-twin-junction+her"
+    for v, label in (("ddpg+her", "DDPG+HER"), (coe, "`insample-twin-junction`")):
+        t = d["variants"][v]
+        assert (f"| {label} | {t['mean_final_actor']:.2f} {seeds(t['final_actor'])} | "
+                f"{t['mean_final_planner']:.2f} {seeds(t['final_planner'])} | "
+                f"{t['mean_final_actor_detour']:.2f} | {t['mean_final_planner_detour']:.2f} |") in DOCS
+    poi = d["probability_of_improvement"]
+    p = poi["coe-ddpg-insample-twin-junction+her/planner over ddpg+her/planner"]
+    assert f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}] (rliable" in DOCS

@@ -338,9 +338,9 @@ def _run_values(run: Path, epoch: int | None) -> tuple[dict, list[dict], list[di
 
 def run_group(run: Path) -> str:
     """A run folder's name without its ``-seedN`` suffix: the variant it is a seed of."""
-    import re
+    from coe_mj.experiments.sweep import variant_of
 
-    return re.sub(r"-seed\d+$", "", run.name)
+    return variant_of(run.name)
 
 
 def deep_table1(rows: list[dict], threshold: float) -> str:

@@ -24,6 +24,7 @@ its draws), the per-seed means, and the mean spread (max − min) the landmark d
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -39,7 +40,7 @@ from agents.planner import LandmarkPlanner, steps_of  # noqa: E402
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
 from coe_mj.training.checkpoint import read_config  # noqa: E402
 from coe_mj.training.config import TrainConfig  # noqa: E402
-from coe_mj.training.trainer import Trainer, fixed_set_metrics  # noqa: E402
+from coe_mj.training.trainer import Trainer, fixed_set_metrics, make_planner  # noqa: E402
 
 SETTINGS = [(100, 40.0, "step"), (100, 20.0, "step"), (100, 80.0, "step"), (200, 40.0, "step"),
             (50, 40.0, "step"), (100, 40.0, "reach"), (50, 40.0, "reach"), (100, 80.0, "reach"),
@@ -86,7 +87,8 @@ def table(folder: Path) -> int:
     import json
 
     from coe_mj.artifacts import atomic_write_bytes
-    from coe_mj.experiments.planning import settings_markdown, variant_of
+    from coe_mj.experiments.planning import settings_markdown
+    from coe_mj.experiments.sweep import variant_of
 
     files = sorted(folder.glob("settings_*.json"))
     if not files:
@@ -170,8 +172,8 @@ def main() -> int:
     print("actor", out["actor"], flush=True)
     for k, cut, replan in settings:
         for draw in range(args.draws):
-            p = LandmarkPlanner(tr.agent.v_t, cfg.gamma, k, cut, cfg.planner_selection, cfg.planner_tolerance,
-                                replan=replan)
+            p = make_planner(dataclasses.replace(cfg, planner_landmarks=k, planner_max_steps=cut,
+                                                 planner_replan=replan), tr.agent)
             tr.refresh_planner(tr.state.env_steps, p, draw)
             t = time.perf_counter()
             m = evaluate(p.policy(tr.agent.act), args.audit and draw == 0)

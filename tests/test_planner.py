@@ -213,7 +213,8 @@ def test_coe_mj_plan_trains_and_summarises_actor_and_planner(tmp_path, capsys):
 
 
 def test_the_summary_groups_seeds_by_variant_and_compares_planners_with_rliable():
-    from coe_mj.experiments.planning import by_variant, variant_of
+    from coe_mj.experiments.planning import by_variant
+    from coe_mj.experiments.sweep import variant_of
 
     assert variant_of("coe-ddpg-insample-twin-junction+her-seed12") == "coe-ddpg-insample-twin-junction+her"
 

@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -56,6 +55,7 @@ import torch
 
 from coe_base.errors import ConfigError
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
+from coe_mj.experiments.sweep import variant_of
 from coe_mj.training.checkpoint import agent_from_checkpoint, read_config
 from coe_mj.training.config import TrainConfig
 from coe_mj.training.values import ValueProbe, bucket_of, learned_steps
@@ -231,7 +231,7 @@ def audit(run_dir: Path, ref: Reference) -> dict[str, Any]:
     agent, cfg = agent_from_checkpoint(run_dir, ref.adapter)
     q = critic_values(agent)
     ends = episode_ends(ref.adapter, agent.act, ref.batch, agent.value, cfg.gamma)
-    return {"run": str(run_dir), "variant": re.sub(r"-seed\d+$", "", run_dir.name), "env": cfg.env,
+    return {"run": str(run_dir), "variant": variant_of(run_dir.name), "env": cfg.env,
             "seed": cfg.seed, "rows": ref.rows(agent.act, q),
             "episode_ends": end_rows(ends, ref.adapter.cell_size),
             "stalls": stall_rows(stall_points(ends, agent.act, q, ref.progress, ref.directions, cfg.gamma,

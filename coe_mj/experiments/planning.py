@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -30,6 +29,7 @@ import numpy as np
 
 from coe_base.errors import ConfigError
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, folder_lock, provenance
+from coe_mj.experiments.sweep import variant_of
 from coe_mj.training.variants import variant
 
 ROW_KEYS = ("env_steps", "eval_success_rate", "eval_planner_success_rate", "eval_success_detour",
@@ -89,11 +89,6 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
             "planner_seconds_per_refresh": last["planner_seconds_per_refresh"],
         }
     return out
-
-
-def variant_of(run_name: str) -> str:
-    """A sweep's run folder ``VARIANT-seedN`` → ``VARIANT``."""
-    return re.sub(r"-seed\d+$", "", run_name)
 
 
 def by_variant(table: dict[str, Any], reps: int = 2000, seed: int = 0) -> dict[str, Any]:

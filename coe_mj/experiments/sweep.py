@@ -36,6 +36,13 @@ SPEC_KEYS = {"env", "algo", "seeds", "seed_start", "preset", "epochs", "set", "v
 VARIANT_KEYS = {"algo", "set"}
 
 
+
+def variant_of(run_name: str) -> str:
+    """A run folder's name ``VARIANT-seedN`` (how a sweep names its jobs' folders) → ``VARIANT``."""
+    import re
+
+    return re.sub(r"-seed\d+$", "", run_name)
+
 @dataclass
 class Variant:
     """A named configuration: an algorithm and ``key=value`` overrides."""

@@ -7,7 +7,9 @@ all measured in this one process on the same filled replay buffer size.
     .venv/bin/python scripts/bench_agents.py --updates 100 --json /tmp/b.json
 
 stable-baselines3 is optional (``pip install -e '.[sb3]'``); without it that row is skipped.
-Targets: our DDPG update at least 1.5x SB3's; a COE-DDPG update at most 2.0x the cost of ours. The
+Targets: our DDPG update at least 1.5x SB3's; a COE-DDPG update at most 2.0x the cost of ours. Each
+row also counts its FLOPs per update (torch's FlopCounterMode), and ``flop_ratios`` are the ratios the
+arithmetic alone sets: what a ratio would be if both sides ran at the same GFLOP/s. The
 stabilised COE forms of :mod:`coe_mj.training.variants` are timed too (the in-sample ones against DDPG+HER,
 since they need relabelling), and the clipped double critics (``critics=2``) on both.
 """
@@ -39,7 +41,18 @@ def variant_fields(name: str) -> dict:
     return {k: v for k, v in cfg.to_dict().items() if v != getattr(base, k)}
 
 
-def ours(algo: str, updates: int, batch: int, extra: dict) -> float:
+def flops(fn) -> float:
+    """The floating-point operations of one call of ``fn`` (torch's FlopCounterMode: the matrix
+    products of forward and backward passes, which are nearly all of an update's arithmetic)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        fn()
+    return float(counter.get_total_flops())
+
+
+def ours(algo: str, updates: int, batch: int, extra: dict) -> tuple[float, float]:
+    """(updates per second, FLOPs per update) of our agent ``algo``."""
     cfg = preset_config("paper", algo=algo, batch_size=batch, exploration_steps=5_000, **extra)
     tr = Trainer(cfg, Path(tempfile.mkdtemp()))
     from tqdm import tqdm
@@ -52,10 +65,11 @@ def ours(algo: str, updates: int, batch: int, extra: dict) -> float:
     t0 = time.perf_counter()
     for _ in range(updates):
         tr.agent.update(tr.sample())
-    return updates / (time.perf_counter() - t0)
+    rate = updates / (time.perf_counter() - t0)
+    return rate, flops(lambda: tr.agent.update(tr.sample()))
 
 
-def sb3_ddpg(updates: int, batch: int) -> float | None:
+def sb3_ddpg(updates: int, batch: int) -> tuple[float, float] | None:
     try:
         from stable_baselines3 import DDPG
     except ImportError:
@@ -74,7 +88,8 @@ def sb3_ddpg(updates: int, batch: int) -> float | None:
     model.train(gradient_steps=10, batch_size=batch)  # warm-up
     t0 = time.perf_counter()
     model.train(gradient_steps=updates, batch_size=batch)
-    return updates / (time.perf_counter() - t0)
+    rate = updates / (time.perf_counter() - t0)
+    return rate, flops(lambda: model.train(gradient_steps=1, batch_size=batch))
 
 
 def main() -> int:
@@ -102,9 +117,18 @@ def main() -> int:
     rows["coe_ddpg_insample_twin"] = ours("coe-ddpg", args.updates, args.batch, {**insample, "critics": 2})
     rows["coe_ddpg_insample_stored"] = ours("coe-ddpg", args.updates, args.batch,
                                             {**insample, "second_factor": "stored"})
+    gflop = {k: None if v is None else v[1] / 1e9 for k, v in rows.items()}
+    rows = {k: None if v is None else v[0] for k, v in rows.items()}
     for k, v in rows.items():
-        shown = "skipped (stable-baselines3 not installed)" if v is None else f"{v:8.1f} updates/s"
+        shown = ("skipped (stable-baselines3 not installed)" if v is None
+                 else f"{v:8.1f} updates/s  {gflop[k]:6.2f} GFLOP/update  {v * gflop[k]:5.1f} GFLOP/s")
         print(f"{k:<26} {shown}")
+    # the speed-up each ratio would show if both sides ran their arithmetic at the same rate
+    flop_ratios = {
+        "ddpg_vs_sb3": None if gflop["sb3_ddpg"] is None else gflop["sb3_ddpg"] / gflop["ddpg"],
+        "coe_update_cost_vs_ddpg": gflop["coe_ddpg"] / gflop["ddpg"],
+        "coe_insample_twin_cost_vs_ddpg_her": gflop["coe_ddpg_insample_twin"] / gflop["ddpg_her"],
+    }
     ratios = {
         "ddpg_vs_sb3": None if rows["sb3_ddpg"] is None else rows["ddpg"] / rows["sb3_ddpg"],
         "ddpg_fused_vs_loop_adam": rows["ddpg"] / rows["ddpg_loop_adam"],
@@ -119,7 +143,10 @@ def main() -> int:
     }
     for k, v in ratios.items():
         print(f"{k:<26} " + ("—" if v is None else f"{v:8.2f}x"))
-    atomic_write_json(args.json, {"updates_per_second": rows, "ratios": ratios, "batch": args.batch,
+    for k, v in flop_ratios.items():
+        print(f"{k + ' by FLOPs':<26} " + ("—" if v is None else f"{v:8.2f}x"))
+    atomic_write_json(args.json, {"updates_per_second": rows, "ratios": ratios, "gflop_per_update": gflop,
+                                  "flop_ratios": flop_ratios, "batch": args.batch,
                                   "torch_threads": torch.get_num_threads(), **provenance()})
     print(f"wrote {args.json}")
     return 0

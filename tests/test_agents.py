@@ -303,3 +303,68 @@ def test_no_tensorboard_writes_no_event_files(tmp_path):
     train(preset_config("smoke", epochs=1, tensorboard=False, **QUICK), tmp_path / "r")
     assert not list((tmp_path / "r").glob("events.out.tfevents.*"))
     assert (tmp_path / "r" / "metrics.jsonl").is_file()
+
+
+def test_direct_adam_step_is_torchs_fused_adam_bit_for_bit():
+    """agents.base.Adam.direct_step (what step/step_only call) against torch.optim.Adam(fused=True).step:
+    the same parameters and states after 30 steps, through a checkpoint round trip and a step where one
+    parameter has no gradient (taken by torch's own step)."""
+    import io
+
+    from agents.base import Adam, step, step_only
+
+    def net():
+        torch.manual_seed(0)
+        return torch.nn.Sequential(torch.nn.Linear(3, 16), torch.nn.ReLU(), torch.nn.Linear(16, 1))
+
+    ref, ours = net(), net()
+    ref_opt = torch.optim.Adam(ref.parameters(), lr=1e-2, fused=True)
+    our_opt = Adam(ours.parameters(), lr=1e-2)
+    g = torch.Generator().manual_seed(1)
+    for i in range(30):
+        x = torch.randn(32, 3, generator=g)
+        ref_opt.zero_grad(set_to_none=True)
+        ref(x).pow(2).mean().backward()
+        if i == 20:  # a parameter without a gradient: torch skips it, and so must we
+            ref[2].bias.grad = None
+            our_opt.zero_grad()
+            ours(x).pow(2).mean().backward()
+            ours[2].bias.grad = None
+            our_opt.direct_step()
+        elif i % 2:
+            step(our_opt, ours(x).pow(2).mean())
+        else:
+            step_only(our_opt, ours(x).pow(2).mean())
+        ref_opt.step()
+        if i == 10:
+            buf = io.BytesIO()
+            torch.save(our_opt.state_dict(), buf)
+            buf.seek(0)
+            our_opt.load_state_dict(torch.load(buf))
+    for p, q in zip(ref.parameters(), ours.parameters(), strict=True):
+        assert torch.equal(p, q)
+        for key in ("step", "exp_avg", "exp_avg_sq"):
+            assert torch.equal(ref_opt.state[p][key], our_opt.state[q][key])
+    assert float(our_opt.state[ours[2].bias]["step"]) == 29.0
+
+
+def test_agents_build_and_update_without_importing_torch_dynamo():
+    """agents.base.Adam skips torch._disable_dynamo's import of torch._dynamo (seconds per process):
+    building COE-DDPG, updating it and a checkpoint round trip of its optimisers leave it unimported."""
+    code = (
+        "import sys, torch\n"
+        "from agents import make_agent\n"
+        "from coe_mj.training.config import preset_config\n"
+        "from envs.adapter import make_adapter\n"
+        "cfg = preset_config('smoke', algo='coe-ddpg', hidden=8).validate()\n"
+        "agent = make_agent(cfg, make_adapter(cfg.env))\n"
+        "n = 16\n"
+        "b = {k: torch.rand(n, 2) for k in ('state', 'action', 'next_state', 'goal', 'next_achieved')}\n"
+        "b['terminal'] = torch.zeros(n, dtype=bool)\n"
+        "agent.update(b)\n"
+        "agent.update(b)\n"
+        "agent.critic_opt.load_state_dict(agent.critic_opt.state_dict())\n"
+        "print('torch._dynamo' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    assert out.stdout.strip() == "False", out.stdout + out.stderr

@@ -12,7 +12,9 @@ trainer's and the agent's own methods from outside (wrappers on the instance; no
 changes): set-up (env families, the agent, the collection and evaluation batches, the value probe),
 acting, env steps, replay writes, batch sampling with HER relabelling, the agent's target, critic,
 actor and extra (Generator, grounding) steps and target-network updates, the fixed-set evaluation,
-the value diagnostics, checkpoints and metrics. What is left is the loop's own overhead.
+the value diagnostics, checkpoints and metrics. What is left is the loop's own overhead. Before the
+runs, each of our variants' trainer is also built in a fresh interpreter (``fresh_process_setup``:
+torch's import, then the trainer), what a sweep job or a CLI call pays.
 """
 
 from __future__ import annotations
@@ -128,6 +130,39 @@ def run_sb3(variant: str, args: argparse.Namespace) -> dict[str, Any]:
     return {"wall_seconds": time.perf_counter() - t0}
 
 
+#: run in a fresh interpreter by :func:`fresh_setup`: the seconds to import torch, then to build the
+#: trainer of a run exactly as ``coe-mj compare`` builds it (its config, then ``Trainer``)
+FRESH = """
+import json, sys, tempfile, time
+t0 = time.perf_counter()
+import torch
+torch.set_num_threads(1)
+t1 = time.perf_counter()
+from coe_mj.experiments import compare
+from coe_mj.training.config import apply_overrides, preset_config
+from coe_mj.training.trainer import Trainer
+env, preset, variant = sys.argv[1:4]
+algo, overrides = compare.ours(variant)
+cfg = apply_overrides(preset_config(preset, env=env, algo=algo, her="future"), overrides).validate()
+t2 = time.perf_counter()
+Trainer(cfg, tempfile.mkdtemp())
+t3 = time.perf_counter()
+print(json.dumps({"import_torch": t1 - t0, "import_and_config": t2 - t1, "trainer": t3 - t2,
+                  "total": t3 - t0, "torch_dynamo_imported": "torch._dynamo" in sys.modules}))
+"""
+
+
+def fresh_setup(variant: str, env: str, preset: str) -> dict[str, Any]:
+    """Seconds from a fresh interpreter to a built trainer, in parts (:data:`FRESH`)."""
+    import json
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    out = subprocess.run([sys.executable, "-c", FRESH, env, preset, variant], capture_output=True, text=True,
+                         check=True, cwd=root, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env", default="PointMaze_UMaze-v3")
@@ -137,6 +172,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", default=",".join([*OURS, *SB3]))
     ap.add_argument("--json", type=Path, default=Path("results/bench_runs.json"))
     args = ap.parse_args(argv)
+    ours_variants = [v for v in args.variants.split(",") if v in OURS]
+    fresh = {v: fresh_setup(v, args.env, args.preset) for v in ours_variants}
+    for v, f in fresh.items():
+        print(f"fresh process to a built trainer, {v}: {f['total']:.1f} s (torch's import "
+              f"{f['import_torch']:.1f} s, the trainer {f['trainer']:.1f} s)", flush=True)
     import torch
 
     from coe_mj.experiments.compare import preset_updates_per_step
@@ -171,7 +211,8 @@ def main(argv: list[str] | None = None) -> int:
     print("\n" + "\n".join(f"{k}: {x:.2f}x" for k, x in ratios.items()))
     atomic_write_json(args.json, {"env": args.env, "steps": args.steps, "eval_every": args.eval_every,
                                   "preset": args.preset, "torch_threads": torch.get_num_threads(),
-                                  "process_warm_up_seconds": warm_up, "runs": rows, "ratios": ratios,
+                                  "process_warm_up_seconds": warm_up, "fresh_process_setup": fresh,
+                                  "runs": rows, "ratios": ratios,
                                   **provenance()})
     print(f"wrote {args.json}")
     return 0

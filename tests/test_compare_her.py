@@ -91,3 +91,19 @@ def test_bad_arguments_exit_2(compare_her, tmp_path, capsys):
         assert compare(["--updates-per-step", bad, "--out", str(tmp_path)]) == 2
         assert f"--updates-per-step must be a finite number > 0, got {bad}" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_tqc_her_trains_on_the_same_protocol(compare_her):
+    """sb3-contrib's TQC+HER (opt-in, not in the default --variants) gets the same evaluation points, shared
+    settings and update schedule as SB3's TD3/SAC; its entropy, not action noise, explores."""
+    import argparse
+
+    pytest.importorskip("sb3_contrib")
+    args = argparse.Namespace(env="coe_mj/ContinuousGrid-v0", preset="smoke", steps=1500, eval_every=500,
+                              updates_per_step=0.6, set=[], sb3_continuing=False)
+    opts = compare_her.sb3_options(args, "sb3-tqc+her")
+    assert "action_noise_std" not in opts and (opts["train_freq"], opts["gradient_steps"]) == (5, 3)
+    result = compare_her.run_sb3("sb3-tqc+her", args, 0)
+    assert [s for s, _ in result["curve"]] == [1000, 1500]
+    assert all(0.0 <= r <= 1.0 for _, r in result["curve"])
+    assert "sb3-tqc+her" not in compare_her.DEFAULT_VARIANTS and "sb3-tqc+her" in compare_her.SB3

@@ -31,6 +31,7 @@ the old end are added, and the result is the run trained to the longer budget fr
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import math
 import sys
@@ -61,7 +62,10 @@ OURS: dict[str, tuple[str, list[str]]] = {
                                       "coe-ddpg-insample-twin", "coe-ddpg-insample-junction",
                                       "coe-ddpg-insample-twin-junction", "coe-ddpg-insample-stored-junction",
                                       "coe-ddpg-anchored")}
-SB3 = ("sb3-td3+her", "sb3-sac+her")
+#: SB3's agents with its HerReplayBuffer; TQC (Kuznetsov et al. 2020) is sb3-contrib's, RL Baselines3 Zoo's
+#: choice for the Fetch tasks, and is left out of the default ``--variants``
+SB3 = ("sb3-td3+her", "sb3-sac+her", "sb3-tqc+her")
+DEFAULT_VARIANTS = (*OURS, "sb3-td3+her", "sb3-sac+her")
 
 
 def ours(v: str) -> tuple[str, list[str]] | None:
@@ -125,7 +129,9 @@ def detour_rate(adapter, success: np.ndarray, starts: np.ndarray, goals: np.ndar
 def sb3_options(args, variant: str) -> dict[str, Any]:
     """The settings an SB3 agent gets beyond the shared ones (JSON-able, recorded with each run): our
     update schedule, replay capacity and layer sizes, and for TD3 Gaussian action noise with our
-    exploration σ (SB3's TD3 explores with no noise by default; SAC explores through its entropy)."""
+    exploration σ (SB3's TD3 explores with no noise by default; SAC explores through its entropy, and
+    so does TQC, whose quantile critics keep sb3-contrib's defaults: 2 critics of 25 quantiles, the top
+    2 per critic dropped from the target)."""
     cfg = preset_config(args.preset, env=args.env)
     opts: dict[str, Any] = {**sb3_schedule(args.updates_per_step), "buffer_size": cfg.replay_capacity,
                             "net_arch": {"pi": [cfg.hidden] * cfg.actor_layers,
@@ -141,6 +147,9 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
     from stable_baselines3 import SAC, TD3, HerReplayBuffer
     from stable_baselines3.common.noise import NormalActionNoise
 
+    if variant == "sb3-tqc+her":
+        from sb3_contrib import TQC  # checked by run() before any job starts
+
     cfg = preset_config(args.preset, env=args.env, seed=seed, her="future")
     adapter = make_adapter(args.env)
     opts = sb3_options(args, variant)
@@ -151,7 +160,7 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
         env = adapter.make_env(episodic=False)
     else:
         env = adapter.make_env(**({"continuing_task": True} if opts.get("continuing_task") else {}))
-    cls = TD3 if variant == "sb3-td3+her" else SAC
+    cls = {"sb3-td3+her": TD3, "sb3-sac+her": SAC}.get(variant) or TQC  # TQC: its own defaults beyond these
     extra = {}
     if "action_noise_std" in opts:
         n = env.action_space.shape[0]
@@ -345,9 +354,10 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--eval-every", type=int, default=6_000, help="env steps between evaluations")
     ap.add_argument("--updates-per-step", type=float, default=None,
                     help="gradient updates per env step for every agent (default: the preset's ratio)")
-    ap.add_argument("--variants", default=",".join([*OURS, *SB3]),
-                    help="comma-separated: our variants with HER, SB3's sb3-td3+her and sb3-sac+her, or a "
-                         "user agent package.module:Class+her (default: all of ours and SB3's)")
+    ap.add_argument("--variants", default=",".join(DEFAULT_VARIANTS),
+                    help="comma-separated: our variants with HER, SB3's sb3-td3+her and sb3-sac+her, "
+                         "sb3-contrib's sb3-tqc+her, or a user agent package.module:Class+her (default: all "
+                         "of ours and SB3's TD3 and SAC)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for our agents")
     ap.add_argument("--sb3-continuing", action="store_true",
@@ -363,6 +373,9 @@ def run(args: argparse.Namespace) -> int:
     variants = [v for v in args.variants.split(",") if v]
     errors = [f"unknown --variants {v!r}; variants: {', '.join([*OURS, *SB3])}, or a user agent "
               f"package.module:Class+her" for v in variants if v not in SB3 and ours(v) is None]
+    if "sb3-tqc+her" in variants and importlib.util.find_spec("sb3_contrib") is None:
+        errors.append("--variants sb3-tqc+her needs sb3-contrib, which is not installed "
+                      "(pip install -e '.[sb3]')")
     errors += [f"{flag} must be >= {low}, got {value}" for flag, value, low in (
         ("--seeds", args.seeds, 1), ("--seed-start", args.seed_start, 0), ("--steps", args.steps, 1),
         ("--eval-every", args.eval_every, 1),

@@ -44,7 +44,9 @@ from coe_mj.artifacts import atomic_write_json, provenance
 Act = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 #: the module of an SB3 model's policy class, as its ``.zip`` names it, and the algorithm that loads it
-SB3_ALGOS = {"td3": "TD3", "sac": "SAC", "ddpg": "TD3", "ppo": "PPO", "a2c": "A2C", "dqn": "DQN"}
+#: (TQC: sb3-contrib's)
+SB3_ALGOS = {"td3": "TD3", "sac": "SAC", "ddpg": "TD3", "ppo": "PPO", "a2c": "A2C", "dqn": "DQN",
+             "tqc": "TQC"}
 
 
 def goal_obs(adapter, states: np.ndarray, goals: np.ndarray) -> dict[str, np.ndarray]:
@@ -80,9 +82,11 @@ def load_sb3(path: Path, trusted: bool):
     if name is None:
         raise ConfigError(f"--policy {str(path)!r}: its policy class comes from {module!r}; supported: "
                           f"{', '.join(sorted(set(SB3_ALGOS.values())))}")
-    import stable_baselines3
-
-    return getattr(stable_baselines3, name).load(str(path), device="cpu")
+    if name == "TQC":  # sb3-contrib's
+        import sb3_contrib as library
+    else:
+        import stable_baselines3 as library
+    return getattr(library, name).load(str(path), device="cpu")
 
 
 def load_callable(spec: str, adapter) -> Act:

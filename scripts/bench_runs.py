@@ -35,7 +35,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
 
 OURS = ("ddpg+her", "coe-ddpg-insample-twin-junction+her")
-SB3 = ("sb3-td3+her", "sb3-sac+her")
+SB3 = ("sb3-td3+her", "sb3-sac+her", "sb3-tqc+her")  # TQC (sb3-contrib): only when --variants names it
+DEFAULT = (*OURS, "sb3-td3+her", "sb3-sac+her")
 
 
 class Clock:
@@ -169,7 +170,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=24_000, help="env-step budget per run (default 24,000)")
     ap.add_argument("--eval-every", type=int, default=6_000)
     ap.add_argument("--preset", default="fast", choices=("smoke", "fast", "paper"))
-    ap.add_argument("--variants", default=",".join([*OURS, *SB3]))
+    ap.add_argument("--variants", default=",".join(DEFAULT),
+                    help="comma-separated (default: ours and SB3's TD3 and SAC; sb3-tqc+her adds TQC)")
     ap.add_argument("--json", type=Path, default=Path("results/bench_runs.json"))
     args = ap.parse_args(argv)
     ours_variants = [v for v in args.variants.split(",") if v in OURS]

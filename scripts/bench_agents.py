@@ -1,7 +1,8 @@
 #!/usr/bin/env python
 """Updates per second of DDPG and COE-DDPG at the paper's sizes (hidden 512; actor and Generator 3
 hidden layers, critic 4) and batch, against stable-baselines3's DDPG with the same networks and batch,
-all measured in this one process on the same filled replay buffer size.
+all measured in this one process on the same filled replay buffer size, in turns (``--rounds``) that
+go round every agent, so that a change of the machine's load falls on all of them alike.
 
     .venv/bin/python scripts/bench_agents.py                    # writes results/bench_agents.json
     .venv/bin/python scripts/bench_agents.py --updates 100 --json /tmp/b.json
@@ -20,6 +21,7 @@ import argparse
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -51,8 +53,8 @@ def flops(fn) -> float:
     return float(counter.get_total_flops())
 
 
-def ours(algo: str, updates: int, batch: int, extra: dict) -> tuple[float, float]:
-    """(updates per second, FLOPs per update) of our agent ``algo``."""
+def ours(algo: str, batch: int, extra: dict) -> tuple[Callable[[int], None], float]:
+    """(a function making n updates, FLOPs per update) of our agent ``algo``, warmed up."""
     cfg = preset_config("paper", algo=algo, batch_size=batch, exploration_steps=5_000, **extra)
     tr = Trainer(cfg, Path(tempfile.mkdtemp()))
     from tqdm import tqdm
@@ -60,16 +62,16 @@ def ours(algo: str, updates: int, batch: int, extra: dict) -> tuple[float, float
     tr._bar = tqdm(disable=True)
     tr.collect(cfg.exploration_steps, epoch=0, learn=False)
     tr.agent.prepare(tr.sample)
-    for _ in range(10):  # warm-up
-        tr.agent.update(tr.sample())
-    t0 = time.perf_counter()
-    for _ in range(updates):
-        tr.agent.update(tr.sample())
-    rate = updates / (time.perf_counter() - t0)
-    return rate, flops(lambda: tr.agent.update(tr.sample()))
+
+    def run(n: int) -> None:
+        for _ in range(n):
+            tr.agent.update(tr.sample())
+
+    run(10)  # warm-up
+    return run, flops(lambda: run(1))
 
 
-def sb3_ddpg(updates: int, batch: int) -> tuple[float, float] | None:
+def sb3_ddpg(batch: int) -> tuple[Callable[[int], None], float] | None:
     try:
         from stable_baselines3 import DDPG
     except ImportError:
@@ -85,38 +87,57 @@ def sb3_ddpg(updates: int, batch: int) -> tuple[float, float] | None:
                  policy_kwargs={"net_arch": {"pi": [cfg.hidden] * cfg.actor_layers,
                                              "qf": [cfg.hidden] * cfg.critic_layers}}, seed=0)
     model.learn(total_timesteps=5_000)  # fills the buffer; gradient_steps=0 trains nothing
-    model.train(gradient_steps=10, batch_size=batch)  # warm-up
-    t0 = time.perf_counter()
-    model.train(gradient_steps=updates, batch_size=batch)
-    rate = updates / (time.perf_counter() - t0)
-    return rate, flops(lambda: model.train(gradient_steps=1, batch_size=batch))
+
+    def run(n: int) -> None:
+        model.train(gradient_steps=n, batch_size=batch)
+
+    run(10)  # warm-up (its first step imports torch._dynamo)
+    return run, flops(lambda: run(1))
+
+
+def timed(runners: dict[str, Callable[[int], None]], updates: int, rounds: int) -> dict[str, float]:
+    """Updates per second of each runner, ``updates`` in all, in ``rounds`` turns that go round every
+    runner, so that a change of the machine's load falls on all of them alike."""
+    seconds = dict.fromkeys(runners, 0.0)
+    per = max(1, updates // rounds)
+    for _ in range(rounds):
+        for name, run in runners.items():
+            t0 = time.perf_counter()
+            run(per)
+            seconds[name] += time.perf_counter() - t0
+    return {name: per * rounds / t for name, t in seconds.items()}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--updates", type=int, default=300, help="timed updates per agent (default 300)")
+    ap.add_argument("--rounds", type=int, default=5,
+                    help="turns over all agents that the timed updates are split into (default 5)")
     ap.add_argument("--batch", type=int, default=preset_config("paper").batch_size,
                     help="batch size (default: the paper preset's)")
     ap.add_argument("--json", type=Path, default=Path("results/bench_agents.json"))
     args = ap.parse_args()
     rows = {}
-    rows["sb3_ddpg"] = sb3_ddpg(args.updates, args.batch)
-    rows["ddpg"] = ours("ddpg", args.updates, args.batch, {})
-    rows["ddpg_loop_adam"] = ours("ddpg", args.updates, args.batch, {"fused_adam": False})
-    rows["coe_ddpg"] = ours("coe-ddpg", args.updates, args.batch, {})
-    rows["coe_ddpg_joint_grounding"] = ours("coe-ddpg", args.updates, args.batch, {"grounding": "joint"})
+    rows["sb3_ddpg"] = sb3_ddpg(args.batch)
+    rows["ddpg"] = ours("ddpg", args.batch, {})
+    rows["ddpg_loop_adam"] = ours("ddpg", args.batch, {"fused_adam": False})
+    rows["coe_ddpg"] = ours("coe-ddpg", args.batch, {})
+    rows["coe_ddpg_joint_grounding"] = ours("coe-ddpg", args.batch, {"grounding": "joint"})
     # the stabilised forms (coe_mj/training/variants.py); the in-sample ones need HER, so DDPG+HER is their
     # base
     insample = {**variant_fields("coe-ddpg-insample"), "her": "future"}
-    rows["coe_ddpg_bounded"] = ours("coe-ddpg", args.updates, args.batch, variant_fields("coe-ddpg-bounded"))
-    rows["ddpg_her"] = ours("ddpg", args.updates, args.batch, {"her": "future"})
-    rows["coe_ddpg_insample"] = ours("coe-ddpg", args.updates, args.batch, insample)
-    rows["coe_ddpg_insample_expectile"] = ours("coe-ddpg", args.updates, args.batch,
+    rows["coe_ddpg_bounded"] = ours("coe-ddpg", args.batch, variant_fields("coe-ddpg-bounded"))
+    rows["ddpg_her"] = ours("ddpg", args.batch, {"her": "future"})
+    rows["coe_ddpg_insample"] = ours("coe-ddpg", args.batch, insample)
+    rows["coe_ddpg_insample_expectile"] = ours("coe-ddpg", args.batch,
                                                {**insample, "composition": "expectile"})
-    rows["ddpg_twin_her"] = ours("ddpg", args.updates, args.batch, {"her": "future", "critics": 2})
-    rows["coe_ddpg_insample_twin"] = ours("coe-ddpg", args.updates, args.batch, {**insample, "critics": 2})
-    rows["coe_ddpg_insample_stored"] = ours("coe-ddpg", args.updates, args.batch,
+    rows["ddpg_twin_her"] = ours("ddpg", args.batch, {"her": "future", "critics": 2})
+    rows["coe_ddpg_insample_twin"] = ours("coe-ddpg", args.batch, {**insample, "critics": 2})
+    rows["coe_ddpg_insample_stored"] = ours("coe-ddpg", args.batch,
                                             {**insample, "second_factor": "stored"})
+    built = {k: v for k, v in rows.items() if v is not None}
+    rates = timed({k: v[0] for k, v in built.items()}, args.updates, args.rounds)
+    rows = {k: None if v is None else (rates[k], v[1]) for k, v in rows.items()}
     gflop = {k: None if v is None else v[1] / 1e9 for k, v in rows.items()}
     rows = {k: None if v is None else v[0] for k, v in rows.items()}
     for k, v in rows.items():
@@ -146,7 +167,8 @@ def main() -> int:
     for k, v in flop_ratios.items():
         print(f"{k + ' by FLOPs':<26} " + ("—" if v is None else f"{v:8.2f}x"))
     atomic_write_json(args.json, {"updates_per_second": rows, "ratios": ratios, "gflop_per_update": gflop,
-                                  "flop_ratios": flop_ratios, "batch": args.batch,
+                                  "flop_ratios": flop_ratios, "batch": args.batch, "updates": args.updates,
+                                  "rounds": args.rounds,
                                   "torch_threads": torch.get_num_threads(), **provenance()})
     print(f"wrote {args.json}")
     return 0

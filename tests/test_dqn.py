@@ -103,7 +103,7 @@ def test_discrete_algos_need_discrete_envs():
         preset_config("smoke", algo="ddpg", env=DISCRETE).validate()
 
 
-@pytest.mark.parametrize("algo", ["dqn", "coe-dqn"])
+@pytest.mark.parametrize("algo", ["dqn", pytest.param("coe-dqn", marks=pytest.mark.slow)])  # coe-dqn: ~18 s
 def test_smoke_preset_learns_on_an_easy_discrete_grid(tmp_path, algo):
     cfg = preset_config("smoke", algo=algo, env=DISCRETE, env_kwargs={"half_size": 4.0}, eval_episodes=50)
     tr = Trainer(cfg, tmp_path)

@@ -68,7 +68,8 @@ def test_episode_index_survives_a_checkpoint(tmp_path):
     ("ddpg", {}),
     # COE-DDPG+HER did not learn within this budget with k = 4 (eval 0.02 -> 0.12, either Generator
     # objective); with k = 1 it reaches 1.0. Recorded in docs/findings.md.
-    ("coe-ddpg", {"her_k": 1, "generator_objective": "consistent"}),
+    pytest.param("coe-ddpg", {"her_k": 1, "generator_objective": "consistent"},
+                 marks=pytest.mark.slow),  # ~17 s; the in-sample COE's learning check stays in CI
 ])
 def test_a_tiny_her_run_learns_on_an_easy_grid(tmp_path, algo, extra):
     cfg = preset_config("smoke", algo=algo, her="future", env_kwargs={"half_size": 4.0}, eval_episodes=50,

@@ -128,6 +128,7 @@ def episodes_around_the_wall(umaze, act, n=6, seed=0) -> int:
     return int(success.sum())
 
 
+@pytest.mark.slow  # ~21 s
 def test_a_planner_on_true_distances_takes_the_straight_push_around_the_wall(umaze):
     """The straight push (which learns nothing) cannot get around the U-maze's wall; pushing straight
     at the planner's waypoints instead does. (A check of the planner's mechanics, independent of any

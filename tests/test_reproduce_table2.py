@@ -13,6 +13,7 @@ def run(*args):
                           text=True, timeout=600)
 
 
+@pytest.mark.slow  # ~51 s: the table2 job end to end on Ray
 def test_tiny_reproduction_runs_as_a_sweep_and_resumes(tmp_path):
     out = tmp_path / "t2"
     args = ["--seeds", "2", "--preset", "smoke", "--max-epochs", "1", "--variants", "ddpg,coe-ddpg-bounded",

@@ -187,6 +187,7 @@ def test_smoke_training_runs(tmp_path, env_id, algo):
     assert (tmp_path / "run" / "checkpoint.pt").exists()
 
 
+@pytest.mark.slow  # ~19 s; FetchReach's smoke runs stay in CI
 def test_ddpg_her_learns_fetchreach(tmp_path):
     """It actually learns through the adapter: DDPG+HER reaches most goals of the evaluation set after
     3,000 env steps (a straight-line controller reaches all of them; the random policy of epoch 0 about

@@ -118,6 +118,7 @@ def _wait_for_epoch(run_dir: Path, n: int, proc=None, timeout=120):
     raise AssertionError("no epoch finished in time")
 
 
+@pytest.mark.slow  # ~50 s: Ray, a SIGKILL and a resumed sweep
 def test_sigkilled_sweep_resumes_to_the_uninterrupted_metrics(tmp_path):
     epochs = 5
     out = tmp_path / "sw"
@@ -163,6 +164,7 @@ def _descendants(root: int) -> list[int]:
     return out
 
 
+@pytest.mark.slow  # ~36 s
 def test_a_killed_worker_is_retried_and_resumes(tmp_path):
     import threading
 

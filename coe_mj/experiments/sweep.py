@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import socket
 import time
 from dataclasses import dataclass, field
@@ -36,12 +37,10 @@ SPEC_KEYS = {"env", "algo", "seeds", "seed_start", "preset", "epochs", "set", "v
 VARIANT_KEYS = {"algo", "set"}
 
 
-
 def variant_of(run_name: str) -> str:
     """A run folder's name ``VARIANT-seedN`` (how a sweep names its jobs' folders) → ``VARIANT``."""
-    import re
-
     return re.sub(r"-seed\d+$", "", run_name)
+
 
 @dataclass
 class Variant:

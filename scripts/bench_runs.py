@@ -139,12 +139,11 @@ t0 = time.perf_counter()
 import torch
 torch.set_num_threads(1)
 t1 = time.perf_counter()
+import argparse
 from coe_mj.experiments import compare
-from coe_mj.training.config import apply_overrides, preset_config
 from coe_mj.training.trainer import Trainer
-env, preset, variant = sys.argv[1:4]
-algo, overrides = compare.ours(variant)
-cfg = apply_overrides(preset_config(preset, env=env, algo=algo, her="future"), overrides).validate()
+variant, run_args = sys.argv[1], argparse.Namespace(**json.loads(sys.argv[2]))
+cfg = compare.our_config(variant, run_args, 0)
 t2 = time.perf_counter()
 Trainer(cfg, tempfile.mkdtemp())
 t3 = time.perf_counter()
@@ -153,14 +152,16 @@ print(json.dumps({"import_torch": t1 - t0, "import_and_config": t2 - t1, "traine
 """
 
 
-def fresh_setup(variant: str, env: str, preset: str) -> dict[str, Any]:
-    """Seconds from a fresh interpreter to a built trainer, in parts (:data:`FRESH`)."""
+def fresh_setup(variant: str, run_args: argparse.Namespace) -> dict[str, Any]:
+    """Seconds from a fresh interpreter to a built trainer, in parts (:data:`FRESH`); ``run_args``: the
+    comparison's arguments the run's config comes from."""
     import json
     import subprocess
 
     root = Path(__file__).resolve().parent.parent
-    out = subprocess.run([sys.executable, "-c", FRESH, env, preset, variant], capture_output=True, text=True,
-                         check=True, cwd=root, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    out = subprocess.run([sys.executable, "-c", FRESH, variant, json.dumps(vars(run_args))],
+                         capture_output=True, text=True, check=True, cwd=root,
+                         env={**os.environ, "OMP_NUM_THREADS": "1"})
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -174,19 +175,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="comma-separated (default: ours and SB3's TD3 and SAC; sb3-tqc+her adds TQC)")
     ap.add_argument("--json", type=Path, default=Path("results/bench_runs.json"))
     args = ap.parse_args(argv)
-    ours_variants = [v for v in args.variants.split(",") if v in OURS]
-    fresh = {v: fresh_setup(v, args.env, args.preset) for v in ours_variants}
-    for v, f in fresh.items():
-        print(f"fresh process to a built trainer, {v}: {f['total']:.1f} s (torch's import "
-              f"{f['import_torch']:.1f} s, the trainer {f['trainer']:.1f} s)", flush=True)
     import torch
 
     from coe_mj.experiments.compare import preset_updates_per_step
 
     torch.set_num_threads(1)
     # once-per-process costs, paid here before the clock of any run (they would otherwise fall on
-    # whichever run is timed first): PyTorch imports torch._dynamo the first time any optimiser is
-    # built (2-3 s), and the env's family imports its packages (gymnasium-robotics: ~1 s)
+    # whichever run is timed first): PyTorch imports torch._dynamo the first time a torch.optim optimiser
+    # is built (2-3 s; SB3's are, ours skip it: agents.base.Adam), and the env's family imports its
+    # packages (gymnasium-robotics: ~1 s)
     from envs.adapter import make_adapter
 
     t = time.perf_counter()
@@ -198,6 +195,10 @@ def main(argv: list[str] | None = None) -> int:
                                   eval_every=args.eval_every, updates_per_step=None, set=[],
                                   sb3_continuing=False)
     run_args.updates_per_step = preset_updates_per_step(run_args)
+    fresh = {v: fresh_setup(v, run_args) for v in args.variants.split(",") if v in OURS}
+    for v, f in fresh.items():
+        print(f"fresh process to a built trainer, {v}: {f['total']:.1f} s (torch's import "
+              f"{f['import_torch']:.1f} s, the trainer {f['trainer']:.1f} s)", flush=True)
     rows: dict[str, dict[str, Any]] = {}
     for v in [x for x in args.variants.split(",") if x]:
         with tempfile.TemporaryDirectory() as tmp:

@@ -99,13 +99,19 @@ def sb3_schedule(ratio: float) -> dict[str, int]:
     return {"train_freq": frac.denominator, "gradient_steps": frac.numerator}
 
 
-def run_ours(variant: str, args, seed: int, run_dir: Path) -> dict[str, Any]:
+def our_config(variant: str, args, seed: int):
+    """The config of our variant's run for ``seed``: the preset with HER, an epoch per evaluation, the
+    comparison's updates per env step, the variant's overrides and ``--set``."""
     algo, overrides = ours(variant)
     cfg = preset_config(args.preset, env=args.env, algo=algo, seed=seed, her="future")
     epochs = n_evals(cfg, args)
     updates = max(1, round(args.eval_every * args.updates_per_step))
-    cfg = apply_overrides(cfg, [f"steps_per_epoch={args.eval_every}", f"epochs={epochs}",
-                                f"updates_per_epoch={updates}", *overrides, *args.set]).validate()
+    return apply_overrides(cfg, [f"steps_per_epoch={args.eval_every}", f"epochs={epochs}",
+                                 f"updates_per_epoch={updates}", *overrides, *args.set]).validate()
+
+
+def run_ours(variant: str, args, seed: int, run_dir: Path) -> dict[str, Any]:
+    cfg = our_config(variant, args, seed)
     tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
     if (run_dir / CHECKPOINT).is_file():
         try:  # a run interrupted mid-way (a killed sweep worker) resumes from its checkpoint ...
@@ -147,9 +153,6 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
     from stable_baselines3 import SAC, TD3, HerReplayBuffer
     from stable_baselines3.common.noise import NormalActionNoise
 
-    if variant == "sb3-tqc+her":
-        from sb3_contrib import TQC  # checked by run() before any job starts
-
     cfg = preset_config(args.preset, env=args.env, seed=seed, her="future")
     adapter = make_adapter(args.env)
     opts = sb3_options(args, variant)
@@ -160,7 +163,10 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
         env = adapter.make_env(episodic=False)
     else:
         env = adapter.make_env(**({"continuing_task": True} if opts.get("continuing_task") else {}))
-    cls = {"sb3-td3+her": TD3, "sb3-sac+her": SAC}.get(variant) or TQC  # TQC: its own defaults beyond these
+    if variant == "sb3-tqc+her":  # sb3-contrib's (run() checks it is there); its defaults beyond these
+        from sb3_contrib import TQC as cls
+    else:
+        cls = TD3 if variant == "sb3-td3+her" else SAC
     extra = {}
     if "action_noise_std" in opts:
         n = env.action_space.shape[0]

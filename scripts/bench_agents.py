@@ -53,19 +53,31 @@ def flops(fn) -> float:
     return float(counter.get_total_flops())
 
 
-def ours(algo: str, batch: int, extra: dict) -> tuple[Callable[[int], None], float]:
-    """(a function making n updates, FLOPs per update) of our agent ``algo``, warmed up."""
-    cfg = preset_config("paper", algo=algo, batch_size=batch, exploration_steps=5_000, **extra)
-    tr = Trainer(cfg, Path(tempfile.mkdtemp()))
+def filled_trainer(preset: str, algo: str, **fields) -> Trainer:
+    """A trainer of ``algo`` whose replay buffer holds its exploration steps, its agent prepared (the
+    COE Generator's initialisation): ready for timed updates."""
     from tqdm import tqdm
 
+    cfg = preset_config(preset, algo=algo, **fields)
+    tr = Trainer(cfg, Path(tempfile.mkdtemp()))
     tr._bar = tqdm(disable=True)
     tr.collect(cfg.exploration_steps, epoch=0, learn=False)
     tr.agent.prepare(tr.sample)
+    return tr
+
+
+def updates(tr: Trainer, n: int) -> None:
+    """``n`` updates of ``tr``'s agent, each on a fresh batch."""
+    for _ in range(n):
+        tr.agent.update(tr.sample())
+
+
+def ours(algo: str, batch: int, extra: dict) -> tuple[Callable[[int], None], float]:
+    """(a function making n updates, FLOPs per update) of our agent ``algo``, warmed up."""
+    tr = filled_trainer("paper", algo, batch_size=batch, exploration_steps=5_000, **extra)
 
     def run(n: int) -> None:
-        for _ in range(n):
-            tr.agent.update(tr.sample())
+        updates(tr, n)
 
     run(10)  # warm-up
     return run, flops(lambda: run(1))
@@ -135,11 +147,9 @@ def main() -> int:
     rows["coe_ddpg_insample_twin"] = ours("coe-ddpg", args.batch, {**insample, "critics": 2})
     rows["coe_ddpg_insample_stored"] = ours("coe-ddpg", args.batch,
                                             {**insample, "second_factor": "stored"})
-    built = {k: v for k, v in rows.items() if v is not None}
-    rates = timed({k: v[0] for k, v in built.items()}, args.updates, args.rounds)
-    rows = {k: None if v is None else (rates[k], v[1]) for k, v in rows.items()}
     gflop = {k: None if v is None else v[1] / 1e9 for k, v in rows.items()}
-    rows = {k: None if v is None else v[0] for k, v in rows.items()}
+    rates = timed({k: v[0] for k, v in rows.items() if v is not None}, args.updates, args.rounds)
+    rows = {k: rates.get(k) for k in rows}
     for k, v in rows.items():
         shown = ("skipped (stable-baselines3 not installed)" if v is None
                  else f"{v:8.1f} updates/s  {gflop[k]:6.2f} GFLOP/update  {v * gflop[k]:5.1f} GFLOP/s")

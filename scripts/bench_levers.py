@@ -22,30 +22,24 @@ from __future__ import annotations
 import argparse
 import contextlib
 import sys
-import tempfile
-import time
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from bench_agents import filled_trainer, timed, updates  # noqa: E402  (scripts/, this script's folder)
+
 import agents.base as agent_base  # noqa: E402
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
-from coe_mj.training.config import preset_config  # noqa: E402
 from coe_mj.training.trainer import Trainer  # noqa: E402
 
 SETTINGS = ("levers", "torch_adam_step", "relu_copy")
 
 
 def trainer(algo: str, setting: str) -> Trainer:
-    from tqdm import tqdm
-
-    cfg = preset_config("fast", algo=algo)
-    tr = Trainer(cfg, Path(tempfile.mkdtemp()))
-    tr._bar = tqdm(disable=True)
-    tr.collect(cfg.exploration_steps, epoch=0, learn=False)
-    tr.agent.prepare(tr.sample)
+    tr = filled_trainer("fast", algo)
     if setting == "relu_copy":
         for net in tr.agent.modules().values():
             if isinstance(net, torch.nn.Module):
@@ -53,8 +47,7 @@ def trainer(algo: str, setting: str) -> Trainer:
                     if isinstance(m, torch.nn.ReLU):
                         m.inplace = False
     with applied(setting):  # warm-up (torch's own step imports torch._dynamo on its first call)
-        for _ in range(10):
-            tr.agent.update(tr.sample())
+        updates(tr, 10)
     return tr
 
 
@@ -70,6 +63,14 @@ def applied(setting: str):
         agent_base._apply = real
 
 
+def runner(setting: str, tr: Trainer) -> Callable[[int], None]:
+    """``n`` updates of ``tr`` under ``setting`` (what :func:`bench_agents.timed` takes turns with)."""
+    def run(n: int) -> None:
+        with applied(setting):
+            updates(tr, n)
+    return run
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--updates", type=int, default=200, help="updates per round (default 200)")
@@ -80,16 +81,8 @@ def main() -> int:
     rows: dict[str, dict[str, float]] = {}
     for algo in ("ddpg", "coe-ddpg"):
         trainers = {s: trainer(algo, s) for s in SETTINGS}
-        seconds = dict.fromkeys(SETTINGS, 0.0)
-        for _ in range(args.reps):
-            for s, tr in trainers.items():
-                with applied(s):
-                    t0 = time.perf_counter()
-                    for _ in range(args.updates):
-                        tr.agent.update(tr.sample())
-                    seconds[s] += time.perf_counter() - t0
-        n = args.updates * args.reps
-        rows[algo] = {s: n / t for s, t in seconds.items()}
+        rows[algo] = timed({s: runner(s, tr) for s, tr in trainers.items()}, args.updates * args.reps,
+                           args.reps)
         ref = list(trainers["levers"].agent.critic.parameters())
         same = all(torch.equal(p, q) for s in SETTINGS[1:]
                    for p, q in zip(ref, trainers[s].agent.critic.parameters(), strict=True))

@@ -221,17 +221,24 @@ def _add_demo(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_demo)
 
 
+def demo_config(env: str, algo: str, seed: int, epochs: int, **fields):
+    """A demo run's config, checked: the ``fast`` preset with ``fields`` on top (``scripts/bench_demo.py``
+    varies ``updates_per_epoch``)."""
+    from coe_mj.training.config import preset_config
+
+    return preset_config("fast", env=env, algo=algo, seed=seed, epochs=epochs, **fields).validate()
+
+
 def _demo_run(env: str, algo: str, seed: int, epochs: int, run_dir: Path, progress: bool,
               threads: int | None) -> dict:
     """One of the demo's runs (resumed if its folder holds one); ``threads``: torch threads to use."""
-    from coe_mj.training.config import preset_config
     from coe_mj.training.trainer import train
 
     if threads is not None:
         import torch
 
         torch.set_num_threads(threads)
-    cfg = preset_config("fast", env=env, algo=algo, seed=seed, epochs=epochs).validate()
+    cfg = demo_config(env, algo, seed, epochs)
     return train(cfg, run_dir, resume=(run_dir / "checkpoint.pt").is_file(), progress_bar=progress)
 
 
@@ -261,7 +268,6 @@ def _demo_runs(args: argparse.Namespace, algos: tuple[str, str], tty: bool) -> d
 def cmd_demo(args: argparse.Namespace) -> int:
     """COE-DDPG and DDPG (:func:`_demo_runs`), their curves and a video of COE-DDPG. Both configs are
     checked before any run starts, so bad input is one line and no process is spawned."""
-    from coe_mj.training.config import preset_config
     from coe_mj.training.video import record_video
 
     if args.epochs < 1:
@@ -269,7 +275,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     tty = sys.stderr.isatty()
     algos = ("coe-ddpg", "ddpg")
     for algo in algos:
-        preset_config("fast", env=args.env, algo=algo, seed=args.seed, epochs=args.epochs).validate()
+        demo_config(args.env, algo, args.seed, args.epochs)
     summaries = _demo_runs(args, algos, tty)
     lines = []
     for algo, s in summaries.items():

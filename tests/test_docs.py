@@ -110,3 +110,11 @@ def test_the_400k_planner_findings_quote_the_committed_results():
     poi = d["probability_of_improvement"]
     p = poi["coe-ddpg-insample-twin-junction+her/planner over ddpg+her/planner"]
     assert f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}] (rliable" in DOCS
+
+
+def test_the_demo_budget_table_quotes_the_committed_bench():
+    seeds = lambda xs: "[" + ", ".join(f"{x:.2f}" for x in xs) + "]"  # noqa: E731
+    for b in results("bench_demo.json")["budgets"]:
+        assert (f"| {b['updates_per_epoch']:,} | {b['coe_final_mean']:.2f} {seeds(b['coe_final'])} | "
+                f"{b['ddpg_final_mean']:.2f} {seeds(b['ddpg_final'])} | {len(b['coe_ahead_on'])}/"
+                f"{len(b['seeds'])} | {b['coe_wall_seconds_mean']:.0f} s |") in DOCS

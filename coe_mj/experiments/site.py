@@ -236,6 +236,10 @@ def _bench(entry: Entry, d: dict[str, Any]) -> None:
     if "ratios" in d:
         entry.headline = "; ".join(f"{k.replace('_', ' ')} {v:.2f}×" for k, v in d["ratios"].items()
                                    if isinstance(v, (int, float)))
+    elif "budgets" in d:  # scripts/bench_demo.py
+        entry.headline = "; ".join(
+            f"{b['updates_per_epoch']:,} updates/epoch: COE-DDPG ahead on {len(b['coe_ahead_on'])}/"
+            f"{len(b['seeds'])} seeds, its run {b['coe_wall_seconds_mean']:.0f} s" for b in d["budgets"])
     elif "sweep_vs_sequential" in d:
         entry.headline = f"sweep against sequential {d['sweep_vs_sequential']:.2f}×"
     elif d.get("rows") and "speedup_vs_naive" in d["rows"][0]:

@@ -98,8 +98,9 @@ def test_whole_run_speed_levers_quote_the_committed_bench():
     assert f"**{ratios['ddpg+her_vs_sb3_td3']:.2f}×** TD3+HER's wall time" in DOCS
 
 
-def test_the_400k_planner_findings_quote_the_committed_results():
-    d = results("her_large_planner/planner.json")["by_variant"]
+@pytest.mark.parametrize("folder", ["her_large_planner", "her_umaze_planner", "her_medium_planner"])
+def test_the_planner_findings_quote_the_committed_results(folder):
+    d = results(f"{folder}/planner.json")["by_variant"]
     seeds = lambda xs: "[" + ", ".join(f"{x:.2f}" for x in xs) + "]"  # noqa: E731
     coe = "coe-ddpg-insample-twin-junction+her"
     for v, label in (("ddpg+her", "DDPG+HER"), (coe, "`insample-twin-junction`")):
@@ -107,7 +108,10 @@ def test_the_400k_planner_findings_quote_the_committed_results():
         assert (f"| {label} | {t['mean_final_actor']:.2f} {seeds(t['final_actor'])} | "
                 f"{t['mean_final_planner']:.2f} {seeds(t['final_planner'])} | "
                 f"{t['mean_final_actor_detour']:.2f} | {t['mean_final_planner_detour']:.2f} |") in DOCS
-    poi = d["probability_of_improvement"]
+
+
+def test_the_400k_planner_findings_quote_the_committed_results():
+    poi = results("her_large_planner/planner.json")["by_variant"]["probability_of_improvement"]
     p = poi["coe-ddpg-insample-twin-junction+her/planner over ddpg+her/planner"]
     assert f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}] (rliable" in DOCS
 

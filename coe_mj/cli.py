@@ -312,18 +312,13 @@ def _add_values(sub: argparse._SubParsersAction) -> None:
 
 def _run_values(run: Path, epoch: int | None) -> tuple[dict, list[dict], list[dict], int]:
     """A run's config, metrics, the chosen epoch's value rows and that epoch."""
-    import json
-
-    from coe_mj.training.checkpoint import agent_from_checkpoint, read_config
+    from coe_mj.training.checkpoint import agent_from_checkpoint, read_config, read_metrics
 
     cfg = read_config(run)
     file = run / "metrics.jsonl"
     if not file.is_file():
         raise ConfigError(f"{str(run)!r} has no metrics.jsonl: it has no finished epoch yet")
-    try:
-        metrics = [json.loads(line) for line in file.read_text().splitlines() if line.strip()]
-    except json.JSONDecodeError as e:
-        raise ConfigError(f"{str(file)!r} is not valid JSON lines: {e}") from None
+    metrics = read_metrics(run)
     if not metrics:
         raise ConfigError(f"{str(file)!r} holds no finished epoch")
     epochs = [m["epoch"] for m in metrics]

@@ -27,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
 from coe_mj.cli import demo_config  # noqa: E402
+from coe_mj.training.checkpoint import read_metrics  # noqa: E402
 from coe_mj.training.trainer import train  # noqa: E402
 
 ALGOS = ("coe-ddpg", "ddpg")
@@ -42,9 +43,9 @@ def one_run(algo: str, seed: int, budget: int, args) -> dict:
     start = time.perf_counter()
     train(cfg, run_dir, resume=(run_dir / "checkpoint.pt").is_file(), progress_bar=False)
     wall = time.perf_counter() - start
-    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines() if line.strip()]
     record = {"algo": algo, "seed": seed, "updates_per_epoch": budget,
-              "eval_success_by_epoch": [r["eval_success_rate"] for r in rows], "wall_seconds": wall}
+              "eval_success_by_epoch": [r["eval_success_rate"] for r in read_metrics(run_dir)],
+              "wall_seconds": wall}
     atomic_write_json(done, record)
     return record
 

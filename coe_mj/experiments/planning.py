@@ -40,13 +40,12 @@ ROW_KEYS = ("env_steps", "eval_success_rate", "eval_planner_success_rate", "eval
 
 def run_summary(run_dir: Path) -> dict[str, Any]:
     """One finished run with the planner: its config's name, seed and its per-epoch rows."""
-    from coe_mj.training.checkpoint import read_config
+    from coe_mj.training.checkpoint import read_config, read_metrics
 
     cfg = read_config(run_dir)
-    file = run_dir / "metrics.jsonl"
-    if not file.is_file():
+    if not (run_dir / "metrics.jsonl").is_file():
         raise ConfigError(f"{str(run_dir)!r} has no metrics.jsonl: no finished epoch yet")
-    rows = [json.loads(x) for x in file.read_text().splitlines() if x.strip()]
+    rows = read_metrics(run_dir)
     if not rows or "eval_planner_success_rate" not in rows[-1]:
         raise ConfigError(f"{str(run_dir)!r} was not evaluated with the planner (set planner=landmarks)")
     made = json.loads((run_dir / "config.json").read_text())

@@ -46,6 +46,7 @@ from coe_mj.experiments.sweep import (
     run_sweep,
     sweep_seconds,
 )
+from coe_mj.training.checkpoint import read_metrics
 from coe_mj.training.variants import VARIANTS, variant
 
 BASELINES = ("ddpg", "dqn")  # the Bellman counterpart each COE variant is compared with
@@ -80,7 +81,7 @@ def run_all(args: argparse.Namespace) -> dict[str, list[dict[str, Any]]]:
             run_dir = args.out / "runs" / args.env.split("/")[-1] / f"{name}-seed{seed}"
             summary_file = run_dir / "summary.json"
             s = json.loads(summary_file.read_text())
-            rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+            rows = read_metrics(run_dir)
             made_at = json.loads((run_dir / "config.json").read_text()).get("git_revision")
             results[name].append({"seed": seed, "solved_epoch": s["solved_epoch"],
                                   "epochs_run": s["epochs_run"], "env_steps": s["env_steps"],

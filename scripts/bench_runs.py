@@ -127,7 +127,8 @@ def run_sb3(variant: str, args: argparse.Namespace) -> dict[str, Any]:
     from coe_mj.experiments import compare
 
     t0 = time.perf_counter()
-    compare.run_sb3(variant, args, 0)
+    with tempfile.TemporaryDirectory() as tmp:  # its checkpoint after each evaluation is part of its run
+        compare.run_sb3(variant, args, 0, Path(tmp), {"bench": variant})
     return {"wall_seconds": time.perf_counter() - t0}
 
 

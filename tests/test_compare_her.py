@@ -75,6 +75,13 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
     assert (ours / "metrics.jsonl").stat().st_mtime_ns == metrics_stamp
     curve = json.loads((ours / "curve.json").read_text())["curve"]
     assert curve == [list(p) for p in data["curves"]["ddpg+her"][0]]
+    # so does SB3's: its checkpoint after the last evaluation holds the whole curve, nothing is trained
+    sb3 = out / "runs" / "sb3-td3+her-seed0"
+    (sb3 / "curve.json").unlink()
+    assert compare(argv) == 0
+    record = json.loads((sb3 / "curve.json").read_text())
+    assert record["resumed_at_env_steps"] == 1500
+    assert record["curve"] == [list(p) for p in data["curves"]["sb3-td3+her"][0]]
     # another budget in the same folder is another sweep: one line, exit 2
     assert compare([a if a != "1500" else "2000" for a in argv]) == 2
 
@@ -93,7 +100,7 @@ def test_bad_arguments_exit_2(compare_her, tmp_path, capsys):
     assert not any(tmp_path.iterdir())
 
 
-def test_tqc_her_trains_on_the_same_protocol(compare_her):
+def test_tqc_her_trains_on_the_same_protocol(compare_her, tmp_path):
     """sb3-contrib's TQC+HER (opt-in, not in the default --variants) gets the same evaluation points, shared
     settings and update schedule as SB3's TD3/SAC; its entropy, not action noise, explores."""
     import argparse
@@ -103,7 +110,7 @@ def test_tqc_her_trains_on_the_same_protocol(compare_her):
                               updates_per_step=0.6, set=[], sb3_continuing=False)
     opts = compare_her.sb3_options(args, "sb3-tqc+her")
     assert "action_noise_std" not in opts and (opts["train_freq"], opts["gradient_steps"]) == (5, 3)
-    result = compare_her.run_sb3("sb3-tqc+her", args, 0)
+    result = compare_her.run_sb3("sb3-tqc+her", args, 0, tmp_path / "run", {"settings": "these"})
     assert [s for s, _ in result["curve"]] == [1000, 1500]
     assert all(0.0 <= r <= 1.0 for _, r in result["curve"])
     assert "sb3-tqc+her" not in compare_her.DEFAULT_VARIANTS and "sb3-tqc+her" in compare_her.SB3

@@ -25,7 +25,9 @@ Rerunning a command reuses every run whose ``curve.json`` holds the same setting
 with other settings resumes from its checkpoint when the checkpoint fits the new config, and starts
 again otherwise. So a longer ``--steps`` into a folder of finished runs extends them: the epochs after
 the old end are added, and the result is the run trained to the longer budget from the start
-(tests/test_agents.py). SB3's runs keep no checkpoint and start again.
+(tests/test_agents.py). SB3's runs resume from the checkpoint they write after each evaluation
+(:mod:`coe_mj.experiments.sb3_resume`: data only; the same run statistically, not bit for bit) when
+the settings are the same, and start again otherwise.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ from agents.protocol import is_user_algo
 from coe_base.errors import ConfigError
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, clear_folder, folder_lock, provenance
 from coe_mj.experiments.evaluate import sb3_act
+from coe_mj.experiments.sb3_resume import SB3_CHECKPOINT, resume_sb3, save_sb3
 from coe_mj.experiments.sweep import Job, run_jobs
 from coe_mj.training.checkpoint import CHECKPOINT
 from coe_mj.training.config import apply_overrides, preset_config
@@ -149,7 +152,10 @@ def sb3_options(args, variant: str) -> dict[str, Any]:
     return opts
 
 
-def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
+def run_sb3(variant: str, args, seed: int, run_dir: Path, settings: dict[str, Any]) -> dict[str, Any]:
+    """Train SB3's ``variant`` for ``seed``, scored on the fixed evaluation set every ``--eval-every`` env
+    steps; after each evaluation its state goes to ``run_dir/sb3_checkpoint.pt``
+    (:mod:`coe_mj.experiments.sb3_resume`), from which a rerun with the same ``settings`` resumes."""
     from stable_baselines3 import SAC, TD3, HerReplayBuffer
     from stable_baselines3.common.noise import NormalActionNoise
 
@@ -180,16 +186,30 @@ def run_sb3(variant: str, args, seed: int) -> list[tuple[int, float]]:
     eval_batch = adapter.make_batch(cfg.eval_episodes)
 
     act = sb3_act(model, adapter)
-    curve, detour, done = [], [], 0
-    for k in range(n_evals(cfg, args)):
+    ckpt = run_dir / SB3_CHECKPOINT
+    saved = resume_sb3(ckpt, model, settings)
+    if saved is None:  # a run made with other settings, or none: start again
+        run_dir.mkdir(parents=True, exist_ok=True)
+        clear_folder(run_dir)
+        saved = {"curve": [], "detour_curve": [], "env_steps": 0, "wall_seconds": 0.0}
+    else:
+        print(f"  {variant} seed {seed}: resuming at {saved['env_steps']} env steps from {ckpt}", flush=True)
+    curve, detour, done = saved["curve"], saved["detour_curve"], saved["env_steps"]
+    start = time.perf_counter()
+    for k in range(len(curve), n_evals(cfg, args)):
         chunk = cfg.exploration_steps + args.eval_every if k == 0 else args.eval_every
         model.learn(total_timesteps=chunk, reset_num_timesteps=k == 0, progress_bar=False)
         done += chunk
         success, starts, goals = run_fixed_set(adapter, eval_batch, act)
         curve.append((done, float(success.mean())))
         detour.append((done, detour_rate(adapter, success, starts, goals)))
+        wall = saved["wall_seconds"] + time.perf_counter() - start
+        save_sb3(ckpt, model, settings, {"curve": curve, "detour_curve": detour, "env_steps": done,
+                                         "wall_seconds": wall})
         print(f"  {variant} seed {seed}: {done} steps, eval {curve[-1][1]:.2f}", flush=True)
-    return {"curve": curve, "detour_curve": detour}
+    result = {"curve": curve, "detour_curve": detour,
+              "wall_seconds": saved["wall_seconds"] + time.perf_counter() - start}
+    return result | ({"resumed_at_env_steps": saved["env_steps"]} if saved["env_steps"] else {})
 
 
 def run_or_reuse(v: str, args, seed: int, settings: dict[str, Any]) -> dict[str, Any]:
@@ -204,11 +224,9 @@ def run_or_reuse(v: str, args, seed: int, settings: dict[str, Any]) -> dict[str,
             print(f"  {run_dir.name}: finished earlier, reusing {path}", flush=True)
             return saved
     with folder_lock(run_dir, f"coe-mj compare's run {run_dir.name}"):  # one writer per run folder
-        if v in SB3:
-            clear_folder(run_dir)  # SB3's runs keep no checkpoint: an interrupted one starts again
         start = time.perf_counter()
-        result = run_ours(v, args, seed, run_dir) if v not in SB3 else run_sb3(v, args, seed)
-        record = {"settings": settings, **result, "wall_seconds": time.perf_counter() - start, **provenance()}
+        result = (run_sb3(v, args, seed, run_dir, settings) if v in SB3 else run_ours(v, args, seed, run_dir))
+        record = {"settings": settings, "wall_seconds": time.perf_counter() - start, **result, **provenance()}
         atomic_write_json(path, record)
     return record
 

@@ -95,9 +95,11 @@ def _refusal(file: Path, error: Exception) -> ConfigError:
                        f"import {shown or 'code'}; refused, nothing of it was run")
 
 
-def load_checkpoint(path: Path, keys: tuple[str, ...] = TRAINING_KEYS) -> dict[str, Any]:
+def load_checkpoint(path: Path, keys: tuple[str, ...] = TRAINING_KEYS,
+                    allowed: tuple[str, ...] = TRAINING_KEYS) -> dict[str, Any]:
     """The checkpoint at ``path`` (a run folder or the file), read as data only; it must hold ``keys``
-    and nothing outside :data:`TRAINING_KEYS`."""
+    and nothing outside ``allowed`` (a training checkpoint's :data:`TRAINING_KEYS`; an SB3 run's
+    :data:`coe_mj.experiments.sb3_resume.SB3_KEYS`)."""
     file = checkpoint_path(path)
     if file.is_file() and not zipfile.is_zipfile(file):  # what torch.save writes is a zip archive
         raise ConfigError(f"checkpoint {str(file)!r} cannot be read (truncated or corrupt?): not a torch "
@@ -117,12 +119,12 @@ def load_checkpoint(path: Path, keys: tuple[str, ...] = TRAINING_KEYS) -> dict[s
         raise ConfigError(f"checkpoint {str(file)!r} has format {ckpt.get('format')!r}; this coe-mj reads "
                           f"format {FORMAT}")
     missing = [k for k in keys if k not in ckpt]
-    extra = sorted(k for k in ckpt if k not in TRAINING_KEYS)
+    extra = sorted(k for k in ckpt if k not in allowed)
     if missing or extra:
         what = [f"missing key(s) {missing}"] if missing else []
         what += [f"unexpected key(s) {extra}"] if extra else []
         raise ConfigError(f"checkpoint {str(file)!r}: {'; '.join(what)} (a coe-mj checkpoint holds "
-                          f"{', '.join(TRAINING_KEYS)})")
+                          f"{', '.join(allowed)})")
     return ckpt
 
 

@@ -84,6 +84,16 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
     assert record["curve"] == [list(p) for p in data["curves"]["sb3-td3+her"][0]]
     # another budget in the same folder is another sweep: one line, exit 2
     assert compare([a if a != "1500" else "2000" for a in argv]) == 2
+    # --summarise-only over two seeds, one finished: seed 0's outputs, seed 1 named missing, nothing run
+    two = list(argv)
+    two[two.index("--seeds") + 1] = "2"
+    assert compare([*two, "--summarise-only"]) == 0
+    partial = json.loads((out / "her.json").read_text())
+    assert partial["missing_runs"] == ["ddpg+her-seed1", "sb3-td3+her-seed1"]
+    assert partial["curves"] == data["curves"] and partial["video"]["seed"] == 0
+    assert not (out / "runs" / "ddpg+her-seed1").exists()
+    assert "Partial (`--summarise-only`): 2 of 4 runs" in (out / "her.md").read_text()
+    assert compare([*two, "--summarise-only", "--steps", "2000"]) == 2  # nothing finished with these
 
 
 def test_bad_arguments_exit_2(compare_her, tmp_path, capsys):

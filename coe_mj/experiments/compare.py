@@ -27,7 +27,9 @@ again otherwise. So a longer ``--steps`` into a folder of finished runs extends 
 the old end are added, and the result is the run trained to the longer budget from the start
 (tests/test_agents.py). SB3's runs resume from the checkpoint they write after each evaluation
 (:mod:`coe_mj.experiments.sb3_resume`: data only; the same run statistically, not bit for bit) when
-the settings are the same, and start again otherwise.
+the settings are the same, and start again otherwise. ``--summarise-only`` writes the outputs from the
+runs finished so far and runs none (a comparison too long for one sitting): each variant with the seeds
+it has, the missing runs named in ``her.json`` (``missing_runs``) and ``her.md``.
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ from coe_base.errors import ConfigError
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, clear_folder, folder_lock, provenance
 from coe_mj.experiments.evaluate import sb3_act
 from coe_mj.experiments.sb3_resume import SB3_CHECKPOINT, resume_sb3, save_sb3
-from coe_mj.experiments.sweep import Job, run_jobs
+from coe_mj.experiments.sweep import Job, job_done, run_jobs
 from coe_mj.training.checkpoint import CHECKPOINT
 from coe_mj.training.config import apply_overrides, preset_config
 from coe_mj.training.trainer import EVAL_SEED, Trainer, evaluate_fixed_set, run_fixed_set
@@ -301,7 +303,8 @@ def best_seed(runs: list[list[tuple[int, float]]]) -> int:
     return max(range(len(runs)), key=lambda i: rank(runs[i]))
 
 
-def best_video(curves: dict[str, list[list[tuple[int, float]]]], args) -> dict[str, Any] | None:
+def best_video(curves: dict[str, list[list[tuple[int, float]]]], runs: dict[str, list[dict[str, Any]]],
+               args) -> dict[str, Any] | None:
     """An mp4 of the best COE-DDPG+HER run's final policy (over the COE variants compared), its
     Generator subgoals drawn; DDPG+HER's best when no COE variant ran."""
     from coe_mj.training.video import record_video
@@ -312,7 +315,7 @@ def best_video(curves: dict[str, list[list[tuple[int, float]]]], args) -> dict[s
     if not pool:
         return None
     variant, i = max(((v, best_seed(curves[v])) for v in pool), key=lambda vs: rank(curves[vs[0]][vs[1]]))
-    seed = args.seed_start + i  # curves hold seeds S, S+1, ... in order
+    seed = runs[variant][i]["seed"]
     out = args.out / ("coe_ddpg_her_best.mp4" if coe else "ddpg_her_best.mp4")
     summary = record_video(args.env, str(args.out / "runs" / f"{variant}-seed{seed}"), args.video_episodes,
                            out, seed=EVAL_SEED, progress=sys.stderr.isatty())
@@ -389,6 +392,10 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                          "ends an episode), as its users do; scored on the same episodic evaluation set")
     ap.add_argument("--video-episodes", type=int, default=3,
                     help="episodes in the video of the best COE-DDPG+HER run (0: no video)")
+    ap.add_argument("--summarise-only", action="store_true",
+                    help="write the outputs from the runs finished so far, running none: each variant "
+                         "with its finished seeds, the others listed as missing (a comparison still "
+                         "running, or stopped half-way)")
     ap.add_argument("--out", type=Path, default=Path("results/her_umaze"))
 
 
@@ -420,14 +427,25 @@ def run(args: argparse.Namespace) -> int:
                     "updates_per_step": args.updates_per_step, "set": args.set}
         seeds = range(args.seed_start, args.seed_start + args.seeds)
         jobs = {(v, seed): job_of(v, seed, args, settings) for seed in seeds for v in variants}
-        states = run_jobs(list(jobs.values()), args.out, {"kind": "compare_her", **settings},
-                          max_parallel=args.max_parallel, progress=sys.stderr.isatty(), adopt=True)
-        failed = {k: s["error"] for k, s in states.items() if s["state"] != "done"}
-        if failed:
-            print(f"coe-mj compare: jobs failed: {failed}", file=sys.stderr)
-            return 1
+        if args.summarise_only:  # the runs finished so far; nothing is run
+            missing = [k for k, job in jobs.items() if not job_done(job)]
+            variants = [v for v in variants if any((v, s) not in missing for s in seeds)]
+            if not variants:
+                raise ConfigError(f"--summarise-only: no run in {str(args.out)!r} is finished with these "
+                                  f"settings")
+        else:
+            states = run_jobs(list(jobs.values()), args.out, {"kind": "compare_her", **settings},
+                              max_parallel=args.max_parallel, progress=sys.stderr.isatty(), adopt=True)
+            failed = {k: s["error"] for k, s in states.items() if s["state"] != "done"}
+            if failed:
+                print(f"coe-mj compare: jobs failed: {failed}", file=sys.stderr)
+                return 1
+            missing = []
+        curves, runs = {v: curves[v] for v in variants}, {v: runs[v] for v in variants}
         for seed in seeds:
             for v in variants:
+                if (v, seed) in missing:
+                    continue
                 record = json.loads((jobs[v, seed].run_dir / "curve.json").read_text())
                 curves[v].append([tuple(p) for p in record["curve"]])
                 detour = record.get("detour_curve") or [(None, None)]
@@ -435,7 +453,7 @@ def run(args: argparse.Namespace) -> int:
                                 "wall_seconds": record.get("wall_seconds"),
                                 "final_detour_success": detour[-1][1]})
         rows = {v: summarise(curves[v], runs[v]) for v in variants}
-        video = best_video(curves, args) if args.video_episodes > 0 else None
+        video = best_video(curves, runs, args) if args.video_episodes > 0 else None
         straight = straight_line_success(args)
         atomic_write_json(args.out / "her.json", {"env": args.env, "steps": args.steps,
                                                   "eval_every": args.eval_every,
@@ -443,8 +461,12 @@ def run(args: argparse.Namespace) -> int:
                                                   "sb3_schedule": sb3_schedule(args.updates_per_step),
                                                   "curves": curves, "runs": runs, "summary": rows,
                                                   "straight_line_success": straight,
-                                                  "video": video, **prov})
+                                                  "video": video,
+                                                  "missing_runs": [jobs[k].id for k in missing], **prov})
         md = summary_markdown(rows, straight)
+        if missing:
+            md += ["", f"Partial (`--summarise-only`): {len(missing)} of {len(jobs)} runs were not finished "
+                       f"when this was written: {', '.join(jobs[k].id for k in missing)}."]
         if video:
             md += ["", f"Video: `{Path(video['out']).name}`, {video['variant']} seed {video['seed']} "
                        f"(the best run), {video['successes']}/{video['episodes']} episodes reached the goal."]

@@ -95,3 +95,19 @@ def test_the_readme_is_the_front_door():
     assert "    bash scripts/setup.sh && .venv/bin/coe-mj demo\n" in text
     assert "    bash scripts/setup.sh && .venv/bin/python -m pytest -q\n" in text
     assert (ROOT / ".ci" / "run").read_text().rstrip().endswith(".venv/bin/python -m pytest -q")
+
+
+def test_a_partial_comparison_says_which_runs_it_lacks():
+    """A comparison written with ``--summarise-only`` names the runs it was written without."""
+    d = {"env": "PointMaze_Large-v3", "steps": 400_000, "straight_line_success": 0.5,
+         "curves": {"ddpg+her": [[[8000, 0.4]], [[8000, 0.6]]], "sb3-tqc+her": [[[8000, 0.3]]]},
+         "summary": {v: {"final_success_mean": m, "final_success_per_seed": [m], "mean_over_evals": m,
+                         "steps_to_50": [None], "steps_to_90": [None], "wall_seconds_mean": 60.0}
+                     for v, m in (("ddpg+her", 0.5), ("sb3-tqc+her", 0.3))},
+         "missing_runs": ["sb3-tqc+her-seed1"], "command": "compare.py --summarise-only",
+         "git_revision": "abc"}
+    entry = site.Entry("x", Path("x"), "q")
+    site._compare(entry, d, "x/her.json")
+    assert entry.seeds == "2" and entry.headline.startswith("final success: ddpg+her 0.50")
+    text = "\n".join(entry.sections)
+    assert "before 1 run(s) had finished (sb3-tqc+her-seed1)" in text and "| sb3-tqc+her | 0.30 |" in text

@@ -474,8 +474,8 @@ def run(args: argparse.Namespace) -> int:
         from coe_mj.experiments.report import build_report, runs_from_curves
         from coe_mj.experiments.report import markdown as report_markdown
 
-        # DDPG+HER, then its twin-critic form
-        base = [v for v in ("ddpg+her", "ddpg-twin+her") if v in variants]
+        # DDPG+HER, then its twin-critic form and TQC+HER, the strongest HER baseline compared here
+        base = [v for v in ("ddpg+her", "ddpg-twin+her", "sb3-tqc+her") if v in variants]
         report = build_report([], args.out, baseline=base, reps=args.report_reps, stem="her_report",
                               runs=runs_from_curves(args.env, curves, args.eval_every, name=str(args.out)))
         md += ["", "## As the field reports it (rliable)", "", report_markdown(report).split("\nMade by")[0]]

@@ -122,3 +122,20 @@ def test_the_demo_budget_table_quotes_the_committed_bench():
         assert (f"| {b['updates_per_epoch']:,} | {b['coe_final_mean']:.2f} {seeds(b['coe_final'])} | "
                 f"{b['ddpg_final_mean']:.2f} {seeds(b['ddpg_final'])} | {len(b['coe_ahead_on'])}/"
                 f"{len(b['seeds'])} | {b['coe_wall_seconds_mean']:.0f} s |") in DOCS
+
+
+def test_the_tqc_findings_quote_the_committed_comparison():
+    """The large maze at 400k with TQC+HER beside our agents (docs/findings.md): per-seed finals, around
+    the wall, and the probability that the best COE form and DDPG+HER improve on TQC+HER."""
+    d = results("her_large_planner/her.json")["summary"]
+    seeds = lambda xs: "[" + ", ".join(f"{x:.2f}" for x in xs) + "]"  # noqa: E731
+    coe = "coe-ddpg-insample-twin-junction+her"
+    for v, label in (("sb3-tqc+her", "TQC+HER"), ("ddpg+her", "DDPG+HER"), (coe, "`insample-twin-junction`")):
+        t = d[v]
+        assert (f"| {label} | {len(t['final_success_per_seed'])} | {t['final_success_mean']:.2f} "
+                f"{seeds(t['final_success_per_seed'])} | {t['final_detour_success_mean']:.2f} |") in DOCS
+    (env,) = results("her_large_planner/her_report.json")["envs"].values()
+    poi = env["more_baselines"]["sb3-tqc+her"]
+    for v in (coe, "ddpg+her"):
+        p = poi[v]["final_success"]
+        assert f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}] over TQC+HER" in DOCS

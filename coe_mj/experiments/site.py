@@ -76,7 +76,8 @@ HEADLINE_ROWS: list[tuple[str, list[tuple[str, str, list[str]]]]] = [
         ("her_large_twin", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her",
                                                "sb3-td3+her", "sb3-sac+her"])]),
     ("PointMaze_Large-v3, 400k env steps", [
-        ("her_large_long", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her"])]),
+        ("her_large_long", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her"]),
+        ("her_large_planner", "her_report.json", ["sb3-tqc+her"])]),
     ("FetchReach-v4, 15k env steps", [
         ("her_fetchreach", "her_report.json", ["coe-ddpg-insample+her", "ddpg+her", "sb3-td3+her",
                                                "sb3-sac+her"])]),

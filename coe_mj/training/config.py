@@ -14,6 +14,7 @@ from agents import DISCRETE_ALGOS
 from agents.her import STRATEGIES as HER_STRATEGIES
 from agents.protocol import is_user_algo, load_agent_class
 from coe_base.errors import ConfigError
+from coe_mj.training.stall import ESCAPE_ACTIONS
 
 ALGOS = ("ddpg", "coe-ddpg", "dqn", "coe-dqn")
 PRESETS = ("smoke", "fast", "paper")
@@ -77,6 +78,20 @@ class TrainConfig:
     """Probability that a collected action is replaced by one drawn uniformly from the action box,
     HER's ε-random exploration (Andrychowicz et al. 2017 use 0.3 on Fetch; 0: off, the paper's
     Algorithm 3 and the default). Continuous-action agents only."""
+    stall_escape_steps: int = 0
+    """Data collected from stall states (#24; :mod:`coe_mj.training.stall`): when a collecting
+    episode's achieved goal has stayed within ``stall_distance`` cells of each of its last
+    ``stall_window`` positions, its next this many actions are drawn uniformly from the action box
+    (0: off, the default; not in the paper). Continuous-action agents only."""
+    stall_escape_action: str = "held"
+    """Stall escapes: ``held``, one action drawn uniformly from the action box when the stall is seen
+    and held for the escape (a random heading; the default), or ``uniform``, a fresh draw every step
+    (moves a resting PointMaze ball about a third as far in 20 steps)."""
+    stall_window: int = 50
+    """Stall escapes: the steps over which a stall is judged (the policy audit's window, 50)."""
+    stall_distance: float = 0.1
+    """Stall escapes: the largest movement, in cells, that still counts as stalled (the policy
+    audit's, a tenth of a cell)."""
     exploration_steps: int = 50_000
     """Env steps collected with the untrained policy before the first epoch (paper: 50,000)."""
     replay_capacity: int = 50_000
@@ -274,6 +289,11 @@ class TrainConfig:
             raise ConfigError(f"exploration_noise must be >= 0, got {self.exploration_noise}")
         if not 0.0 <= self.random_action_prob <= 1.0:
             raise ConfigError(f"random_action_prob must be in [0, 1], got {self.random_action_prob}")
+        if self.stall_escape_steps < 0 or self.stall_window < 1 or not self.stall_distance > 0:
+            raise ConfigError(f"stall escapes need stall_escape_steps >= 0, stall_window >= 1 and "
+                              f"stall_distance > 0, got {self.stall_escape_steps}, {self.stall_window} "
+                              f"and {self.stall_distance}")
+        _choice("stall_escape_action", self.stall_escape_action, ESCAPE_ACTIONS)
         if self.batch_size > self.replay_capacity:
             raise ConfigError(f"batch_size ({self.batch_size}) exceeds replay_capacity "
                               f"({self.replay_capacity})")
@@ -296,6 +316,9 @@ class TrainConfig:
         if discrete != (self.env in DISCRETE_IDS):
             kind = "a discrete-action env (…Discrete-v0)" if discrete else "a continuous-action env"
             raise ConfigError(f"algo {self.algo!r} needs {kind}, got env {self.env!r}")
+        if self.stall_escape_steps and discrete:
+            raise ConfigError(f"stall_escape_steps is for continuous actions (uniform escapes from the "
+                              f"action box); {self.algo} has discrete actions")
         if self.random_action_prob and discrete:
             raise ConfigError(f"random_action_prob is for continuous actions; {self.algo} explores by "
                               f"ε-greedy already (exploration_noise = ε)")

@@ -1,0 +1,71 @@
+"""Data collected from stall states: random actions where a collecting episode's ball is pinned.
+
+Issue #24's policy audit (:mod:`coe_mj.experiments.audit_policy`) finds that most failing episodes in
+PointMaze_Large end *stalled*: the ball moved less than a tenth of a cell over its last 50 steps,
+pushed into a wall far from the goal, where no critic knows the way out. HER's ε-random actions
+everywhere did not free the pins. This is the audit's other suggestion, aimed at the pins alone: while
+collecting, an episode whose achieved goal has stayed within ``stall_distance`` cells of each of its
+last ``stall_window`` positions (the audit's own stall test) takes its next ``stall_escape_steps``
+actions at random, so the replay buffer holds ways out of the states the policy gets stuck in.
+
+``stall_escape_action`` says which random actions: ``held``, one action drawn uniformly from the
+action box when the stall is seen and held for the escape (a random heading), or ``uniform``, a fresh
+draw every step. From rest in PointMaze_Large a fresh draw every step moves the ball 0.10 cells in 20
+steps and 0.32 in 50 (a random walk of forces), a held draw 0.35 cells in 20 steps and 0.75 in 30 (20
+episodes each, measured when this was written): ``held`` is the default. Off by default
+(``stall_escape_steps = 0``); not in the paper.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+ESCAPE_ACTIONS = ("held", "uniform")
+
+
+class StallEscape:
+    """Per collecting episode: its last ``window`` achieved goals, the escape steps it has left and,
+    for ``held`` escapes, the action it holds."""
+
+    def __init__(self, n: int, goal_dim: int, window: int, distance: float, steps: int, kind: str = "held"):
+        if kind not in ESCAPE_ACTIONS:
+            raise ValueError(f"escape action {kind!r}; allowed: {', '.join(ESCAPE_ACTIONS)}")
+        self.window, self.distance, self.steps, self.kind = window, distance, steps, kind
+        self.ring = np.zeros((window, n, goal_dim))
+        self.seen = np.zeros(n, dtype=np.int64)  # positions recorded since the episode began
+        self.left = np.zeros(n, dtype=np.int64)  # escape actions still to take
+        self.held: np.ndarray | None = None  # [n, action_dim], the held escape actions
+
+    def escaping(self, achieved: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Record this step's achieved goals ``[n, goal_dim]``; the masks of the episodes that take a
+        random action this step (a stall just seen, or an escape under way) and of those whose stall
+        was seen this step (an escape begins)."""
+        n = len(self.seen)
+        full = self.seen >= self.window
+        moved = np.linalg.norm(self.ring - achieved, axis=-1).max(axis=0)  # over the window
+        stalled = full & (moved < self.distance) & (self.left == 0)
+        self.left[stalled] = self.steps
+        self.ring[self.seen % self.window, np.arange(n)] = achieved
+        self.seen += 1
+        escape = self.left > 0
+        self.left[escape] -= 1
+        return escape, stalled
+
+    def act(self, achieved: np.ndarray, action: np.ndarray, low: np.ndarray, high: np.ndarray,
+            rng: np.random.Generator) -> int:
+        """Replace, in place, the ``action`` rows of the escaping episodes (see :meth:`escaping`) by
+        random ones in ``[low, high]``; returns how many were replaced."""
+        escape, begun = self.escaping(achieved)
+        if self.kind == "uniform":
+            action[escape] = rng.uniform(low, high, size=(int(escape.sum()), action.shape[-1]))
+        else:
+            if self.held is None:
+                self.held = np.zeros((len(self.seen), action.shape[-1]))
+            self.held[begun] = rng.uniform(low, high, size=(int(begun.sum()), action.shape[-1]))
+            action[escape] = self.held[escape]
+        return int(escape.sum())
+
+    def restart(self, done: np.ndarray) -> None:
+        """Episodes ``done`` start afresh: no history, no escape under way."""
+        self.seen[done] = 0
+        self.left[done] = 0

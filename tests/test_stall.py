@@ -1,0 +1,69 @@
+"""Stall escapes (#24, ``stall_escape_steps``): uniform actions exactly where a collecting episode's
+achieved goal has stayed put over the window, for the given number of steps, and nowhere else."""
+
+import numpy as np
+import pytest
+from tqdm import tqdm
+
+from coe_base.errors import ConfigError
+from coe_mj.training.config import preset_config
+from coe_mj.training.stall import StallEscape
+from coe_mj.training.trainer import Trainer
+
+
+def test_a_stall_is_seen_after_the_window_and_escaped_for_the_given_steps():
+    esc = StallEscape(n=2, goal_dim=2, window=5, distance=0.1, steps=3)
+    rest, masks = np.zeros(2), []
+    for t in range(14):
+        # episode 0: at rest for 9 steps, then moving 1 a step (as an escape would move it); episode 1: moving
+        pos0 = rest if t < 9 else np.array([t - 7.0, 0.0])
+        masks.append(esc.escaping(np.stack([pos0, np.array([t, 0.05 * t])]))[0])
+    masks = np.array(masks)
+    # episode 0: no judgement before 5 positions; stalled at step 5 -> uniform at 5, 6, 7; at step 8
+    # the stall is seen again (its last 5 positions are all at rest) -> 8, 9, 10; then it has moved
+    assert masks[:, 0].tolist() == [False] * 5 + [True] * 6 + [False] * 3
+    assert not masks[:, 1].any()  # always moving: never stalled
+    esc.restart(np.array([True, False]))  # a new episode: no history, no escape left
+    assert not esc.escaping(np.zeros((2, 2)))[0].any()
+    # within the distance is still a stall; a step of the distance itself is not
+    near = StallEscape(n=2, goal_dim=2, window=2, distance=0.1, steps=1)
+    for t in range(3):
+        out, _ = near.escaping(np.array([[0.09 * (t % 2), 0.0], [0.1 * (t % 2), 0.0]]))
+    assert out.tolist() == [True, False]
+
+
+@pytest.mark.parametrize("kind", ["held", "uniform"])
+def test_collected_escapes_are_random_and_counted(tmp_path, kind):
+    """The untrained deterministic policy heads one way and comes to rest (the smoke grid's episodes
+    are 50 steps, so a short window): with escapes on, the actions that leave the policy's own are
+    exactly the counted escapes, uniform on the action box, one draw per escape when ``held`` and per
+    step when ``uniform``; with them off, every action is the policy's (``test_her`` checks that)."""
+    cfg = preset_config("smoke", exploration_noise=0.0, stall_escape_steps=10, stall_window=5,
+                        stall_distance=0.5, stall_escape_action=kind)
+    tr = Trainer(cfg, tmp_path)
+    tr._bar = tqdm(disable=True)
+    stats = tr.collect(3000, epoch=0, learn=False)
+    rows = slice(tr.buffer.size)
+    taken = tr.buffer.data["action"][rows]
+    own = tr.agent.act(tr.buffer.data["state"][rows], tr.buffer.data["goal"][rows])
+    left = np.abs(taken - own).max(-1) > 1e-6
+    assert 0 < stats["stall_escape_fraction"] < 1
+    assert left.sum() == round(stats["stall_escape_fraction"] * 3000)
+    assert np.all(np.abs(taken[left]) <= 1.0) and taken[left].std() > 0.4  # uniform on [-1, 1]: 0.58
+    draws = len(np.unique(taken[left], axis=0))
+    if kind == "uniform":
+        assert draws == left.sum()
+    else:  # escapes of at most 10 steps (an episode's end cuts one short), one action each
+        assert left.sum() / 10 <= draws < left.sum() / 2
+
+
+def test_bad_stall_settings_are_named():
+    with pytest.raises(ConfigError, match="stall_window >= 1"):
+        preset_config("smoke", stall_escape_steps=5, stall_window=0).validate()
+    with pytest.raises(ConfigError, match="stall_distance > 0"):
+        preset_config("smoke", stall_distance=-0.1).validate()
+    with pytest.raises(ConfigError, match="stall_escape_action"):
+        preset_config("smoke", stall_escape_action="gaussian").validate()
+    with pytest.raises(ConfigError, match="stall_escape_steps is for continuous actions"):
+        preset_config("smoke", algo="dqn", env="coe_mj/ContinuousGridDiscrete-v0",
+                      stall_escape_steps=5).validate()

@@ -9,7 +9,8 @@ The demo is bound by COE-DDPG's updates (~94% of its run in a profile), so a sho
 of them. The question this answers: at which budget does COE-DDPG still end ahead of DDPG on the fixed
 evaluation set on every seed, and what does its run cost there. Per budget and seed: the fixed-set
 success after each epoch for both agents and each run's wall time. The runs go one after the other in
-this process (one thread), into ``--work`` (resumable: a finished run is read back, not rerun), so
+this process (one thread), into ``--work`` (resumable: a finished run is read back, not rerun; one
+interrupted part-way starts again, so that every wall time is a whole run's), so
 the wall times are those of one run on one core with whatever else the machine runs beside it.
 """
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -40,8 +42,10 @@ def one_run(algo: str, seed: int, budget: int, args) -> dict:
     if done.is_file():
         return json.loads(done.read_text())
     cfg = demo_config(args.env, algo, seed, args.epochs, updates_per_epoch=budget)
+    if run_dir.exists():  # a run interrupted earlier starts again: the bench times whole runs (~1 min)
+        shutil.rmtree(run_dir)
     start = time.perf_counter()
-    train(cfg, run_dir, resume=(run_dir / "checkpoint.pt").is_file(), progress_bar=False)
+    train(cfg, run_dir, progress_bar=False)
     wall = time.perf_counter() - start
     record = {"algo": algo, "seed": seed, "updates_per_epoch": budget,
               "eval_success_by_epoch": [r["eval_success_rate"] for r in read_metrics(run_dir)],

@@ -69,6 +69,12 @@ def test_other_settings_start_again_and_code_is_refused(tmp_path):
     save_sb3(file, model, {"steps": 150}, {"env_steps": 150})
     assert resume_sb3(file, tqc(), {"steps": 300}) is None
     assert resume_sb3(tmp_path / "none.pt", tqc(), {"steps": 150}) is None
+    from stable_baselines3 import TD3
+
+    td3 = TD3("MultiInputPolicy", make_adapter("coe_mj/ContinuousGrid-v0").make_env(), seed=3, device="cpu",
+              buffer_size=2000, policy_kwargs={"net_arch": [16, 16]})
+    with pytest.raises(ConfigError, match=r"variables \['log_ent_coef'\]; this TD3 saves .* and \[\]"):
+        resume_sb3(file, td3, {"steps": 150})  # TQC's entropy coefficient has nowhere to go
 
     class Boom:
         def __reduce__(self):

@@ -198,6 +198,10 @@ def run_sb3(variant: str, args, seed: int, run_dir: Path, settings: dict[str, An
         print(f"  {variant} seed {seed}: resuming at {saved['env_steps']} env steps from {ckpt}", flush=True)
     curve, detour, done = saved["curve"], saved["detour_curve"], saved["env_steps"]
     start = time.perf_counter()
+
+    def wall() -> float:  # this run's wall time, across its resumes
+        return saved["wall_seconds"] + time.perf_counter() - start
+
     for k in range(len(curve), n_evals(cfg, args)):
         chunk = cfg.exploration_steps + args.eval_every if k == 0 else args.eval_every
         model.learn(total_timesteps=chunk, reset_num_timesteps=k == 0, progress_bar=False)
@@ -205,12 +209,10 @@ def run_sb3(variant: str, args, seed: int, run_dir: Path, settings: dict[str, An
         success, starts, goals = run_fixed_set(adapter, eval_batch, act)
         curve.append((done, float(success.mean())))
         detour.append((done, detour_rate(adapter, success, starts, goals)))
-        wall = saved["wall_seconds"] + time.perf_counter() - start
         save_sb3(ckpt, model, settings, {"curve": curve, "detour_curve": detour, "env_steps": done,
-                                         "wall_seconds": wall})
+                                         "wall_seconds": wall()})
         print(f"  {variant} seed {seed}: {done} steps, eval {curve[-1][1]:.2f}", flush=True)
-    result = {"curve": curve, "detour_curve": detour,
-              "wall_seconds": saved["wall_seconds"] + time.perf_counter() - start}
+    result = {"curve": curve, "detour_curve": detour, "wall_seconds": wall()}
     return result | ({"resumed_at_env_steps": saved["env_steps"]} if saved["env_steps"] else {})
 
 
@@ -228,7 +230,9 @@ def run_or_reuse(v: str, args, seed: int, settings: dict[str, Any]) -> dict[str,
     with folder_lock(run_dir, f"coe-mj compare's run {run_dir.name}"):  # one writer per run folder
         start = time.perf_counter()
         result = (run_sb3(v, args, seed, run_dir, settings) if v in SB3 else run_ours(v, args, seed, run_dir))
-        record = {"settings": settings, "wall_seconds": time.perf_counter() - start, **result, **provenance()}
+        # SB3's runs resume, and count their wall time across the resumes themselves
+        wall = result.pop("wall_seconds", time.perf_counter() - start)
+        record = {"settings": settings, "wall_seconds": wall, **result, **provenance()}
         atomic_write_json(path, record)
     return record
 

@@ -42,12 +42,6 @@ COUNTERS = ("num_timesteps", "_n_updates", "_episode_num")
 REPLAY_ARRAYS = ("actions", "rewards", "dones", "timeouts", "ep_start", "ep_length")
 
 
-def _get(obj: Any, dotted: str) -> Any:
-    for name in dotted.split("."):
-        obj = getattr(obj, name)
-    return obj
-
-
 def _env_generators(model) -> list[np.random.Generator]:
     """The training env's RNGs: its base env's and those of envs it holds (PointMaze's point env)."""
     base = model.env.envs[0].unwrapped
@@ -99,6 +93,8 @@ def _numpy_state() -> list[Any]:
 
 def save_sb3(file: Path, model, settings: dict[str, Any], progress: dict[str, Any]) -> None:
     """Write ``model``'s training state with ``progress`` (the curve so far) to ``file``, atomically."""
+    from stable_baselines3.common.save_util import recursive_getattr as _get
+
     names, variables = model._get_torch_save_params()
     write_checkpoint(Path(file), {
         "settings": plain(settings), "progress": plain(progress),
@@ -120,10 +116,13 @@ def resume_sb3(file: Path, model, settings: dict[str, Any]) -> dict[str, Any] | 
     if ckpt["settings"] != plain(settings):
         return None
     where = f"SB3 checkpoint {str(file)!r}"
+    from stable_baselines3.common.save_util import recursive_getattr as _get
+
     names, variables = model._get_torch_save_params()
     if set(ckpt["state_dicts"]) != set(names) or set(ckpt["variables"]) != set(variables):
-        raise ConfigError(f"{where} holds {sorted(ckpt['state_dicts'])}, this {type(model).__name__} "
-                          f"saves {sorted(names)}")
+        raise ConfigError(f"{where} holds the state dicts {sorted(ckpt['state_dicts'])} and variables "
+                          f"{sorted(ckpt['variables'])}; this {type(model).__name__} saves "
+                          f"{sorted(names)} and {sorted(variables)}")
     try:
         for n in names:
             _get(model, n).load_state_dict(ckpt["state_dicts"][n])

@@ -473,7 +473,9 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
                                    "sample-efficiency curves and a performance profile (Agarwal et al. "
                                    "2021, through rliable). Writes OUT/report.md, OUT/report.json and "
                                    "OUT/report_ENV.png.")
-    p.add_argument("dirs", nargs="+", type=Path, help="sweep folders or folders of run folders")
+    p.add_argument("dirs", nargs="+", type=Path,
+                   help="sweep folders or folders of run folders; TAG=DIR names DIR's variants VARIANT@TAG "
+                        "(the same variants in two folders, compared rather than pooled)")
     p.add_argument("--out", type=Path, default=None, help="where to write (default: the first DIR)")
     p.add_argument("--baseline", default=None,
                    help="variant to compare the others with, e.g. ddpg or ddpg+her; several, comma-separated "
@@ -485,12 +487,12 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from coe_mj.experiments.report import build_report, markdown
+    from coe_mj.experiments.report import build_report, markdown, split_tag
 
-    report = build_report(args.dirs, args.out or args.dirs[0], baseline=args.baseline, env=args.env,
-                          reps=args.reps, seed=args.seed)
+    out = args.out or split_tag(args.dirs[0])[1]
+    report = build_report(args.dirs, out, baseline=args.baseline, env=args.env, reps=args.reps,
+                          seed=args.seed)
     print(markdown(report), end="")
-    out = args.out or args.dirs[0]
     print(f"wrote {out / 'report.md'}, report.json and {len(report.get('plots', []))} plot(s)")
     return 0
 

@@ -152,3 +152,20 @@ def test_bad_input_is_one_line(tmp_path, capsys, setup, kw, words):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0]
     assert not (tmp_path / "o" / "report.json").exists()
+
+
+def test_tagged_folders_keep_the_same_variant_apart(tmp_path, capsys):
+    """``TAG=DIR``: the same variant in two folders (an agent with and without a switch) becomes two
+    groups, ``VARIANT@TAG``, each with its own runs, and one can be the baseline; a bad tag is named."""
+    for i, f in enumerate([0.2, 0.3, 0.4]):
+        make_run(tmp_path / "off", f"a-seed{i}", f)
+        make_run(tmp_path / "on", f"a-seed{i}", f + 0.5)
+    out = tmp_path / "out"
+    assert main(["report", f"off={tmp_path / 'off'}", f"on={tmp_path / 'on'}", "--baseline", "a@off",
+                 "--out", str(out), "--reps", "100"]) == 0
+    env = json.loads((out / "report.json").read_text())["envs"][ENV]
+    assert sorted(env["variants"]) == ["a@off", "a@on"]
+    assert env["variants"]["a@on"]["metrics"]["final_success"]["per_run"] == pytest.approx([0.7, 0.8, 0.9])
+    assert env["probability_of_improvement"]["a@on"]["final_success"]["p"] == 1.0
+    assert main(["report", f"x/y={tmp_path / 'off'}"]) == 2
+    assert "TAG=DIR" in capsys.readouterr().err

@@ -54,17 +54,32 @@ class Run:
         return bool(self.config.get("stop_when_solved", False))
 
 
+def split_tag(root: Path | str) -> tuple[str | None, Path]:
+    """``TAG=DIR`` as ``(TAG, DIR)``; a plain ``DIR`` (one that exists as given) as ``(None, DIR)``."""
+    text = str(root)
+    if "=" not in text or Path(text).is_dir():
+        return None, Path(text)
+    tag, _, folder = text.partition("=")
+    if not tag or "/" in tag or "@" in tag:
+        raise ConfigError(f"{text!r}: a tagged folder is TAG=DIR with a TAG of letters, digits, '-' or '_', "
+                          f"got the tag {tag!r}")
+    return tag, Path(folder)
+
+
 def find_runs(roots: list[Path]) -> list[Run]:
     """Every run folder under ``roots`` (a folder with ``config.json`` and ``metrics.jsonl``); a folder
     holding a ``compare_her.py`` result (``her.json``) gives that comparison's evaluation curves
-    instead, SB3's runs among them, and its own run folders are not read twice."""
+    instead, SB3's runs among them, and its own run folders are not read twice. A root given as
+    ``TAG=DIR`` names its variants ``VARIANT@TAG``, so that two folders holding the same variants (the
+    same agent with and without a switch, say) are compared rather than pooled."""
     from coe_mj.training.checkpoint import read_config, read_metrics
 
     runs, empty = [], []
-    for root in roots:
-        root = Path(root)
+    for given in roots:
+        tag, root = split_tag(given)
         if not root.is_dir():
             raise ConfigError(f"{str(root)!r} is not a folder")
+        found = len(runs)
         comparisons = sorted(root.rglob("her.json"))
         for her in comparisons:
             try:
@@ -88,6 +103,9 @@ def find_runs(roots: list[Path]) -> list[Run]:
             if missing:
                 raise ConfigError(f"{str(d)!r}: metrics.jsonl rows lack {missing}")
             runs.append(Run(d, str(config.get("env")), SEED_SUFFIX.sub("", d.name), config, rows))
+        if tag is not None:
+            for r in runs[found:]:
+                r.variant = f"{r.variant}@{tag}"
     if empty:
         raise ConfigError(f"runs with no finished epoch: {', '.join(empty[:3])}"
                           + (f" and {len(empty) - 3} more" if len(empty) > 3 else ""))

@@ -116,6 +116,23 @@ def test_audit_of_a_pointmaze_run_and_a_clear_refusal_elsewhere(audit, tmp_path,
     assert "several envs" in capsys.readouterr().err
 
 
+def test_audits_side_by_side_are_the_audits_one_by_one(tmp_path):
+    """``--jobs 2``: two runs audited in two processes give the rows one process gives, in order."""
+    runs = []
+    for seed in (0, 1):
+        runs.append(tmp_path / f"ddpg-seed{seed}")
+        train(preset_config("smoke", algo="ddpg", env="PointMaze_UMaze-v3", epochs=1, updates_per_epoch=20,
+                            steps_per_epoch=500, tensorboard=False, seed=seed), runs[-1])
+    got = {}
+    for jobs in (1, 2):
+        out = tmp_path / f"audit{jobs}.json"
+        assert main(["audit", "policy", *map(str, runs), "--directions", "4", "--jobs", str(jobs),
+                     "--json", str(out)]) == 0
+        got[jobs] = json.loads(out.read_text())["results"]
+    assert [r["seed"] for r in got[2]] == [0, 1] and got[2] == got[1]
+    assert main(["audit", "policy", str(runs[0]), "--jobs", "0"]) == 2
+
+
 def test_curve_facts_and_correlations_across_runs(audit, tmp_path):
     run = tmp_path / "r-seed0"
     run.mkdir()

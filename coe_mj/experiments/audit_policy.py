@@ -208,6 +208,7 @@ class Reference:
 
     def __init__(self, adapter, directions: int, hold: int, eval_episodes: int):
         self.adapter, self.directions, self.hold = adapter, directions, hold
+        self.eval_episodes = eval_episodes
         self.batch = adapter.make_batch(eval_episodes)
         self.probe = ValueProbe.for_adapter(adapter)
         self.starts = adapter.goal_to_state(self.probe.starts)
@@ -239,6 +240,36 @@ def audit(run_dir: Path, ref: Reference) -> dict[str, Any]:
             "greedy_episode_ends": ref.ends(greedy_actor(agent.act, q, ref.directions), agent.value,
                                             cfg.gamma),
             "curve": curve_facts(run_dir)}
+
+
+_WORKER_REF: Reference | None = None  # a --jobs worker's own Reference
+
+
+def _start_worker(env: str, env_kwargs: dict[str, Any], directions: int, hold: int,
+                  eval_episodes: int) -> None:
+    global _WORKER_REF
+    torch.set_num_threads(1)
+    _WORKER_REF = Reference(make_adapter(env, env_kwargs), directions, hold, eval_episodes)
+
+
+def _audit_in_worker(run_dir: str) -> dict[str, Any]:
+    assert _WORKER_REF is not None
+    return audit(Path(run_dir), _WORKER_REF)
+
+
+def audit_all(runs: list[Path], ref: Reference, env_kwargs: dict[str, Any],
+              jobs: int) -> list[dict[str, Any]]:
+    """:func:`audit` of every run, in ``jobs`` processes of one torch thread each (the same rows as
+    one process: every measure is deterministic), in the order given."""
+    if jobs <= 1 or len(runs) <= 1:
+        return [audit(r, ref) for r in runs]
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    init = (ref.adapter.env_id, env_kwargs, ref.directions, ref.hold, ref.eval_episodes)
+    with ProcessPoolExecutor(max_workers=min(jobs, len(runs)), mp_context=get_context("spawn"),
+                             initializer=_start_worker, initargs=init) as pool:
+        return list(pool.map(_audit_in_worker, [str(r) for r in runs]))
 
 
 def curve_facts(run_dir: Path) -> dict[str, float] | None:
@@ -529,6 +560,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="env steps an action is held from rest to measure its progress (default 10)")
     ap.add_argument("--json", type=Path, default=None, help="write the rows and provenance here")
     ap.add_argument("--md", type=Path, default=None, help="write the seed-mean tables here")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="runs audited side by side, one process of one torch thread each (default 1; at "
+                         "most one per core)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -537,6 +571,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--directions must be >= 2, got {args.directions}")
     if args.hold < 1:
         raise ConfigError(f"--hold must be >= 1, got {args.hold}")
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
     torch.set_num_threads(1)
     cfgs = [TrainConfig.from_dict(read_config(r)) for r in args.runs]
     envs = sorted({c.env for c in cfgs})
@@ -546,7 +582,7 @@ def run(args: argparse.Namespace) -> int:
     if len(sizes) > 1:
         raise ConfigError(f"the runs have evaluation sets of several sizes {sizes}; pass runs of one")
     ref = Reference(make_adapter(cfgs[0].env, cfgs[0].env_kwargs), args.directions, args.hold, sizes[0])
-    results = [audit(r, ref) for r in args.runs]
+    results = audit_all(args.runs, ref, cfgs[0].env_kwargs, args.jobs)
     corr = correlations(results)
     md = table(results, ref.straight_push, ref.straight_push_ends, corr)
     print(md)

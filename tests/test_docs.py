@@ -139,3 +139,28 @@ def test_the_tqc_findings_quote_the_committed_comparison():
     for v in (coe, "ddpg+her"):
         p = poi[v]["final_success"]
         assert f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}] over TQC+HER" in DOCS
+
+
+def test_the_stall_escape_findings_quote_the_committed_comparison():
+    """Escapes from the stalls in the large maze (docs/findings.md): per-seed finals with and without
+    them, around the wall, and the probabilities of improvement from the tagged report."""
+    seeds = lambda xs: "[" + ", ".join(f"{x:.2f}" for x in xs) + "]"  # noqa: E731
+    coe = "coe-ddpg-insample-twin-junction+her"
+    on = results("her_large_stall_escape/her.json")["summary"]
+    off = results("her_large_planner/her.json")["summary"]
+    for v, label in (("ddpg+her", "DDPG+HER"), (coe, "`insample-twin-junction`")):
+        a, b = on[v], off[v]
+        assert (f"| {label} | {a['final_success_mean']:.2f} {seeds(a['final_success_per_seed'])} | "
+                f"{b['final_success_mean']:.2f} {seeds(b['final_success_per_seed'])} | "
+                f"{a['final_detour_success_mean']:.2f} / {b['final_detour_success_mean']:.2f} |") in DOCS
+    (env,) = results("her_large_stall_escape/report.json")["envs"].values()
+    poi = {"COE": env["more_baselines"][f"{coe}@without"][f"{coe}@escapes"]["final_success"],
+           "DDPG+HER": env["probability_of_improvement"]["ddpg+her@escapes"]["final_success"]}
+    (within,) = results("her_large_stall_escape/her_report.json")["envs"].values()
+    poi["within"] = within["probability_of_improvement"][coe]["final_success"]
+    text = " ".join(DOCS.split())
+    for p in poi.values():
+        assert f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}]" in text
+    assert (f"is {poi['COE']['p']:.2f} [{poi['COE']['ci'][0]:.2f}, {poi['COE']['ci'][1]:.2f}] for COE and "
+            f"{poi['DDPG+HER']['p']:.2f} [{poi['DDPG+HER']['ci'][0]:.2f}, "
+            f"{poi['DDPG+HER']['ci'][1]:.2f}] for DDPG+HER") in text

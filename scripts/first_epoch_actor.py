@@ -23,7 +23,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
-from coe_mj.experiments.compare import our_config  # noqa: E402
+from coe_mj.experiments.compare import our_config, preset_updates_per_step  # noqa: E402
 from coe_mj.training.trainer import Trainer  # noqa: E402
 
 
@@ -35,7 +35,8 @@ def seeds_of(text: str) -> list[int]:
 def probe(variant: str, seed: int, sets: list[str], args, work: Path) -> dict:
     # a budget of one evaluation: compare's config for the variant, with one epoch
     ns = argparse.Namespace(preset="fast", env=args.env, steps=args.eval_every, eval_every=args.eval_every,
-                            updates_per_step=0.25, set=sets)
+                            set=sets)
+    ns.updates_per_step = preset_updates_per_step(ns)  # compare's default
     cfg = our_config(variant, ns, seed)
     tr = Trainer(cfg, work / f"{variant}-seed{seed}-{'_'.join(sets) or 'default'}")
     tr.run()

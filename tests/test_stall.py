@@ -12,7 +12,7 @@ from coe_mj.training.trainer import Trainer
 
 
 def test_a_stall_is_seen_after_the_window_and_escaped_for_the_given_steps():
-    esc = StallEscape(n=2, goal_dim=2, window=5, distance=0.1, steps=3)
+    esc = StallEscape(n=2, goal_dim=2, action_dim=2, window=5, distance=0.1, steps=3)
     rest, masks = np.zeros(2), []
     for t in range(14):
         # episode 0: at rest for 9 steps, then moving 1 a step (as an escape would move it); episode 1: moving
@@ -26,7 +26,7 @@ def test_a_stall_is_seen_after_the_window_and_escaped_for_the_given_steps():
     esc.restart(np.array([True, False]))  # a new episode: no history, no escape left
     assert not esc.escaping(np.zeros((2, 2)))[0].any()
     # within the distance is still a stall; a step of the distance itself is not
-    near = StallEscape(n=2, goal_dim=2, window=2, distance=0.1, steps=1)
+    near = StallEscape(n=2, goal_dim=2, action_dim=2, window=2, distance=0.1, steps=1)
     for t in range(3):
         out, _ = near.escaping(np.array([[0.09 * (t % 2), 0.0], [0.1 * (t % 2), 0.0]]))
     assert out.tolist() == [True, False]

@@ -35,6 +35,7 @@ import numpy as np
 from coe_base.errors import ConfigError
 
 SEED_SUFFIX = re.compile(r"-seed\d+$")
+TAG = re.compile(r"[A-Za-z0-9_-]+")  # a TAG=DIR folder's tag
 
 
 @dataclass
@@ -60,7 +61,7 @@ def split_tag(root: Path | str) -> tuple[str | None, Path]:
     if "=" not in text or Path(text).is_dir():
         return None, Path(text)
     tag, _, folder = text.partition("=")
-    if not tag or "/" in tag or "@" in tag:
+    if not TAG.fullmatch(tag):
         raise ConfigError(f"{text!r}: a tagged folder is TAG=DIR with a TAG of letters, digits, '-' or '_', "
                           f"got the tag {tag!r}")
     return tag, Path(folder)

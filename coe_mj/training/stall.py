@@ -27,14 +27,14 @@ class StallEscape:
     """Per collecting episode: its last ``window`` achieved goals, the escape steps it has left and,
     for ``held`` escapes, the action it holds."""
 
-    def __init__(self, n: int, goal_dim: int, window: int, distance: float, steps: int, kind: str = "held"):
-        if kind not in ESCAPE_ACTIONS:
-            raise ValueError(f"escape action {kind!r}; allowed: {', '.join(ESCAPE_ACTIONS)}")
+    def __init__(self, n: int, goal_dim: int, action_dim: int, window: int, distance: float, steps: int,
+                 kind: str = "held"):
+        # kind: one of ESCAPE_ACTIONS (TrainConfig.validate checks stall_escape_action)
         self.window, self.distance, self.steps, self.kind = window, distance, steps, kind
         self.ring = np.zeros((window, n, goal_dim))
         self.seen = np.zeros(n, dtype=np.int64)  # positions recorded since the episode began
         self.left = np.zeros(n, dtype=np.int64)  # escape actions still to take
-        self.held: np.ndarray | None = None  # [n, action_dim], the held escape actions
+        self.held = np.zeros((n, action_dim))  # the held escape actions (kind "held")
 
     def escaping(self, achieved: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Record this step's achieved goals ``[n, goal_dim]``; the masks of the episodes that take a
@@ -59,8 +59,6 @@ class StallEscape:
         if self.kind == "uniform":
             action[escape] = rng.uniform(low, high, size=(int(escape.sum()), action.shape[-1]))
         else:
-            if self.held is None:
-                self.held = np.zeros((len(self.seen), action.shape[-1]))
             self.held[begun] = rng.uniform(low, high, size=(int(begun.sum()), action.shape[-1]))
             action[escape] = self.held[escape]
         return int(escape.sum())

@@ -351,8 +351,9 @@ class Trainer:
         plan = self.planner is not None and cfg.planner_collect and learn
         stall = None
         if cfg.stall_escape_steps:
-            stall = StallEscape(n, a.goal_dim, cfg.stall_window, cfg.stall_distance * a.cell_size,
-                                cfg.stall_escape_steps, cfg.stall_escape_action)
+            stall = StallEscape(n, a.goal_dim, a.action_dim, cfg.stall_window,
+                                cfg.stall_distance * a.cell_size, cfg.stall_escape_steps,
+                                cfg.stall_escape_action)
         escapes = 0
         for _ in range(n_steps // n):
             s, g = a.state(obs), a.goal(obs)

@@ -19,6 +19,9 @@ from agents.base import GoalAgent, adam, step_only, target_copy
 from agents.networks import Actor, Critic, InputScales, TwinCritic
 
 
+SATURATED = 3.0  # |x| beyond which the tanh head's slope is under 0.01 (tanh'(3) = 0.0099)
+
+
 class DDPG(GoalAgent):
     """DDPG with the value scale of paper §3 (``Q = γ^steps``)."""
 
@@ -67,10 +70,21 @@ class DDPG(GoalAgent):
         return a
 
     def policy_step(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
-        """Gradient ascent on Q(s, μ(s, g), g) (Algorithm 3, line 18)."""
-        loss = -self.critic(b["state"], self.actor(b["state"], b["goal"]), b["goal"]).mean()
+        """Gradient ascent on Q(s, μ(s, g), g) (Algorithm 3, line 18). With ``action_l2`` > 0 the loss
+        adds HER's action penalty (Andrychowicz et al. 2017), ``action_l2·mean(((μ − centre)/halfwidth)²)``,
+        and with ``preact_l2`` > 0 a penalty ``preact_l2·mean(x²)`` on the tanh head's input ``x``
+        (neither is the paper's). ``actor_saturation`` is the fraction of the batch whose action
+        has a coordinate with ``|x| > 3``, where ``tanh'`` is under 0.01 and the critic's slope barely
+        reaches the actor's weights."""
+        x = self.actor.preactivation(b["state"], b["goal"])
+        loss = -self.critic(b["state"], self.actor.head(x), b["goal"]).mean()
+        if self.cfg.action_l2 > 0:
+            loss = loss + self.cfg.action_l2 * torch.tanh(x).square().mean()
+        if self.cfg.preact_l2 > 0:
+            loss = loss + self.cfg.preact_l2 * x.square().mean()
         step_only(self.actor_opt, loss)  # the critic's weights get no gradient
-        return {"actor_loss": loss.item()}
+        return {"actor_loss": loss.item(),
+                "actor_saturation": (x.detach().abs() > SATURATED).any(-1).float().mean().item()}
 
     def target_pairs(self):
         return [(self.actor_t, self.actor), (self.critic_t, self.critic)]

@@ -62,8 +62,12 @@ class Actor(nn.Module):
         self.net = mlp(scales.dims("s", "g"), hidden, layers, len(action_low), scales.norm("s", "g"))
         self.head = BoxHead(action_low, action_high)
 
+    def preactivation(self, s: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        """The head's input ``x``, with ``μ(s, g) = centre + halfwidth·tanh(x)``."""
+        return self.net(torch.cat([s, g], dim=-1))
+
     def forward(self, s: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
-        return self.head(self.net(torch.cat([s, g], dim=-1)))
+        return self.head(self.preactivation(s, g))
 
 
 class Critic(nn.Module):

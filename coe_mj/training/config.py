@@ -92,6 +92,16 @@ class TrainConfig:
     stall_distance: float = 0.1
     """Stall escapes: the largest movement, in cells, that still counts as stalled (the policy
     audit's, a tenth of a cell)."""
+    action_l2: float = 0.0
+    """Weight of HER's action penalty on the actor (Andrychowicz et al. 2017; baselines' ``action_l2``):
+    the actor's loss adds ``action_l2·mean(((μ(s, g) − centre)/halfwidth)²)``, the squared action in
+    units of the action box. HER uses 1.0 against returns on the scale ``1/(1 − γ)``; on this Q ∈ (0, 1)
+    scale the same pull is ``1.0·(1 − γ)``, 0.02 at γ = 0.98. Against a saturated tanh head, whose
+    slope vanishes (#24). 0: off, the paper's and the default. DDPG and COE-DDPG."""
+    preact_l2: float = 0.0
+    """Weight of a penalty ``preact_l2·mean(x²)`` on the actor's tanh input ``x``: unlike
+    ``action_l2`` its gradient does not vanish once the head is saturated, so it can bring a
+    saturated actor back. 0: off, the default; not the paper's nor HER's. DDPG and COE-DDPG."""
     exploration_steps: int = 50_000
     """Env steps collected with the untrained policy before the first epoch (paper: 50,000)."""
     replay_capacity: int = 50_000
@@ -287,6 +297,9 @@ class TrainConfig:
             raise ConfigError(f"tau must be in (0, 1], got {self.tau}")
         if self.exploration_noise < 0:
             raise ConfigError(f"exploration_noise must be >= 0, got {self.exploration_noise}")
+        for name in ("action_l2", "preact_l2"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.random_action_prob <= 1.0:
             raise ConfigError(f"random_action_prob must be in [0, 1], got {self.random_action_prob}")
         if self.stall_escape_steps < 0 or self.stall_window < 1 or not self.stall_distance > 0:
@@ -319,6 +332,9 @@ class TrainConfig:
         if self.stall_escape_steps and discrete:
             raise ConfigError(f"stall_escape_steps is for continuous actions (uniform escapes from the "
                               f"action box); {self.algo} has discrete actions")
+        for name in ("action_l2", "preact_l2"):
+            if getattr(self, name) and discrete:
+                raise ConfigError(f"{name} penalises a continuous actor; {self.algo} has none")
         if self.random_action_prob and discrete:
             raise ConfigError(f"random_action_prob is for continuous actions; {self.algo} explores by "
                               f"ε-greedy already (exploration_noise = ε)")

@@ -79,3 +79,14 @@ def test_bad_penalties_are_named(name):
         preset_config("smoke", **{name: -0.1}).validate()
     with pytest.raises(ConfigError, match=f"{name} penalises a continuous actor; dqn has none"):
         preset_config("smoke", algo="dqn", env="coe_mj/ContinuousGridDiscrete-v0", **{name: 0.1}).validate()
+
+
+def test_the_audit_reads_the_actor_head_input():
+    from coe_mj.experiments.audit_policy import actor_head_input
+
+    a = agent()
+    s, g = states(8)["state"].numpy(), states(8)["goal"].numpy()
+    with torch.no_grad():
+        want = a.actor.preactivation(*a.tensors(s, g)).abs().amax(-1).numpy()
+    assert actor_head_input(a)(s, g) == pytest.approx(want)
+    assert actor_head_input(object()) is None

@@ -103,6 +103,7 @@ def test_audit_of_a_pointmaze_run_and_a_clear_refusal_elsewhere(audit, tmp_path,
     stalled = next(r for r in res["stalls"] if r["group"] == "all")
     if stalled["stalls"]:
         assert -1.0 <= stalled["grad_cos_path"] <= 1.0 and -1.0 <= stalled["grad_cos_actor"] <= 1.0
+        assert stalled["head_input"] >= 0 and 0 <= stalled["saturated"] <= 1
     greedy = {r["group"]: r for r in res["greedy_episode_ends"]}
     assert greedy["all"]["pairs"] == n_eval and 0 <= greedy["all"]["failures"] <= n_eval
 
@@ -216,7 +217,11 @@ def test_stall_points_tell_a_critic_that_knows_the_way_from_a_flat_one(audit):
     toward = audit.unit(way - into_wall[0])  # the slope of -|a - way|² points from the push to the way out
     assert sloped["grad_cos_path"][0] == pytest.approx(toward @ way)
     assert sloped["grad_cos_actor"][0] == pytest.approx(toward @ into_wall[0]) and toward @ way > 0
-    assert "grad_cos_path" not in got
+    assert "grad_cos_path" not in got and "head_input" not in got
+    head = audit.stall_points(ends, push, knows, prog, 16, 0.99, head_input=lambda s, g: np.full(len(s), 5.0))
+    assert head["head_input"][0] == 5.0 and head["saturated"][0] == 1.0  # 5 > SATURATED = 3
+    head = audit.stall_points(ends, push, knows, prog, 16, 0.99, head_input=lambda s, g: np.full(len(s), 2.0))
+    assert head["saturated"][0] == 0.0
     flat = audit.stall_points(ends, push, lambda s, a, g: np.full(len(s), 0.3), prog, 16, 0.99)
     assert flat["q_spread_steps"][0] == 0 and flat["actor_gap_steps"][0] == 0
     assert flat["critic_rank_corr"][0] == 0

@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from agents.ddpg import SATURATED
 from coe_base.errors import ConfigError
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
 from coe_mj.experiments.sweep import variant_of
@@ -189,6 +190,21 @@ def critic_values(agent) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.nd
     return q
 
 
+def actor_head_input(agent) -> Callable[[np.ndarray, np.ndarray], np.ndarray] | None:
+    """``max_j |x_j|`` of the actor's tanh input at ``(s, g)`` (:meth:`agents.networks.Actor.preactivation`),
+    numpy in and out; None for an agent without such an actor."""
+    actor = getattr(agent, "actor", None)
+    if not hasattr(actor, "preactivation"):
+        return None
+
+    def size(s: np.ndarray, g: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            st, gt = agent.tensors(s, g)
+            return actor.preactivation(st, gt).abs().amax(-1).cpu().numpy()
+
+    return size
+
+
 def critic_gradient(agent) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
     """``∇_a Q(s, a, g)`` of the same online critic as :func:`critic_values` (the slope the actor
     climbs), numpy in and out; the critic's parameters are left without gradients."""
@@ -236,7 +252,7 @@ def audit(run_dir: Path, ref: Reference) -> dict[str, Any]:
             "seed": cfg.seed, "rows": ref.rows(agent.act, q),
             "episode_ends": end_rows(ends, ref.adapter.cell_size),
             "stalls": stall_rows(stall_points(ends, agent.act, q, ref.progress, ref.directions, cfg.gamma,
-                                              critic_gradient(agent))),
+                                              critic_gradient(agent), actor_head_input(agent))),
             "greedy_episode_ends": ref.ends(greedy_actor(agent.act, q, ref.directions), agent.value,
                                             cfg.gamma),
             "curve": curve_facts(run_dir)}
@@ -370,14 +386,15 @@ def end_rows(ends: dict[str, np.ndarray], cell: float) -> list[dict[str, Any]]:
 
 STALL_KEYS = ("stalls", "best_gain_cells", "actor_progress", "critic_argmax_progress", "critic_knows_way",
               "chance_knows_way", "critic_rank_corr", "q_spread_steps", "actor_gap_steps", "action_size",
-              "grad_cos_path", "grad_cos_actor")
+              "grad_cos_path", "grad_cos_actor", "head_input", "saturated")
 KNOWS_WAY = 0.5
 
 
 def stall_points(ends: dict[str, np.ndarray], act: Callable[[np.ndarray, np.ndarray], np.ndarray],
                  q: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray], progress: Progress,
                  directions: int, gamma: float,
-                 q_grad: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None
+                 q_grad: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None,
+                 head_input: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
                  ) -> dict[str, np.ndarray]:
     """Why a stalled episode stays stalled: the first-move measures of :func:`headings`, taken where
     each stalled failure ended (:func:`episode_ends`; the ball is at rest there, so the audit's moves
@@ -399,7 +416,10 @@ def stall_points(ends: dict[str, np.ndarray], act: Callable[[np.ndarray, np.ndar
       ``grad_cos_path``, its cosine with the way out (the direction the shortest path leaves in; > 0:
       following the slope turns the actor out of the stall), and ``grad_cos_actor``, its cosine with
       the actor's own push (near 1: the critic asks for more of the same push, which the action
-      bound, or the wall, does not allow — the pin is a maximum of the critic on the action box)."""
+      bound, or the wall, does not allow — the pin is a maximum of the critic on the action box);
+    * with ``head_input`` (:func:`actor_head_input`), ``head_input``: the largest ``|x|`` of the actor's
+      tanh input ``x``, and ``saturated``: 1 where it exceeds :data:`agents.ddpg.SATURATED` (3), where
+      the head's slope is under 0.01 and the critic's slope barely reaches the actor's weights."""
     sel = ~ends["success"] & (ends["moved"] < STILL * progress.adapter.cell_size)
     s, p, g = ends["end_state"][sel], ends["end"][sel], ends["goals"][sel]
     out: dict[str, np.ndarray] = {"detour": ends["detour"][sel]}
@@ -421,6 +441,9 @@ def stall_points(ends: dict[str, np.ndarray], act: Callable[[np.ndarray, np.ndar
         slope = unit(np.asarray(q_grad(s, a, g))[..., : g.shape[-1]])
         out["grad_cos_path"] = (slope * way).sum(-1)
         out["grad_cos_actor"] = (slope * unit(a)).sum(-1)
+    if head_input is not None:
+        out["head_input"] = np.asarray(head_input(s, g))
+        out["saturated"] = (out["head_input"] > SATURATED).astype(np.float64)
     return out
 
 

@@ -18,7 +18,6 @@ import torch
 from agents.base import GoalAgent, adam, step_only, target_copy
 from agents.networks import Actor, Critic, InputScales, TwinCritic
 
-
 SATURATED = 3.0  # |x| beyond which the tanh head's slope is under 0.01 (tanh'(3) = 0.0099)
 
 

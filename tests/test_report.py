@@ -20,12 +20,12 @@ def test_rliable_imports_with_the_pinned_pandas():
     assert int(pandas.__version__.split(".")[0]) < 3
 
 
-def make_run(root, name, finals, env=ENV, table2=False, solved_at=None, epochs=5, steps=1000):
+def make_run(root, name, finals, env=ENV, table2=False, solved_at=None, epochs=5, steps=1000, **more):
     """A run folder whose evaluation success climbs linearly to ``finals`` over ``epochs`` epochs."""
     d = root / name
     d.mkdir(parents=True)
     cfg = {"env": env, "algo": "ddpg", "preset": "fast", "epochs": epochs, "steps_per_epoch": steps,
-           "stop_when_solved": table2}
+           "stop_when_solved": table2, **more}
     (d / "config.json").write_text(json.dumps({"config": cfg}))
     n = solved_at if solved_at is not None else epochs
     rows = [{"epoch": e, "env_steps": e * steps, "eval_success_rate": finals * e / n,
@@ -138,6 +138,8 @@ def test_a_compare_her_folder_reports_its_curves_sb3_included(tmp_path):
     (lambda root: (make_run(root, "a-seed0", 0.5),
                    make_run(root, "x/a-seed1", 1.0, table2=True, solved_at=2)),
      {}, "cannot be compared as one group"),
+    (lambda root: (make_run(root, "a-seed0", 0.5), make_run(root, "x/a-seed1", 0.6, action_l2=0.02)),
+     {}, "differ in action_l2 (0.0, 0.02)"),
     (lambda root: make_run(root, "a-seed0", 0.5), {"env": "PointMaze_UMaze-v3"},
      "no runs of 'PointMaze_UMaze-v3'"),
 ])
@@ -169,3 +171,30 @@ def test_tagged_folders_keep_the_same_variant_apart(tmp_path, capsys):
     assert env["probability_of_improvement"]["a@on"]["final_success"]["p"] == 1.0
     assert main(["report", f"x/y={tmp_path / 'off'}"]) == 2
     assert "TAG=DIR" in capsys.readouterr().err
+
+
+def test_a_variant_interval_is_its_own_runs_alone(tmp_path):
+    """Each variant's IQM interval comes from a bootstrap stream of its own over its runs in seed
+    order: the same runs give the same interval whatever other variants share the report and whatever
+    order the runs were found in; a key a run's config lacks counts as its default (no error)."""
+    finals = [0.1, 0.5, 0.35, 0.8, 0.6, 0.2]
+    for i, f in enumerate(finals):
+        extra = {"action_l2": 0.0} if i % 2 else {}  # the default, written or not
+        make_run(tmp_path / "alone", f"a-seed{i}", f, seed=i, **extra)
+        make_run(tmp_path / "beside", f"a-seed{i}", f, seed=i)
+        make_run(tmp_path / "beside", f"b-seed{i}", 1.0 - f, seed=i)
+    np.random.seed(123)
+    before = np.random.random()
+    np.random.seed(123)
+    alone = build_report([tmp_path / "alone"], tmp_path / "o1", reps=300, plots=False)
+    assert np.random.random() == before  # the caller's global random state is left as it was
+    np.random.seed(7)  # and the report does not depend on it
+    beside = build_report([tmp_path / "beside"], tmp_path / "o2", reps=300, plots=False)
+    ci = [r["envs"][ENV]["variants"]["a"]["metrics"]["final_success"]["ci"] for r in (alone, beside)]
+    assert ci[0] == ci[1]
+    from coe_mj.experiments.report import find_runs
+
+    runs = find_runs([tmp_path / "alone"])
+    shuffled = build_report([], tmp_path / "o3", reps=300, plots=False, runs=runs[::-1])
+    assert shuffled["envs"][ENV]["variants"]["a"]["metrics"]["final_success"]["ci"] == ci[0]
+    assert shuffled["envs"][ENV]["variants"]["a"]["metrics"]["final_success"]["per_run"] == finals

@@ -19,11 +19,18 @@ Over a sweep folder or any folder of run folders (a folder holding ``config.json
 * ``report.md`` and ``report.json`` (every number, the runs used, the command, the git revision).
 
 With one env a "task" in rliable's sense is that env, so the stratified bootstrap resamples runs.
-The bootstrap draws from ``numpy.random.RandomState(seed)`` (``--seed``), so a report is reproducible.
+Every bootstrap draws from numpy's global random state seeded with ``--seed`` (:func:`numpy_seeded`;
+rliable's bootstraps ignore the ``random_state`` they are given), so a report is reproducible: each
+variant's IQM interval from a stream of its own, over its runs in seed order, so that it does not
+depend on the process it is made in, the order the runs were found in, nor on which other variants
+share the report. Reports made before this (git revisions before the one that says so in
+``docs/status.md``) drew from whatever state the process had: the same runs give intervals that
+differ by a few hundredths.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import re
 from dataclasses import dataclass
@@ -115,6 +122,18 @@ def find_runs(roots: list[Path]) -> list[Run]:
     return runs
 
 
+RUN_NUMBER = re.compile(r"-(?:seed)?(\d+)$")  # VARIANT-seedS (run folders) or VARIANT-I (curves)
+
+
+def seed_order(run: Run) -> tuple[int, str]:
+    """A run's place in its variant: its config's seed, else the number its folder name ends in."""
+    seed = run.config.get("seed")
+    if not isinstance(seed, int):
+        m = RUN_NUMBER.search(run.path.name)
+        seed = int(m.group(1)) if m else -1
+    return seed, str(run.path)
+
+
 def epochs_to_solve(run: Run) -> float:
     solved = next((r["epoch"] for r in run.rows if r.get("solved")), None)
     return float(solved if solved is not None else int(run.config.get("epochs", len(run.rows))) + 1)
@@ -138,16 +157,32 @@ def metrics_of(runs: list[Run]) -> dict[str, tuple[np.ndarray, bool]]:
     return out
 
 
+# config keys that may differ between the runs of one variant: the seed, and what changes no training
+PER_RUN_KEYS = frozenset({"seed", "device", "tensorboard", "fused_adam", "value_diagnostics",
+                          "planner_eval_every"})
+
+
 def _check_comparable(env: str, variant: str, runs: list[Run]) -> None:
+    """The runs of one variant must be one agent over seeds: a config field that differs between them
+    (a key a run's config lacks counts as its default), apart from :data:`PER_RUN_KEYS`, is an error
+    rather than a silent pool."""
+    import dataclasses
+
+    from coe_mj.training.config import TrainConfig
+
     kinds = {r.table2 for r in runs}
     if len(kinds) > 1:
         raise ConfigError(f"runs of {env} {variant} mix Table 2 runs (stop_when_solved) and others: they "
                           f"cannot be compared as one group")
-    for key in ("algo", "preset", "steps_per_epoch"):
-        values = {json.dumps(r.config.get(key)) for r in runs}
+    defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)
+                if f.default is not dataclasses.MISSING}
+    keys = sorted({k for r in runs for k in r.config} - PER_RUN_KEYS)
+    for key in keys:
+        values = {json.dumps(r.config.get(key, defaults.get(key)), sort_keys=True) for r in runs}
         if len(values) > 1:
             raise ConfigError(f"runs of {env} {variant} differ in {key} ({', '.join(sorted(values))}): they "
-                              f"cannot be compared as one group; give them different folder names")
+                              f"cannot be compared as one group; give them different folder names, or "
+                              f"give each folder a tag (TAG=DIR)")
 
 
 def curves(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
@@ -169,12 +204,26 @@ def curves(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
     return np.array(steps)[keep], table[:, keep]
 
 
+@contextlib.contextmanager
+def numpy_seeded(seed: int):
+    """numpy's global random state seeded with ``seed`` inside, the caller's restored after. rliable's
+    bootstraps draw their resampled indices with ``np.random.choice`` (``StratifiedBootstrap`` and
+    ``StratifiedIndependentBootstrap.update_indices`` in rliable 1.2), whatever ``random_state`` they
+    are given, so this is what makes an interval reproducible."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
+
+
 def _interval(scores: dict[str, np.ndarray], func, reps: int, seed: int):
     import warnings
 
     from rliable import library as rly
 
-    with warnings.catch_warnings():  # arch deprecates random_state; rliable 1.2 still passes it
+    with warnings.catch_warnings(), numpy_seeded(seed):  # arch deprecates random_state; rliable passes it
         warnings.simplefilter("ignore", FutureWarning)
         return rly.get_interval_estimates(scores, func, reps=reps, random_state=np.random.RandomState(seed))
 
@@ -199,10 +248,12 @@ def summarise_env(env: str, groups: dict[str, list[Run]], baselines: list[str], 
         raise ConfigError(f"{env}: its variants mix Table 2 runs and others; report them separately")
     metric_names = [n for n in ("final_success", "epochs_to_solve", "env_steps_to_50", "env_steps_to_90")
                     if n in next(iter(scores.values()))]
+    def iqm(x):
+        return np.array([metrics.aggregate_iqm(x)])
+
     for name in metric_names:
-        point, ci = _interval({v: s[name][:, None] for v, s in scores.items()},
-                              lambda x: np.array([metrics.aggregate_iqm(x)]), reps, seed)
-        for v in scores:
+        for v in scores:  # a stream per variant: its interval is its own runs' alone
+            point, ci = _interval({v: scores[v][name][:, None]}, iqm, reps, seed)
             per_variant[v]["metrics"][name] = {
                 "iqm": float(point[v][0]), "ci": [float(ci[v][0, 0]), float(ci[v][1, 0])],
                 "mean": float(scores[v][name].mean()), "per_run": scores[v][name].tolist(),
@@ -257,9 +308,8 @@ def curve_estimates(groups: dict[str, list[Run]], summary: dict[str, Any], reps:
               for v, s in summary["variants"].items()}
     import warnings
 
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), numpy_seeded(seed):  # its bootstrap draws from numpy's global state
         warnings.simplefilter("ignore", FutureWarning)
-        np.random.seed(seed)  # create_performance_profile takes no random state; its bootstrap uses numpy's
         profiles, cis = rly.create_performance_profile(finals, taus, reps=reps)
     for v in finals:
         lo, hi = np.asarray(cis[v][0]).tolist(), np.asarray(cis[v][1]).tolist()
@@ -338,7 +388,7 @@ def build_report(roots: list[Path], out: Path, baseline: str | list[str] | None 
         if not runs:
             raise ConfigError(f"no runs of {env!r}; the runs are of {', '.join(envs_there)}")
     by_env: dict[str, dict[str, list[Run]]] = {}
-    for r in runs:
+    for r in sorted(runs, key=seed_order):
         by_env.setdefault(r.env, {}).setdefault(r.variant, []).append(r)
     baselines = [b for b in baseline.split(",") if b] if isinstance(baseline, str) else list(baseline or [])
     for b in baselines:

@@ -169,6 +169,7 @@ def test_episode_ends_of_a_still_ball_and_of_the_straight_push(audit):
     np.testing.assert_array_equal(still["closest_steps"], start_steps)
     rows = {r["group"]: r for r in audit.end_rows(still, ad.cell_size)}
     assert rows["all"]["failures"] == 8 and rows["all"]["stalled_fraction"] == 1.0
+    assert rows["all"]["action_size"] == 0.0 and np.all(still["action_size"] == 0.0)
 
     # a critic that knows the truth exactly has no error where the ball stopped
     def truth(s, g):
@@ -182,6 +183,9 @@ def test_episode_ends_of_a_still_ball_and_of_the_straight_push(audit):
     np.testing.assert_array_equal(push["success"], success)  # the same episodes as the run's evaluation
     assert np.all(push["closest_steps"] <= push["steps_left"])
     assert np.all(push["steps_left"][push["success"]] == 0)  # a success ends inside the goal's radius
+    assert np.all((push["action_size"] > 0) & (push["action_size"] <= 1))
+    steady = audit.episode_ends(ad, lambda s, g: np.tile([0.5, -0.25], (len(s), 1)), batch)
+    np.testing.assert_allclose(steady["action_size"], 0.5)  # max |a_j| at every step of every episode
 
 
 def test_stall_points_tell_a_critic_that_knows_the_way_from_a_flat_one(audit):

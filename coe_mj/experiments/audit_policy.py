@@ -325,7 +325,9 @@ def correlations(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 WINDOW, STILL, EVERY = 50, 0.1, 10
-END_KEYS = ("failures", "stalled_fraction", "steps_left", "closest_steps", "value_error_at_end")
+END_KEYS = ("failures", "stalled_fraction", "steps_left", "closest_steps", "action_size",
+            "value_error_at_end")
+FRACTIONS = ("stalled_fraction", "action_size")  # shown to two decimals, the other end keys to one
 
 
 def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray], batch,
@@ -337,15 +339,26 @@ def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray], b
     moved over its last ``WINDOW`` steps, the true steps left, and the fewest true steps left at any
     ``EVERY``-th step (the closest approach). With ``value(states, goals)`` (the critic's ``V``), also
     what it believes at the end: ``log_γ V`` minus the true steps left (negative: the goal seems nearer
-    than it can be from where the ball stopped)."""
+    than it can be from where the ball stopped). ``action_size``: the episode's mean over its steps of
+    ``max_j |a_j|`` (1: full force on some axis at every step; near 0: the ball is barely pushed)."""
     from coe_mj.training.trainer import run_fixed_set
 
     n = batch.num_envs
     ring: list[np.ndarray] = []  # the positions of the last WINDOW steps, [n, goal_dim] each
+    size_sum, size_steps = np.zeros(n), np.zeros(n)
+    size_now = np.zeros(n)
+
+    def acting(s: np.ndarray, g: np.ndarray) -> np.ndarray:
+        a = np.asarray(act(s, g))
+        size_now[:] = np.abs(a).max(-1)
+        return a
+
     end, end_state = np.zeros((n, adapter.goal_dim)), np.zeros((n, adapter.state_dim))
     closest, moved = np.full(n, np.inf), np.zeros(n)
 
     def observe(t: int, obs: dict[str, np.ndarray], live: np.ndarray, ended: np.ndarray) -> None:
+        size_sum[live] += size_now[live]
+        size_steps[live] += 1
         pos = adapter.achieved(obs)
         ring.append(pos)
         del ring[:-WINDOW]
@@ -355,13 +368,14 @@ def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray], b
         if ended.any():
             moved[ended] = np.linalg.norm(np.stack(ring)[:, ended] - pos[ended], axis=-1).max(axis=0)
 
-    success, starts, goals = run_fixed_set(adapter, batch, act, observe)
+    success, starts, goals = run_fixed_set(adapter, batch, acting, observe)
     start = adapter.state_to_goal(starts)
     closest = np.minimum(closest, adapter.true_steps(start, goals).astype(np.float64))
     left = adapter.true_steps(end, goals).astype(np.float64)
     closest = np.minimum(closest, left)
     out = {"success": success, "detour": adapter.detour(start, goals), "moved": moved,
-           "steps_left": left, "closest_steps": closest, "end": end, "end_state": end_state, "goals": goals}
+           "steps_left": left, "closest_steps": closest, "end": end, "end_state": end_state, "goals": goals,
+           "action_size": size_sum / np.maximum(size_steps, 1)}
     if value is not None:
         out["value_error_at_end"] = learned_steps(value(end_state, goals), gamma) - left
     return out
@@ -369,8 +383,8 @@ def episode_ends(adapter, act: Callable[[np.ndarray, np.ndarray], np.ndarray], b
 
 def end_rows(ends: dict[str, np.ndarray], cell: float) -> list[dict[str, Any]]:
     """Over the failing episodes of each pair group: how many, the fraction ``stalled`` (moved less
-    than ``STILL`` cells over the last ``WINDOW`` steps), and the mean true steps left at the end and at
-    the closest approach."""
+    than ``STILL`` cells over the last ``WINDOW`` steps), the mean true steps left at the end and at
+    the closest approach, and the mean ``action_size`` (:func:`episode_ends`)."""
     rows = []
     fail = ~ends["success"]
     for name, sel in sight_groups(ends["detour"]):
@@ -378,7 +392,8 @@ def end_rows(ends: dict[str, np.ndarray], cell: float) -> list[dict[str, Any]]:
         rows.append({"group": name, "pairs": int(sel.sum()), "failures": int(f.sum()),
                      "stalled_fraction": float((ends["moved"][f] < STILL * cell).mean()) if f.any() else None,
                      "steps_left": float(ends["steps_left"][f].mean()) if f.any() else None,
-                     "closest_steps": float(ends["closest_steps"][f].mean()) if f.any() else None})
+                     "closest_steps": float(ends["closest_steps"][f].mean()) if f.any() else None,
+                     "action_size": float(ends["action_size"][f].mean()) if f.any() else None})
         if "value_error_at_end" in ends:
             rows[-1]["value_error_at_end"] = float(ends["value_error_at_end"][f].mean()) if f.any() else None
     return rows
@@ -509,11 +524,12 @@ def table(results: list[dict[str, Any]], straight_push: list[dict[str, Any]],
         lines += [f"**How the failing evaluation episodes end** (the runs' own {n} evaluation pairs; "
                   f"stalled: moved under {STILL} cells in the last {WINDOW} steps; seed means)",
                   "", "| variant | pairs | failures | stalled | true steps left | closest approach, steps "
-                  "| value error at the end, steps |", "| --- | --- | ---: | ---: | ---: | ---: | ---: |"]
+                  "| action size | value error at the end, steps |",
+                  "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
         sources = [(v, [r["episode_ends"] for r in results if r["variant"] == v]) for v in variants]
         for name, src in sources + [("straight push", [straight_push_ends])]:
             for i, group in enumerate(straight_push_ends):
-                cells = [seed_mean(src, i, k, "{:.2f}" if k == "stalled_fraction" else "{:.1f}")
+                cells = [seed_mean(src, i, k, "{:.2f}" if k in FRACTIONS else "{:.1f}")
                          for k in END_KEYS]
                 lines.append(f"| {name} | {group['group']} ({group['pairs']}) | " + " | ".join(cells) + " |")
         lines.append("")

@@ -96,8 +96,9 @@ class TrainConfig:
     """Weight of HER's action penalty on the actor (Andrychowicz et al. 2017; baselines' ``action_l2``):
     the actor's loss adds ``action_l2·mean(((μ(s, g) − centre)/halfwidth)²)``, the squared action in
     units of the action box. HER uses 1.0 against returns on the scale ``1/(1 − γ)``; on this Q ∈ (0, 1)
-    scale the same pull is ``1.0·(1 − γ)``, 0.02 at γ = 0.98. Against a saturated tanh head, whose
-    slope vanishes (#24). 0: off, the paper's and the default. DDPG and COE-DDPG."""
+    scale the same pull is ``1.0·(1 − γ)``: 0.02 at γ = 0.98, 0.01 at PointMaze's γ = 0.99. Against a
+    saturated tanh head, whose slope vanishes (#24). 0: off, the paper's and the default. DDPG and
+    COE-DDPG."""
     preact_l2: float = 0.0
     """Weight of a penalty ``preact_l2·mean(x²)`` on the actor's tanh input ``x``: unlike
     ``action_l2`` its gradient does not vanish once the head is saturated, so it can bring a

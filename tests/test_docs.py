@@ -164,3 +164,33 @@ def test_the_stall_escape_findings_quote_the_committed_comparison():
     assert (f"is {poi['COE']['p']:.2f} [{poi['COE']['ci'][0]:.2f}, {poi['COE']['ci'][1]:.2f}] for COE and "
             f"{poi['DDPG+HER']['p']:.2f} [{poi['DDPG+HER']['ci'][0]:.2f}, "
             f"{poi['DDPG+HER']['ci'][1]:.2f}] for DDPG+HER") in text
+
+
+def test_the_actor_penalty_findings_quote_the_committed_runs():
+    """The saturated actor in the large maze (docs/findings.md): the penalties' per-seed finals against
+    the runs without them, the tagged report's probabilities of improvement, and the audit's
+    saturation at the stall points of the runs without."""
+    seeds = lambda xs: "[" + ", ".join(f"{x:.2f}" for x in xs) + "]"  # noqa: E731
+    coe = "coe-ddpg-insample-twin-junction+her"
+    pre = results("her_large_preact_l2/her.json")["summary"]
+    al2 = results("her_large_action_l2/her.json")["summary"]
+    off = results("her_large_planner/her.json")["summary"]
+    for v, label in (("ddpg+her", "DDPG+HER"), (coe, "`insample-twin-junction`")):
+        a, b = pre[v], off[v]
+        assert (f"| {label} | {a['final_success_mean']:.2f} {seeds(a['final_success_per_seed'])} | "
+                f"{seeds(b['final_success_per_seed'][:3])} | {b['final_success_mean']:.2f} |") in DOCS
+        a = al2[v]
+        n = len(a["final_success_per_seed"])
+        assert (f"| {label} | {a['final_success_mean']:.2f} {seeds(a['final_success_per_seed'])} | "
+                f"{seeds(b['final_success_per_seed'][:n])} |") in DOCS
+    (env,) = results("her_large_preact_l2/report.json")["envs"].values()
+    text = " ".join(DOCS.split())
+    fmt = lambda p: f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}]"  # noqa: E731
+    assert fmt(env["probability_of_improvement"]["ddpg+her@preact"]["final_success"]) in text
+    assert fmt(env["more_baselines"][f"{coe}@without"][f"{coe}@preact"]["final_success"]) in text
+    audit = {r["variant"]: [] for r in results("her_large_planner/policy_audit.json")["results"]}
+    for r in results("her_large_planner/policy_audit.json")["results"]:
+        audit[r["variant"]].append(next(s for s in r["stalls"] if s["group"] == "all"))
+    sat = {v: sum(s["saturated"] for s in rows) / len(rows) for v, rows in audit.items()}
+    assert (f"beyond 3 in some axis at {sat[coe]:.2f} (COE) and {sat['ddpg+her']:.2f} (DDPG+HER) of the "
+            f"stall points") in text

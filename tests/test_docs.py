@@ -194,3 +194,18 @@ def test_the_actor_penalty_findings_quote_the_committed_runs():
     sat = {v: sum(s["saturated"] for s in rows) / len(rows) for v, rows in audit.items()}
     assert (f"beyond 3 in some axis at {sat[coe]:.2f} (COE) and {sat['ddpg+her']:.2f} (DDPG+HER) of the "
             f"stall points") in text
+
+
+def test_the_umaze_actor_penalty_check_quotes_the_committed_runs():
+    """The U-maze no-regression check of ``preact_l2`` (docs/findings.md): per-seed finals and env
+    steps to 90% with and without it, and the probability of reaching 90% sooner."""
+    seeds = lambda xs: "[" + ", ".join(f"{x:.2f}" for x in xs) + "]"  # noqa: E731
+    steps = lambda xs: "[" + ", ".join(f"{x // 1000}k" for x in xs) + "]"  # noqa: E731
+    rows = (("her_umaze_preact_l2", "with `preact_l2=0.001`"), ("her_umaze_planner", "without"))
+    for folder, label in rows:
+        s = results(f"{folder}/her.json")["summary"]["ddpg+her"]
+        assert (f"| {label} | {s['final_success_mean']:.2f} {seeds(s['final_success_per_seed'])} | "
+                f"{steps(s['steps_to_90'])} |") in DOCS
+    (env,) = results("her_umaze_preact_l2/report.json")["envs"].values()
+    p = env["probability_of_improvement"]["ddpg+her@preact"]["env_steps_to_90"]
+    assert f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}]" in " ".join(DOCS.split())

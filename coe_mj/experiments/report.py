@@ -158,31 +158,27 @@ def metrics_of(runs: list[Run]) -> dict[str, tuple[np.ndarray, bool]]:
 
 
 # config keys that may differ between the runs of one variant: the seed, and what changes no training
-PER_RUN_KEYS = frozenset({"seed", "device", "tensorboard", "fused_adam", "value_diagnostics",
-                          "planner_eval_every"})
+# (beside config.LOGGING_FIELDS, which config_differences leaves out itself)
+PER_RUN_KEYS = ("seed", "device", "tensorboard", "fused_adam", "value_diagnostics", "planner_eval_every")
 
 
 def _check_comparable(env: str, variant: str, runs: list[Run]) -> None:
     """The runs of one variant must be one agent over seeds: a config field that differs between them
-    (a key a run's config lacks counts as its default), apart from :data:`PER_RUN_KEYS`, is an error
-    rather than a silent pool."""
-    import dataclasses
-
-    from coe_mj.training.config import TrainConfig
+    (each config read as this code reads it, :func:`coe_mj.training.config.normalised`), apart from
+    :data:`PER_RUN_KEYS` and the logging-only fields, is an error rather than a silent pool."""
+    from coe_mj.training.config import config_differences, normalised
 
     kinds = {r.table2 for r in runs}
     if len(kinds) > 1:
         raise ConfigError(f"runs of {env} {variant} mix Table 2 runs (stop_when_solved) and others: they "
                           f"cannot be compared as one group")
-    defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)
-                if f.default is not dataclasses.MISSING}
-    keys = sorted({k for r in runs for k in r.config} - PER_RUN_KEYS)
-    for key in keys:
-        values = {json.dumps(r.config.get(key, defaults.get(key)), sort_keys=True) for r in runs}
-        if len(values) > 1:
-            raise ConfigError(f"runs of {env} {variant} differ in {key} ({', '.join(sorted(values))}): they "
-                              f"cannot be compared as one group; give them different folder names, or "
-                              f"give each folder a tag (TAG=DIR)")
+    configs = [normalised(r.config) for r in runs]
+    keys = sorted({k for c in configs[1:] for k in config_differences(configs[0], c, PER_RUN_KEYS)})
+    if keys:
+        values = {json.dumps(c.get(keys[0]), sort_keys=True) for c in configs}
+        raise ConfigError(f"runs of {env} {variant} differ in {keys[0]} ({', '.join(sorted(values))}): they "
+                          f"cannot be compared as one group; give them different folder names, or "
+                          f"give each folder a tag (TAG=DIR)")
 
 
 def curves(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:

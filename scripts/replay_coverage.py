@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+", type=Path, help="run folders with a checkpoint.pt")
     ap.add_argument("--window", type=int, default=50_000, help="the newest rows measured apart")
-    ap.add_argument("--pairs", type=int, default=20_000, help="relabelled pairs drawn per measure")
+    ap.add_argument("--pairs", type=int, default=5_000, help="relabelled pairs drawn per measure")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)

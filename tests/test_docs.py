@@ -209,3 +209,85 @@ def test_the_umaze_actor_penalty_check_quotes_the_committed_runs():
     (env,) = results("her_umaze_preact_l2/report.json")["envs"].values()
     p = env["probability_of_improvement"]["ddpg+her@preact"]["env_steps_to_90"]
     assert f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}]" in " ".join(DOCS.split())
+
+
+
+def test_the_whole_run_buffer_findings_quote_the_committed_runs():
+    """A buffer that holds the whole run (docs/findings.md): the large maze's per-seed finals and
+    failures against the runs without it, the probabilities of improvement, what the critics know at
+    the stall points, what the buffers hold, and the U-maze no-regression rows."""
+    seeds = lambda xs: "[" + ", ".join(f"{x:.2f}" for x in xs) + "]"  # noqa: E731
+    steps = lambda xs: "[" + ", ".join(f"{x // 1000}k" for x in xs) + "]"  # noqa: E731
+    fmt = lambda p: f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}]"  # noqa: E731
+    coe, ddpg = "coe-ddpg-insample-twin-junction+her", "ddpg+her"
+    labels = ((ddpg, "DDPG+HER"), (coe, "`insample-twin-junction`"))
+    text = " ".join(DOCS.split())
+
+    def audit(folder):
+        out = {}
+        for r in results(f"{folder}/policy_audit.json")["results"]:
+            end = next(e for e in r["episode_ends"] if e["group"] == "all")
+            stall = next(s for s in r["stalls"] if s["group"] == "all")
+            out.setdefault(r["variant"], []).append((end["failures"], stall["critic_knows_way"],
+                                                     stall["chance_knows_way"], end["stalled_fraction"],
+                                                     stall["saturated"]))
+        return {v: [sum(col) / len(col) for col in zip(*rows, strict=True)] for v, rows in out.items()}
+
+    on = results("her_large_replay/her.json")["summary"]
+    off = results("her_large_planner/her.json")["summary"]
+    a_on, a_off = audit("her_large_replay"), audit("her_large_planner")
+    for v, label in labels:
+        a, b = on[v], off[v]
+        assert (f"| {label} | {a['final_success_mean']:.2f} {seeds(a['final_success_per_seed'])} | "
+                f"{b['final_success_mean']:.2f} {seeds(b['final_success_per_seed'])} | "
+                f"{a['final_detour_success_mean']:.2f} / {b['final_detour_success_mean']:.2f} | "
+                f"{a_on[v][0]:.1f} / {a_off[v][0]:.1f} |") in DOCS
+    two = lambda d, k: f"{d[ddpg][k]:.2f} and {d[coe][k]:.2f}"  # noqa: E731
+    assert (f"good on {two(a_on, 1)} of them against {two(a_on, 2)} by chance (without: {two(a_off, 1)} "
+            f"against {two(a_off, 2)})") in text
+    assert f"stalled ({two(a_on, 3)} of them, against {two(a_off, 3)})" in text
+    assert f"saturated at {two(a_on, 4)} of the stall points" in text
+    means = [f"{d[v]['mean_over_evals']:.2f}" for v in (coe, ddpg) for d in (on, off)]
+    assert "mean success is {} against {} (COE) and {} against {}".format(*means) in text
+    (env,) = results("her_large_replay/report.json")["envs"].values()
+    (within,) = results("her_large_replay/her_report.json")["envs"].values()
+    vs_coe = env["more_baselines"][f"{coe}@without"]
+    assert f"improvement {fmt(env['probability_of_improvement'][f'{ddpg}@replay']['final_success'])}" in text
+    assert f"is {fmt(vs_coe[f'{coe}@replay']['final_success'])}, an interval" in text
+    assert f"over it: {fmt(vs_coe[f'{ddpg}@replay']['final_success'])}" in text
+    assert f"{fmt(within['probability_of_improvement'][coe]['final_success'])} on the final success" in text
+    assert f"steps; {fmt(within['probability_of_improvement'][coe]['env_steps_to_50'])})" in text
+    cov = {(r["run"], r["capacity"]): r
+           for r in results("her_large_replay/replay_coverage.json")["runs"]}
+    assert len(cov) == 20
+    mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
+
+    def buf(variant, capacity, part, key):
+        return mean([r[part][key] for (run, c), r in cov.items()
+                     if run.startswith(variant) and c == capacity])
+
+    def three(v, key):  # whole buffer, its newest 50,000 rows, the small buffers of the runs without
+        return [buf(v, 400_000, "all", key), buf(v, 400_000, "newest_50000", key), buf(v, 50_000, "all", key)]
+
+    eff = {v: three(v, "effective_squares") for v in (ddpg, coe)}
+    assert ("{:.0f} equally visited squares would hold DDPG+HER's rows with the same entropy, against {:.0f} "
+            "for the same buffer's newest 50,000 rows and {:.0f} for").format(*eff[ddpg]) in text
+    assert "(COE: {:.0f}, {:.0f} and {:.0f})".format(*eff[coe]) in text
+    pair = {v: three(v, "pair_steps_mean") for v in (ddpg, coe)}
+    assert ("distance is {:.1f} steps over the whole buffer against {:.1f} over its newest rows (COE: {:.1f} "
+            "against {:.1f}), and {:.1f} (COE {:.1f}) in the small").format(
+        *pair[ddpg][:2], *pair[coe][:2], pair[ddpg][2], pair[coe][2]) in text
+    on = results("her_umaze_replay/her.json")["summary"]
+    off = results("her_umaze_planner/her.json")["summary"]
+    for v, label in labels:
+        a, b = on[v], off[v]
+        assert (f"| {label} | {a['final_success_mean']:.2f} {seeds(a['final_success_per_seed'])} | "
+                f"{b['final_success_mean']:.2f} {seeds(b['final_success_per_seed'])} | "
+                f"{steps(a['steps_to_90'])} | {steps(b['steps_to_90'])} |") in DOCS
+    (env,) = results("her_umaze_replay/report.json")["envs"].values()
+    vs_coe = env["more_baselines"][f"{coe}@without"]
+    assert f"switch {fmt(vs_coe[f'{coe}@replay']['final_success'])})" in text
+    poi = env["probability_of_improvement"][f"{ddpg}@replay"]["final_success"]
+    assert f"of {fmt(poi)}: an interval" in text
+    low = lambda xs: f"{min(xs):.2f}–{max(xs):.2f}"  # noqa: E731
+    assert f"is {low(on[ddpg]['min_after_90'])}, against {low(off[ddpg]['min_after_90'])} without" in text

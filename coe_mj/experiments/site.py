@@ -78,6 +78,8 @@ HEADLINE_ROWS: list[tuple[str, list[tuple[str, str, list[str]]]]] = [
     ("PointMaze_Large-v3, 400k env steps", [
         ("her_large_long", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her"]),
         ("her_large_planner", "her_report.json", ["sb3-tqc+her"])]),
+    ("PointMaze_Large-v3, 400k env steps, a buffer that holds the whole run (`replay_capacity=400000`)", [
+        ("her_large_replay", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her"])]),
     ("FetchReach-v4, 15k env steps", [
         ("her_fetchreach", "her_report.json", ["coe-ddpg-insample+her", "ddpg+her", "sb3-td3+her",
                                                "sb3-sac+her"])]),

@@ -277,6 +277,15 @@ def test_the_whole_run_buffer_findings_quote_the_committed_runs():
     assert ("distance is {:.1f} steps over the whole buffer against {:.1f} over its newest rows (COE: {:.1f} "
             "against {:.1f}), and {:.1f} (COE {:.1f}) in the small").format(
         *pair[ddpg][:2], *pair[coe][:2], pair[ddpg][2], pair[coe][2]) in text
+    def planner(folder, v):  # 100 landmarks, 50 landmarks, the actor alone
+        d = results(f"{folder}/settings/settings.json")["variants"][v]
+        return d["settings"]["100:40:step"]["mean"], d["settings"]["50:40:step"]["mean"], d["actor_mean"]
+
+    assert ("COE's planner scores {:.2f} (100 landmarks, cut at 40) and {:.2f} (50) against its actor's "
+            "{:.2f}").format(*planner("her_large_replay", coe)) in text
+    assert "DDPG+HER's {:.2f} and {:.2f} against {:.2f}".format(*planner("her_large_replay", ddpg)) in text
+    assert ("small buffer: COE {:.2f} and {:.2f} against {:.2f}, DDPG+HER {:.2f} and {:.2f} against "
+            "{:.2f})").format(*planner("her_large_planner", coe), *planner("her_large_planner", ddpg)) in text
     on = results("her_umaze_replay/her.json")["summary"]
     off = results("her_umaze_planner/her.json")["summary"]
     for v, label in labels:

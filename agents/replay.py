@@ -15,6 +15,12 @@ def to_tensors(arrays: dict[str, np.ndarray], device: torch.device) -> dict[str,
     return {k: torch.from_numpy(v).to(device) for k, v in arrays.items()}
 
 
+def ring_order(size: int, ptr: int, capacity: int) -> np.ndarray:
+    """The rows of a ring buffer of ``capacity`` holding ``size`` rows, oldest first: in place until it
+    is full, then starting at the write pointer ``ptr``."""
+    return np.arange(size) if size < capacity else (ptr + np.arange(size)) % capacity
+
+
 class ReplayBuffer:
     """Transitions ``(s, a, s', g, achieved goal of s', terminal)`` in preallocated float32 arrays.
 
@@ -88,7 +94,7 @@ class ReplayBuffer:
         if self.episodes is not None:  # rebuild in insertion order, ``stride`` rows at a time
             self.episodes = EpisodeTable(self.capacity)
             stride = self.stride_of_layout()
-            order = np.arange(n) if n < self.capacity else (self.ptr + np.arange(n)) % self.capacity
+            order = ring_order(n, self.ptr, self.capacity)
             self.episodes.stride = stride or 1
             for start in range(0, n, self.episodes.stride):
                 rows = order[start:start + self.episodes.stride]

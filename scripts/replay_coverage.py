@@ -15,8 +15,7 @@ spread over them (``effective_squares``: the exponential of the visit distributi
 of equally visited squares with the same entropy); the relabelled pairs are
 ``--pairs`` draws, uniform over stored transitions, each with a uniform later step of its episode; a
 pair's distance is :meth:`envs.adapter.StateGoalAdapter.true_steps` from the state's position to the
-achieved goal. Also reported: the mean age of the rows (env steps since they were collected, in
-units of the run's env steps).
+achieved goal.
 """
 
 from __future__ import annotations
@@ -31,17 +30,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
 
+from agents.replay import ring_order  # noqa: E402
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
 from coe_mj.training.checkpoint import load_checkpoint, read_config, tensors_to_arrays  # noqa: E402
 from envs.adapter import make_adapter  # noqa: E402
 
 BANDS = (0, 40, 80, 120, 10**9)
-
-
-def insertion_order(replay: dict, capacity: int) -> np.ndarray:
-    """Row indices oldest first (the ring starts at ``ptr`` once full)."""
-    n, ptr = int(replay["size"]), int(replay["ptr"])
-    return np.arange(n) if n < capacity else (ptr + np.arange(n)) % n
 
 
 def future_pairs(rows: np.ndarray, replay: dict, pairs: int, rng: np.random.Generator
@@ -77,10 +71,10 @@ def run(path: Path, window: int, pairs: int, seed: int) -> dict:
     cfg = read_config(path)
     replay = tensors_to_arrays(load_checkpoint(path)["replay"])
     adapter = make_adapter(cfg["env"], cfg.get("env_kwargs") or {})
-    rows = insertion_order(replay, int(cfg["replay_capacity"]))
+    capacity = int(cfg["replay_capacity"])
+    rows = ring_order(int(replay["size"]), int(replay["ptr"]), capacity)
     rng = np.random.default_rng(seed)
-    out = {"run": path.name, "capacity": int(cfg["replay_capacity"]), "all": measure(rows, replay, adapter,
-                                                                                      pairs, rng)}
+    out = {"run": path.name, "capacity": capacity, "all": measure(rows, replay, adapter, pairs, rng)}
     if len(rows) > window:
         out[f"newest_{window}"] = measure(rows[-window:], replay, adapter, pairs, rng)
     return out

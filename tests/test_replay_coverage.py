@@ -1,9 +1,11 @@
-"""``scripts/replay_coverage.py``: what a replay buffer holds (the relabelled pairs HER draws from it,
-and its rows in insertion order)."""
+"""``scripts/replay_coverage.py``: what a replay buffer holds (the relabelled pairs HER draws from it),
+and the buffer's rows in insertion order (``agents.replay.ring_order``, which the script reads them by)."""
 
 from __future__ import annotations
 
 import numpy as np
+
+from agents.replay import ring_order
 
 
 def test_future_pairs_stay_in_their_episode_and_look_forward(load_script):
@@ -24,7 +26,6 @@ def test_future_pairs_stay_in_their_episode_and_look_forward(load_script):
     assert (g_rows[late] == s_rows[late]).all()  # the last step can only pair with itself
 
 
-def test_insertion_order_starts_at_the_ring_pointer_once_full(load_script):
-    cov = load_script("replay_coverage")
-    assert cov.insertion_order({"size": 5, "ptr": 5}, 10).tolist() == [0, 1, 2, 3, 4]
-    assert cov.insertion_order({"size": 10, "ptr": 3}, 10).tolist() == [3, 4, 5, 6, 7, 8, 9, 0, 1, 2]
+def test_ring_order_starts_at_the_write_pointer_once_full():
+    assert ring_order(5, 5, 10).tolist() == [0, 1, 2, 3, 4]
+    assert ring_order(10, 3, 10).tolist() == [3, 4, 5, 6, 7, 8, 9, 0, 1, 2]

@@ -110,16 +110,20 @@ def relabel(batch_idx: np.ndarray, buffer, table: EpisodeTable, strategy: str, k
         return chosen, chosen >= 0
     rows = np.flatnonzero(rng.random(n) < k / (k + 1))
     i = batch_idx[rows]
-    e, t = buffer.episode[i], buffer.step[i]
-    last = table.last_step(e)
-    if strategy == "final":
-        u = last
-    elif strategy == "episode":
-        u = table.first_step[e] + rng.integers(table.count[e])
-    else:  # future: this transition's step or a later one
-        u = t + rng.integers(last - t + 1)
-    chosen[rows] = table.row_at_step(e, u)
+    if strategy == "future":
+        chosen[rows] = future_rows(i, buffer, table, rng)
+    else:
+        e = buffer.episode[i]
+        u = table.last_step(e) if strategy == "final" else table.first_step[e] + rng.integers(table.count[e])
+        chosen[rows] = table.row_at_step(e, u)
     return chosen, chosen >= 0
+
+
+def future_rows(indices: np.ndarray, buffer, table: EpisodeTable, rng: np.random.Generator) -> np.ndarray:
+    """HER's ``future`` pick: for each buffer index, the row of a uniform stored step of its episode at
+    the same step or a later one (whose ``next_achieved`` becomes the goal)."""
+    e, t = buffer.episode[indices], buffer.step[indices]
+    return table.row_at_step(e, t + rng.integers(table.last_step(e) - t + 1))
 
 
 def in_sample_subgoals(batch_idx: np.ndarray, chosen: np.ndarray, buffer, table: EpisodeTable,

@@ -30,7 +30,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
 
-from agents.replay import ring_order  # noqa: E402
+from agents.her import future_rows  # noqa: E402
+from agents.replay import ReplayBuffer, ring_order  # noqa: E402
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
 from coe_mj.training.checkpoint import load_checkpoint, read_config, tensors_to_arrays  # noqa: E402
 from envs.adapter import make_adapter  # noqa: E402
@@ -38,27 +39,31 @@ from envs.adapter import make_adapter  # noqa: E402
 BANDS = (0, 40, 80, 120, 10**9)
 
 
-def future_pairs(rows: np.ndarray, replay: dict, pairs: int, rng: np.random.Generator
+def load_buffer(replay: dict, capacity: int) -> ReplayBuffer:
+    """The checkpoint's buffer with its episode table rebuilt, as the trainer resumes it."""
+    dims = (replay["state"].shape[1], replay["action"].shape[1], replay["goal"].shape[1])
+    buffer = ReplayBuffer(capacity, *dims, track_episodes=True)
+    buffer.load_state_dict(replay)
+    return buffer
+
+
+def future_pairs(rows: np.ndarray, buffer: ReplayBuffer, pairs: int, rng: np.random.Generator
                  ) -> tuple[np.ndarray, np.ndarray]:
-    """``pairs`` relabelled pairs over the buffer ``rows`` (HER's ``future``): a uniform row, and a
-    uniform row of the same episode at the same step or later (the achieved goal of its next state)."""
-    ep, st = replay["episode"][rows], replay["step"][rows]
-    order = np.lexsort((st, ep))
-    ep_sorted = ep[order]
-    end = np.searchsorted(ep_sorted, ep_sorted, side="right")  # one past each row's episode block
-    pick = rng.integers(0, len(rows), pairs)
-    future = pick + (rng.random(pairs) * (end[pick] - pick)).astype(np.int64)
-    return rows[order[pick]], rows[order[future]]
+    """``pairs`` relabelled pairs over the buffer ``rows`` (newest last): a uniform row, and HER's
+    ``future`` pick for it (:func:`agents.her.future_rows`), which lies in ``rows`` too when they are
+    the buffer's newest, since an episode's later steps are stored later."""
+    s_rows = rows[rng.integers(0, len(rows), pairs)]
+    return s_rows, future_rows(s_rows, buffer, buffer.episodes, rng)
 
 
-def measure(rows: np.ndarray, replay: dict, adapter, pairs: int, rng: np.random.Generator) -> dict:
+def measure(rows: np.ndarray, buffer: ReplayBuffer, adapter, pairs: int, rng: np.random.Generator) -> dict:
     """Coverage and relabelled-pair distances over the buffer ``rows``."""
-    goals = replay["next_achieved"][rows]
+    goals = buffer.data["next_achieved"][rows]
     _, counts = np.unique(np.floor(goals / 0.5).astype(np.int64), axis=0, return_counts=True)
     share = counts / counts.sum()
-    s_rows, g_rows = future_pairs(rows, replay, pairs, rng)
-    steps = adapter.true_steps(replay["state"][s_rows], replay["next_achieved"][g_rows]).astype(np.float64)
-    steps = steps[steps >= 0]
+    s_rows, g_rows = future_pairs(rows, buffer, pairs, rng)
+    steps = adapter.true_steps(buffer.data["state"][s_rows], buffer.data["next_achieved"][g_rows])
+    steps = steps[steps >= 0].astype(np.float64)
     bands = {f"{lo}-{hi if hi < 10**9 else 'inf'}": float(((steps >= lo) & (steps < hi)).mean())
              for lo, hi in zip(BANDS[:-1], BANDS[1:], strict=True)}
     return {"rows": int(len(rows)), "squares": int(len(counts)),
@@ -71,12 +76,12 @@ def run(path: Path, window: int, pairs: int, seed: int) -> dict:
     cfg = read_config(path)
     replay = tensors_to_arrays(load_checkpoint(path)["replay"])
     adapter = make_adapter(cfg["env"], cfg.get("env_kwargs") or {})
-    capacity = int(cfg["replay_capacity"])
-    rows = ring_order(int(replay["size"]), int(replay["ptr"]), capacity)
+    buffer = load_buffer(replay, int(cfg["replay_capacity"]))
+    rows = ring_order(buffer.size, buffer.ptr, buffer.capacity)
     rng = np.random.default_rng(seed)
-    out = {"run": path.name, "capacity": capacity, "all": measure(rows, replay, adapter, pairs, rng)}
+    out = {"run": path.name, "capacity": buffer.capacity, "all": measure(rows, buffer, adapter, pairs, rng)}
     if len(rows) > window:
-        out[f"newest_{window}"] = measure(rows[-window:], replay, adapter, pairs, rng)
+        out[f"newest_{window}"] = measure(rows[-window:], buffer, adapter, pairs, rng)
     return out
 
 

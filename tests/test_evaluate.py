@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from coe_mj.cli import main
@@ -26,6 +27,15 @@ def test_the_straight_push_reproduces_the_committed_umaze_reference(tmp_path):
     assert sum(b["pairs"] for b in buckets) <= 50 and [b["distance_low"] for b in buckets] == [1, 15, 30, 45]
     assert 0 < r["eval_detour_pairs"] < 50 and 0.0 <= r["eval_success_detour"] < 0.86
     assert 1 <= r["eval_mean_steps_success"] <= 300
+    # each pair's success, true steps and detour flag, in slot order, agree with the aggregates
+    won, steps, detour = (np.array(r[k]) for k in ("eval_success_per_pair", "eval_pair_true_steps",
+                                                    "eval_pair_detour"))
+    assert len(won) == len(steps) == len(detour) == 50 and set(won.tolist()) <= {0, 1}
+    assert won.mean() == r["eval_success_rate"] and detour.sum() == r["eval_detour_pairs"]
+    assert won[detour].mean() == pytest.approx(r["eval_success_detour"])
+    for b in buckets:
+        inside = (steps >= b["distance_low"]) & (steps < b["distance_high"])
+        assert inside.sum() == b["pairs"] and won[inside].mean() == pytest.approx(b["success_rate"])
 
 
 def test_random_and_a_bad_policy(tmp_path, capsys):
@@ -69,3 +79,29 @@ def test_an_sb3_model_needs_trusted(tmp_path, capsys):
     fake.write_bytes(b"not a zip")
     assert main(["evaluate", "--env", "coe_mj/ContinuousGrid-v0", "--policy", str(fake), "--trusted"]) == 2
     assert "not a stable-baselines3 model" in capsys.readouterr().err
+
+
+def test_escapes_and_a_held_out_pair_set(tmp_path, capsys):
+    """``--stall-escape-steps`` scores the policy (and the straight push) with act-time escapes, the
+    same numbers for the same ``--seed``; ``--pairs-seed`` draws other start-goal pairs; a negative
+    escape count is named."""
+    def ev(*flags):
+        out = tmp_path / "e.json"
+        assert main(["evaluate", "--env", "PointMaze_UMaze-v3", "--policy", "straight", "--episodes", "20",
+                     "--json", str(out), *flags]) == 0
+        return json.loads(out.read_text())
+
+    plain, esc, again = ev(), ev("--stall-escape-steps", "40"), ev("--stall-escape-steps", "40")
+    assert plain["stall_escape_steps"] == 0 and esc["stall_escape_steps"] == 40
+    assert esc["eval_success_per_pair"] == again["eval_success_per_pair"]
+    assert esc["straight_push"]["eval_success_rate"] == esc["eval_success_rate"]
+    # on these pairs escapes cost the push nothing: every pair it solves plain, it still solves
+    won, won_esc = np.array(plain["eval_success_per_pair"]), np.array(esc["eval_success_per_pair"])
+    assert (won_esc[won == 1] == 1).all()
+    held = ev("--pairs-seed", "7")
+    assert held["pairs_seed"] == 7 and held["eval_pair_true_steps"] != plain["eval_pair_true_steps"]
+    assert "held-out pairs (reset seed 7)" in capsys.readouterr().out
+    assert main(["evaluate", "--env", "PointMaze_UMaze-v3", "--policy", "straight",
+                 "--stall-escape-steps", "-1"]) == 2
+    err = capsys.readouterr().err
+    assert "--stall-escape-steps must be >= 0, got -1" in err and len(err.strip().splitlines()) == 1

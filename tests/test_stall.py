@@ -67,3 +67,34 @@ def test_bad_stall_settings_are_named():
     with pytest.raises(ConfigError, match="stall_escape_steps is for continuous actions"):
         preset_config("smoke", algo="dqn", env="coe_mj/ContinuousGridDiscrete-v0",
                       stall_escape_steps=5).validate()
+
+
+def test_escaping_policy_holds_a_random_heading_only_where_the_ball_rests():
+    """At act time (``escaping_policy``): the policy's own action until the window shows a stall, then
+    ``steps`` copies of one uniform heading inside the action box, then the policy again or, still at
+    rest, a fresh heading; a moving slot keeps its policy; the same seed gives the same escapes."""
+    from coe_mj.training.stall import escaping_policy
+    from envs.adapter import make_adapter
+
+    a = make_adapter("coe_mj/ContinuousGrid-v0")
+
+    def pushing(states, goals):
+        return np.full((len(states), a.action_dim), 0.25)
+
+    def run(seed):
+        act = escaping_policy(pushing, a, 2, steps=4, rng=np.random.default_rng(seed), window=3)
+        out = []
+        for t in range(11):  # slot 0 at rest, slot 1 moving a cell a step
+            states = np.array([[1.0, 1.0], [1.0 + t, 1.0]])
+            out.append(act(states, np.zeros((2, 2))))
+        return np.array(out)
+
+    acts = run(0)
+    assert (acts[:3] == 0.25).all() and (acts[:, 1] == 0.25).all()
+    held = acts[3:7, 0]
+    assert (held == held[0]).all() and not np.allclose(held[0], 0.25)
+    assert (held[0] >= a.action_low).all() and (held[0] <= a.action_high).all()
+    assert (acts[7:, 0] != held[0]).all()  # still at rest after the escape: a new heading at once
+    assert np.array_equal(acts, run(0)) and not np.array_equal(acts, run(1))
+    with pytest.raises(ValueError, match="kind"):
+        escaping_policy(pushing, a, 2, steps=4, rng=np.random.default_rng(0), kind="sideways")

@@ -10,7 +10,9 @@ reset with seed ``EVAL_SEED + i`` (the same start-goal pairs and noise for every
 episode per slot with the policy as given (a trained agent acts deterministically). It reports
 (:func:`coe_mj.training.trainer.fixed_set_metrics`) the success rate, the success by bucket of true
 distance (:mod:`envs.distances`), on the pairs that must go around a wall, and the mean steps of the
-successful episodes; and beside them the same numbers for the straight push (full force straight at
+successful episodes, and in ``--json`` each pair's success with its true steps and detour flag (the
+same pairs in the same order for every policy, so two policies' failures can be matched pair by pair);
+and beside them the same numbers for the straight push (full force straight at
 the goal, no learning), where an action moves the goal.
 
 A policy ``P`` is one of:
@@ -167,10 +169,15 @@ def resolve_policy(spec: str, adapter, seed: int = 0, trusted: bool = False) -> 
 
 
 def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset: str = "fast",
-                    seed: int = 0, trusted: bool = False) -> dict[str, Any]:
-    """The protocol's numbers for policy ``spec`` on ``env_id`` and, beside them, the straight push's."""
+                    seed: int = 0, trusted: bool = False, escape_steps: int = 0,
+                    pairs_seed: int | None = None) -> dict[str, Any]:
+    """The protocol's numbers for policy ``spec`` on ``env_id`` and, beside them, the straight push's.
+    ``escape_steps``: both act with stall escapes of that many random actions
+    (:func:`coe_mj.training.stall.escaping_policy`, drawn from ``seed``; 0: off); ``pairs_seed``: the
+    pair set's reset seed (None: the fixed evaluation set's, ``EVAL_SEED``)."""
     from coe_mj.training.config import preset_config
-    from coe_mj.training.trainer import fixed_set_metrics
+    from coe_mj.training.stall import escaping_policy
+    from coe_mj.training.trainer import EVAL_SEED, fixed_set_metrics
     from coe_mj.training.values import bucket_edges
     from envs.adapter import SUPPORTED_IDS, make_adapter
 
@@ -182,14 +189,24 @@ def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset:
     n = episodes or own or cfg.eval_episodes
     if n < 1:
         raise ConfigError(f"--episodes must be >= 1, got {n}")
+    if escape_steps < 0:
+        raise ConfigError(f"--stall-escape-steps must be >= 0, got {escape_steps}")
     edges = bucket_edges(env_id) if adapter.has_truth else None
     batch = adapter.make_batch(n)
-    metrics, truth = fixed_set_metrics(adapter, batch, act, edges)
-    out: dict[str, Any] = {"env": env_id, "policy": spec, "kind": kind, "episodes": n, **metrics}
+    pairs_seed = EVAL_SEED if pairs_seed is None else pairs_seed
+
+    def scored(policy, truth=None):
+        if escape_steps:  # a fresh escape state and draw per evaluation, so both start alike
+            policy = escaping_policy(policy, adapter, n, escape_steps, np.random.default_rng(seed))
+        return fixed_set_metrics(adapter, batch, policy, edges, truth, per_pair=True, seed=pairs_seed)
+
+    metrics, truth = scored(act)
+    out: dict[str, Any] = {"env": env_id, "policy": spec, "kind": kind, "episodes": n,
+                           "stall_escape_steps": escape_steps, "pairs_seed": pairs_seed, **metrics}
     if kind == "straight":
         out["straight_push"] = metrics
     elif adapter.action_moves_goal:
-        out["straight_push"], _ = fixed_set_metrics(adapter, batch, adapter.straight_action, edges, truth)
+        out["straight_push"], _ = scored(adapter.straight_action, truth)
     return out
 
 
@@ -201,8 +218,14 @@ def lines(result: dict[str, Any]) -> list[str]:
     ref = result.get("straight_push") or {}
     rows = [("success", "eval_success_rate", "{:.2f}"), ("around the wall", "eval_success_detour", "{:.2f}"),
             ("mean steps of successes", "eval_mean_steps_success", "{:.1f}")]
+    from coe_mj.training.trainer import EVAL_SEED
+
+    how = "" if not result.get("stall_escape_steps") else \
+        f", with stall escapes of {result['stall_escape_steps']} steps"
+    if result.get("pairs_seed", EVAL_SEED) != EVAL_SEED:
+        how += f", held-out pairs (reset seed {result['pairs_seed']})"
     out = [f"{result['policy']} ({result['kind']}) on {result['env']}, {result['episodes']} evaluation "
-           f"episodes",
+           f"episodes{how}",
            f"  {'':<26}{'policy':>8}{'straight':>10}"]
     for label, key, spec in rows:
         if key in result:
@@ -230,7 +253,15 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                          "PointMaze with fast)")
     ap.add_argument("--preset", default="fast", choices=("smoke", "fast", "paper"),
                     help="whose evaluation-set size and env settings (default fast)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of --policy random (default 0)")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="seed of --policy random and of the escapes (default 0)")
+    ap.add_argument("--stall-escape-steps", type=int, default=0,
+                    help="act with stall escapes: where the ball has moved under a tenth of a cell over 50 "
+                         "steps, this many random actions, one heading held (the training switch "
+                         "stall_escape_steps at act time; the straight push too; default 0: off)")
+    ap.add_argument("--pairs-seed", type=int, default=None,
+                    help="reset seed of the start-goal pairs (default: the fixed evaluation set's; another "
+                         "value: a held-out set)")
     ap.add_argument("--trusted", action="store_true",
                     help="allow loading an SB3 .zip (its load unpickles parts of the file, running any code "
                          "in it)")
@@ -241,7 +272,8 @@ def run(args: argparse.Namespace) -> int:
     """``coe-mj evaluate``: bad input raises :class:`ConfigError` (one line, exit 2)."""
     if args.episodes is not None and args.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
-    result = evaluate_policy(args.env, args.policy, args.episodes, args.preset, args.seed, args.trusted)
+    result = evaluate_policy(args.env, args.policy, args.episodes, args.preset, args.seed, args.trusted,
+                             args.stall_escape_steps, args.pairs_seed)
     print("\n".join(lines(result)))
     if args.json:
         atomic_write_json(args.json, {**result, **provenance()})

@@ -264,7 +264,6 @@ def summarise_env(env: str, groups: dict[str, list[Run]], baselines: list[str], 
 def improvement_over(baseline: str, scores: dict[str, dict[str, np.ndarray]], better: dict[str, bool],
                      metric_names: list[str], reps: int, seed: int) -> dict[str, Any]:
     """Per variant other than ``baseline`` and metric: rliable's probability of improvement over it."""
-    from rliable import metrics
 
     improvement: dict[str, Any] = {}
     for v in scores:
@@ -273,12 +272,21 @@ def improvement_over(baseline: str, scores: dict[str, dict[str, np.ndarray]], be
         improvement[v] = {}
         for name in metric_names:
             sign = 1.0 if better[name] else -1.0
-            pair = {v: [sign * scores[v][name][:, None], sign * scores[baseline][name][:, None]]}
-            point, ci = _interval(pair, metrics.probability_of_improvement, reps, seed)
-            c = np.asarray(ci[v], dtype=float).reshape(-1)
-            improvement[v][name] = {"p": float(np.asarray(point[v]).reshape(-1)[0]),
-                                    "ci": [float(c[0]), float(c[-1])]}
+            improvement[v][name] = probability_of_improvement(sign * scores[v][name],
+                                                              sign * scores[baseline][name], reps, seed)
     return improvement
+
+
+def probability_of_improvement(x: np.ndarray, y: np.ndarray, reps: int = 2000, seed: int = 0
+                               ) -> dict[str, Any]:
+    """rliable's probability that a run of ``x`` scores above a run of ``y`` (per-run scores, higher is
+    better), ``p``, with its 95% stratified-bootstrap interval ``ci``."""
+    from rliable import metrics
+
+    pair = {"x": [np.asarray(x, dtype=float)[:, None], np.asarray(y, dtype=float)[:, None]]}
+    point, ci = _interval(pair, metrics.probability_of_improvement, reps, seed)
+    c = np.asarray(ci["x"], dtype=float).reshape(-1)
+    return {"p": float(np.asarray(point["x"]).reshape(-1)[0]), "ci": [float(c[0]), float(c[-1])]}
 
 
 def curve_estimates(groups: dict[str, list[Run]], summary: dict[str, Any], reps: int,

@@ -14,9 +14,15 @@ draw every step. From rest in PointMaze_Large a fresh draw every step moves the 
 steps and 0.32 in 50 (a random walk of forces), a held draw 0.35 cells in 20 steps and 0.75 in 30 (20
 episodes each, measured when this was written): ``held`` is the default. Off by default
 (``stall_escape_steps = 0``); not in the paper.
+
+:func:`escaping_policy` puts the same escapes on any policy at act time, for evaluation
+(``coe-mj evaluate --stall-escape-steps``, ``scripts/escape_eval.py``): the policy acts as it is until
+its ball stalls, then takes the escape, then acts again. It changes no training.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 
@@ -67,3 +73,26 @@ class StallEscape:
         """Episodes ``done`` start afresh: no history, no escape under way."""
         self.seen[done] = 0
         self.left[done] = 0
+
+
+def escaping_policy(act: Callable[[np.ndarray, np.ndarray], np.ndarray], adapter, n: int, steps: int,
+                    rng: np.random.Generator, window: int = 50, distance: float = 0.1,
+                    kind: str = "held") -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """``act(states, goals)`` over ``n`` episodes run side by side, with a :class:`StallEscape` on top:
+    a slot whose achieved goal has stayed within ``distance`` cells of each of its last ``window``
+    positions takes its next ``steps`` actions at random (``kind``), drawn from ``rng``. Stateful: one
+    wrapper per batch of first episodes (the fixed evaluation set), as :func:`run_fixed_set
+    <coe_mj.training.trainer.run_fixed_set>` runs them; the defaults are the collection switches'
+    (``stall_window``, ``stall_distance``, ``stall_escape_action``)."""
+    if steps < 1 or window < 1 or not distance > 0 or kind not in ESCAPE_ACTIONS:
+        raise ValueError(f"escapes need steps >= 1, window >= 1, distance > 0 and kind in {ESCAPE_ACTIONS}, "
+                         f"got {steps}, {window}, {distance}, {kind!r}")
+    stall = StallEscape(n, adapter.goal_dim, adapter.action_dim, window, distance * adapter.cell_size, steps,
+                        kind)
+
+    def escaping(states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        action = np.array(act(states, goals), dtype=np.float64)
+        stall.act(adapter.state_to_goal(states), action, adapter.action_low, adapter.action_high, rng)
+        return action
+
+    return escaping

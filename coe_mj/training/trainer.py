@@ -65,11 +65,14 @@ def evaluate_fixed_set(adapter, batch, act) -> float:
     return float(run_fixed_set(adapter, batch, act)[0].mean())
 
 
-def run_fixed_set(adapter, batch, act, observe=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def run_fixed_set(adapter, batch, act, observe=None, seed: int = EVAL_SEED
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The episodes of :func:`evaluate_fixed_set`: per slot its success, start state and goal.
     ``observe(t, obs, live, ended)``, if given, sees every step ``t``: the observation each slot reached
-    (before an auto-reset), the slots still in their first episode, and those whose episode ends now."""
-    obs = batch.reset(seed=EVAL_SEED)
+    (before an auto-reset), the slots still in their first episode, and those whose episode ends now.
+    ``seed``: slot ``i`` resets with ``seed + i``; another value than ``EVAL_SEED`` draws a held-out
+    set of pairs."""
+    obs = batch.reset(seed=seed)
     starts, goals = adapter.state(obs), adapter.goal(obs)
     n = batch.num_envs
     live, success = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
@@ -85,19 +88,22 @@ def run_fixed_set(adapter, batch, act, observe=None) -> tuple[np.ndarray, np.nda
 
 
 def fixed_set_metrics(adapter, batch, act, edges: tuple[int, ...] | None,
-                      truth: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[dict[str, Any], tuple]:
+                      truth: tuple[np.ndarray, np.ndarray] | None = None,
+                      per_pair: bool = False, seed: int = EVAL_SEED) -> tuple[dict[str, Any], tuple]:
     """The numbers every run logs of the fixed evaluation set (:func:`run_fixed_set`), for any policy
     ``act(states, goals)``: ``eval_success_rate``, ``eval_mean_steps_success`` (mean episode length of
     the successes, None without one) and, with the true-distance bucket ``edges``, the success by true
     distance (``eval_success_by_distance``) and, where some pairs must go around a wall, on those
     (``eval_success_detour``, ``eval_detour_pairs``). ``truth``: the pairs' (true steps, detour) from an
-    earlier call on the same set, returned for the next."""
+    earlier call on the same set, returned for the next. ``per_pair``: also each pair's success, in slot
+    order (``eval_success_per_pair``) and, with ``edges``, its true steps and whether it must go around
+    a wall (``eval_pair_true_steps``, ``eval_pair_detour``). ``seed``: :func:`run_fixed_set`'s."""
     lengths = np.zeros(batch.num_envs, dtype=np.int64)
 
     def observe(t: int, obs, live: np.ndarray, ended: np.ndarray) -> None:
         lengths[ended] = t + 1
 
-    success, starts, goals = run_fixed_set(adapter, batch, act, observe)
+    success, starts, goals = run_fixed_set(adapter, batch, act, observe, seed)
     mean_steps = float(lengths[success].mean()) if success.any() else None
     out: dict[str, Any] = {"eval_success_rate": float(success.mean()), "eval_mean_steps_success": mean_steps}
     if edges is not None:
@@ -108,6 +114,11 @@ def fixed_set_metrics(adapter, batch, act, edges: tuple[int, ...] | None,
         if detour.any():
             out["eval_success_detour"] = float(success[detour].mean())
             out["eval_detour_pairs"] = int(detour.sum())
+    if per_pair:
+        out["eval_success_per_pair"] = success.astype(int).tolist()
+        if truth is not None:
+            out["eval_pair_true_steps"] = np.asarray(truth[0]).astype(int).tolist()
+            out["eval_pair_detour"] = np.asarray(truth[1]).astype(bool).tolist()
     return out, truth
 
 

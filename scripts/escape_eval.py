@@ -18,6 +18,7 @@ of one folder, the same between the groups with escapes.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from itertools import combinations
@@ -69,7 +70,8 @@ def summarise(per_run: dict[str, dict], key: str) -> dict:
                   "without_per_run": without.tolist(), "with_per_run": with_.tolist(),
                   "with_over_without": probability_of_improvement(with_, without)}
     for a, b in combinations(list(out), 2):
-        if a.split("/")[0] == b.split("/")[0]:
+        if a.split("/")[0] == b.split("/")[0]:  # the higher mean first
+            a, b = (a, b) if out[a]["with_mean"] >= out[b]["with_mean"] else (b, a)
             x, y = np.array(out[a]["with_per_run"]), np.array(out[b]["with_per_run"])
             out[a].setdefault("with_over", {})[b] = probability_of_improvement(x, y)
     return out
@@ -87,8 +89,8 @@ def table(summary: dict, title: str) -> list[str]:
                     f"{ci(s['with_over_without'])} |")
     pairs = [(a, b, p) for a, s in summary.items() for b, p in s.get("with_over", {}).items()]
     if pairs:
-        rows += ["", "Between groups, both with escapes: " +
-                 "; ".join(f"P({a.split('/')[1]} > {b.split('/')[1]}) = {ci(p)}" for a, b, p in pairs)]
+        rows += ["", "Between the groups of a folder, both with escapes: " +
+                 "; ".join(f"P({a} > {b.split('/')[1]}) = {ci(p)}" for a, b, p in pairs)]
     return rows + [""]
 
 
@@ -100,6 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--held-out", type=int, default=100, help="episodes of the held-out set (0: none)")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--md", type=Path, default=None)
+    ap.add_argument("--summarise-only", action="store_true",
+                    help="re-write the summary and --md from the runs' scores already in --json")
     args = ap.parse_args(argv)
     if args.steps < 1 or args.draws < 1 or args.held_out < 0:
         raise SystemExit(f"escape_eval.py: --steps and --draws must be >= 1 and --held-out >= 0, got "
@@ -107,7 +111,14 @@ def main(argv: list[str] | None = None) -> int:
     from coe_mj.training.trainer import EVAL_SEED
 
     per_run: dict[str, dict] = {}
-    for run in args.runs:
+    done: dict = {}
+    if args.summarise_only:
+        if args.json is None or not args.json.is_file():
+            raise SystemExit(f"escape_eval.py: --summarise-only reads --json, not a file: {args.json}")
+        done = json.loads(args.json.read_text())
+        per_run = {str(run): done["runs"][str(run)] for run in args.runs}
+        args.steps, args.draws, args.held_out = done["steps"], done["draws"], done["held_out_episodes"]
+    for run in [] if args.summarise_only else args.runs:
         env = read_config(run)["env"]
         r = {"env": env, "fixed": score(env, str(run), args, EVAL_SEED, None)}
         if args.held_out:
@@ -115,12 +126,13 @@ def main(argv: list[str] | None = None) -> int:
         per_run[str(run)] = r
         print(run, {k: (v["without"], v["with_mean"]) for k, v in r.items() if k != "env"}, flush=True)
     sets = ["fixed"] + (["held_out"] if args.held_out else [])
-    out = {"steps": args.steps, "draws": args.draws, "held_out_episodes": args.held_out,
-           "held_out_seed": EVAL_SEED + HELD_OUT_OFFSET, "runs": per_run,
+    made_by = done.get("scores_made_by", done["command"]) if args.summarise_only else provenance()["command"]
+    out = {"scores_made_by": made_by, "steps": args.steps, "draws": args.draws,
+           "held_out_episodes": args.held_out, "held_out_seed": EVAL_SEED + HELD_OUT_OFFSET, "runs": per_run,
            "summary": {k: summarise(per_run, k) for k in sets}}
     md = [f"Stall escapes at act time ({args.steps} random actions, one heading held, after 50 steps "
-          f"within a tenth of a cell; {args.draws} escape seeds per run), on the final checkpoints. Made by "
-          f"`{provenance()['command']}`.", ""]
+          f"within a tenth of a cell; {args.draws} escape seeds per run), on the final checkpoints. "
+          f"Scores made by `{made_by}`.", ""]
     md += table(out["summary"]["fixed"], "The fixed evaluation set")
     if args.held_out:
         md += table(out["summary"]["held_out"], f"A held-out set of {args.held_out} pairs (reset seed "

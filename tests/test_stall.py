@@ -96,5 +96,9 @@ def test_escaping_policy_holds_a_random_heading_only_where_the_ball_rests():
     assert (held[0] >= a.action_low).all() and (held[0] <= a.action_high).all()
     assert (acts[7:, 0] != held[0]).all()  # still at rest after the escape: a new heading at once
     assert np.array_equal(acts, run(0)) and not np.array_equal(acts, run(1))
+    act = escaping_policy(pushing, a, 2, steps=1, rng=np.random.default_rng(0), window=3)
+    for t in range(6):
+        act(np.array([[1.0, 1.0], [1.0 + t, 1.0]]), np.zeros((2, 2)))
+    assert act.escapes_begun.tolist() == [3, 0]  # at rest from the third step on: one escape a step
     with pytest.raises(ValueError, match="kind"):
         escaping_policy(pushing, a, 2, steps=4, rng=np.random.default_rng(0), kind="sideways")

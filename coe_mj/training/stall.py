@@ -41,6 +41,7 @@ class StallEscape:
         self.seen = np.zeros(n, dtype=np.int64)  # positions recorded since the episode began
         self.left = np.zeros(n, dtype=np.int64)  # escape actions still to take
         self.held = np.zeros((n, action_dim))  # the held escape actions (kind "held")
+        self.begun = np.zeros(n, dtype=np.int64)  # escapes begun per slot, ever (restart keeps it)
 
     def escaping(self, achieved: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Record this step's achieved goals ``[n, goal_dim]``; the masks of the episodes that take a
@@ -51,6 +52,7 @@ class StallEscape:
         moved = np.linalg.norm(self.ring - achieved, axis=-1).max(axis=0)  # over the window
         stalled = full & (moved < self.distance) & (self.left == 0)
         self.left[stalled] = self.steps
+        self.begun += stalled
         self.ring[self.seen % self.window, np.arange(n)] = achieved
         self.seen += 1
         escape = self.left > 0
@@ -83,7 +85,8 @@ def escaping_policy(act: Callable[[np.ndarray, np.ndarray], np.ndarray], adapter
     positions takes its next ``steps`` actions at random (``kind``), drawn from ``rng``. Stateful: one
     wrapper per batch of first episodes (the fixed evaluation set), as :func:`run_fixed_set
     <coe_mj.training.trainer.run_fixed_set>` runs them; the defaults are the collection switches'
-    (``stall_window``, ``stall_distance``, ``stall_escape_action``)."""
+    (``stall_window``, ``stall_distance``, ``stall_escape_action``). The wrapper's ``escapes_begun``
+    counts, per slot, the escapes it has begun."""
     if steps < 1 or window < 1 or not distance > 0 or kind not in ESCAPE_ACTIONS:
         raise ValueError(f"escapes need steps >= 1, window >= 1, distance > 0 and kind in {ESCAPE_ACTIONS}, "
                          f"got {steps}, {window}, {distance}, {kind!r}")
@@ -95,4 +98,5 @@ def escaping_policy(act: Callable[[np.ndarray, np.ndarray], np.ndarray], adapter
         stall.act(adapter.state_to_goal(states), action, adapter.action_low, adapter.action_high, rng)
         return action
 
+    escaping.escapes_begun = stall.begun  # type: ignore[attr-defined]  # updated in place
     return escaping

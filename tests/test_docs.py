@@ -300,3 +300,56 @@ def test_the_whole_run_buffer_findings_quote_the_committed_runs():
     assert f"of {fmt(poi)}: an interval" in text
     low = lambda xs: f"{min(xs):.2f}–{max(xs):.2f}"  # noqa: E731
     assert f"is {low(on[ddpg]['min_after_90'])}, against {low(off[ddpg]['min_after_90'])} without" in text
+
+
+def test_the_act_time_escape_findings_quote_the_committed_scores():
+    """Stall escapes at act time (docs/findings.md): the table of the Large runs with and without
+    escapes on the fixed and held-out sets, the straight push, the between-agents probabilities, the
+    failing-pairs counts and how the episodes end."""
+    fmt = lambda p: f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}]"  # noqa: E731
+    coe, ddpg = "coe-ddpg-insample-twin-junction+her", "ddpg+her"
+    text = " ".join(DOCS.split())
+    d = results("her_large_replay/escape_eval.json")
+    fixed, held = d["summary"]["fixed"], d["summary"]["held_out"]
+    assert d["steps"] == 40 and d["draws"] == 3 and d["held_out_episodes"] == 100
+    for folder, buffer in (("her_large_replay", "whole run"), ("her_large_planner", "50,000")):
+        for v, label in ((coe, "`insample-twin-junction`"), (ddpg, "DDPG+HER")):
+            a, b = fixed[f"{folder}/{v}"], held[f"{folder}/{v}"]
+            per = lambda s: f"{s['with_mean']:.2f} [" + ", ".join(f"{x:.2f}" for x in s["with_per_run"]) + "]"  # noqa: E731
+            assert (f"| {label} | {buffer} | {a['without_mean']:.2f} | {per(a)} | {b['without_mean']:.2f} | "
+                    f"{per(b)} |") in DOCS
+        between = [fixed, held]
+        assert all(s[f"{folder}/{coe}"]["with_over"][f"{folder}/{ddpg}"]["p"] >= 0.9 for s in between)
+    runs = d["runs"].values()
+    straight = [(sum(r[k]["straight_without"] for r in runs) / len(runs),
+                 sum(sum(r[k]["straight_with"]) / len(r[k]["straight_with"]) for r in runs) / len(runs))
+                for k in ("fixed", "held_out")]
+    assert "| the straight push | — | {:.2f} | {:.2f} | {:.2f} | {:.2f} |".format(*straight[0],
+                                                                            *straight[1]) in DOCS
+    p = [s[g]["with_over_without"]["p"] for s in (fixed, held) for g in s]
+    assert f"is {min(p):.2f}–{max(p):.2f} in every group and set" in text
+    replay = f"her_large_replay/{coe}", f"her_large_replay/{ddpg}"
+    assert (f"{fmt(fixed[replay[0]]['with_over'][replay[1]])} on the fixed set and "
+            f"{fmt(held[replay[0]]['with_over'][replay[1]])} on the held-out pairs") in text
+    groups = results("her_large_replay/failing_pairs.json")["groups"]
+    g = groups[replay[0]]
+    assert (f"COE's five whole-run seeds all solve {g['solved_by_every_seed']['pairs']}, none solves "
+            f"{g['solved_by_no_seed']['pairs']}") in text
+    assert f"and {g['solved_by_some']['pairs']} are solved by some seeds" in text
+    eps = results("her_large_replay/escape_episodes.json")["runs"]
+    ends = [r["with"]["failures_stalled_at_end"] for r in eps.values()]
+
+    def by_group(key, part):
+        out = {}
+        for run, r in eps.items():
+            folder_variant = (Path(run).parent.parent.name, Path(run).name.rsplit("-seed", 1)[0])
+            out.setdefault(folder_variant, []).append(r[part][key])
+        return [sum(x) / len(x) for x in out.values()]
+
+    stalled = by_group("failures_stalled_at_end", "with")
+    before = by_group("failures_stalled_at_end", "without")
+    per_fail = by_group("escapes_per_failure", "with")
+    assert len(ends) == 20
+    assert (f"{min(stalled):.2f}–{max(stalled):.2f} of the failing episodes end stalled, against "
+            f"{min(before):.2f}–{max(before):.2f} without") in text
+    assert f"begins {min(per_fail):.1f}–{max(per_fail):.1f} escapes" in text

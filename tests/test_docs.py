@@ -353,3 +353,43 @@ def test_the_act_time_escape_findings_quote_the_committed_scores():
     assert (f"{min(stalled):.2f}–{max(stalled):.2f} of the failing episodes end stalled, against "
             f"{min(before):.2f}–{max(before):.2f} without") in text
     assert f"begins {min(per_fail):.1f}–{max(per_fail):.1f} escapes" in text
+
+
+def test_the_medium_whole_run_buffer_and_escape_findings_quote_the_committed_runs():
+    """The medium maze with a buffer that holds the whole run, and act-time escapes in Medium and the
+    U-maze (docs/findings.md), against the committed summaries."""
+    seeds = lambda xs: "[" + ", ".join(f"{x:.2f}" for x in xs) + "]"  # noqa: E731
+    fmt = lambda p: f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}]"  # noqa: E731
+    low = lambda xs: f"{min(xs):.2f}–{max(xs):.2f}"  # noqa: E731
+    coe, ddpg = "coe-ddpg-insample-twin-junction+her", "ddpg+her"
+    text = " ".join(DOCS.split())
+    on = results("her_medium_replay/her.json")["summary"]
+    off = results("her_medium_planner/her.json")["summary"]
+    for v, label in ((ddpg, "DDPG+HER"), (coe, "`insample-twin-junction`")):
+        a, b = on[v], off[v]
+        assert (f"| {label} | {a['final_success_mean']:.2f} {seeds(a['final_success_per_seed'])} | "
+                f"{b['final_success_mean']:.2f} {seeds(b['final_success_per_seed'])} | "
+                f"{a['final_detour_success_mean']:.2f} / {b['final_detour_success_mean']:.2f} | "
+                f"{low(a['min_after_90'])} |") in DOCS
+    assert on[coe]["final_success_mean"] >= 0.95 and f"{on[coe]['final_success_mean']:.3f}, is over" in text
+    assert sum(x < 0.85 for x in on[coe]["min_after_90"]) == 4  # "below the issue's 0.85 on four seeds"
+    (env,) = results("her_medium_replay/report.json")["envs"].values()
+    ddpg_gain = env["probability_of_improvement"][f"{ddpg}@replay"]["final_success"]
+    coe_gain = env["more_baselines"][f"{coe}@without"][f"{coe}@replay"]["final_success"]
+    assert f"(probability of improvement {fmt(ddpg_gain)})" in text
+    assert f"({fmt(coe_gain)}, an interval" in text
+    (within,) = results("her_medium_replay/her_report.json")["envs"].values()
+    w = within["probability_of_improvement"][coe]
+    assert f"(probability of improvement {fmt(w['env_steps_to_90'])}); that it ends" in text
+    assert f"probability of {fmt(w['final_success'])}, no evidence" in text
+    for folder in ("her_medium_replay", "her_umaze_replay"):
+        d = results(f"{folder}/escape_eval.json")
+        assert d["steps"] == 40 and d["draws"] == 3 and len(d["runs"]) == 20
+    m = results("her_medium_replay/escape_eval.json")["summary"]
+    arrow = lambda s: f"{s['without_mean']:.2f} → {s['with_mean']:.2f}"  # noqa: E731
+    assert (f"COE goes {arrow(m['fixed'][f'her_medium_replay/{coe}'])} on the fixed set and "
+            f"{arrow(m['held_out'][f'her_medium_replay/{coe}'])} on the held-out pairs") in text
+    assert f"with the paper's buffer COE {arrow(m['fixed'][f'her_medium_planner/{coe}'])}" in text
+    u = results("her_umaze_replay/escape_eval.json")["summary"]
+    ends = [s["with_mean"] for k in u for s in u[k].values()]
+    assert f"every group ends at {low(ends)} with escapes on both sets" in text

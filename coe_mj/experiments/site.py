@@ -72,6 +72,8 @@ HEADLINE_ROWS: list[tuple[str, list[tuple[str, str, list[str]]]]] = [
                                                 "sb3-td3+her", "sb3-sac+her"])]),
     ("PointMaze_Medium-v3, 300k env steps", [
         ("her_medium_long", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her"])]),
+    ("PointMaze_Medium-v3, 300k env steps, a buffer that holds the whole run (`replay_capacity=300000`)", [
+        ("her_medium_replay", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her"])]),
     ("PointMaze_Large-v3, 200k env steps", [
         ("her_large_twin", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her",
                                                "sb3-td3+her", "sb3-sac+her"])]),

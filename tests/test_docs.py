@@ -336,6 +336,9 @@ def test_the_act_time_escape_findings_quote_the_committed_scores():
     assert (f"COE's five whole-run seeds all solve {g['solved_by_every_seed']['pairs']}, none solves "
             f"{g['solved_by_no_seed']['pairs']}") in text
     assert f"and {g['solved_by_some']['pairs']} are solved by some seeds" in text
+    failed_somewhere = g["solved_by_some"]["pairs"] + g["solved_by_no_seed"]["pairs"]
+    assert (f"of the {failed_somewhere} pairs that some COE seed fails, another seed solves "
+            f"{g['solved_by_some']['pairs']}") in text
     eps = results("her_large_replay/escape_episodes.json")["runs"]
     ends = [r["with"]["failures_stalled_at_end"] for r in eps.values()]
 

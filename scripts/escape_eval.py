@@ -31,15 +31,11 @@ import numpy as np  # noqa: E402
 
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance  # noqa: E402
 from coe_mj.experiments.report import probability_of_improvement  # noqa: E402
+from coe_mj.experiments.sweep import folder_variant  # noqa: E402
 from coe_mj.training.checkpoint import read_config  # noqa: E402
 
 HELD_OUT_OFFSET = 100_000
 """The held-out set's reset seed is the fixed set's plus this (pairs no committed number was made on)."""
-
-
-def group_of(run: Path) -> str:
-    """``FOLDER/VARIANT`` of a run folder ``results/FOLDER/runs/VARIANT-seedN``."""
-    return f"{run.parent.parent.name}/{run.name.rsplit('-seed', 1)[0]}"
 
 
 def score(env: str, policy: str, args, pairs_seed: int, episodes: int | None) -> dict:
@@ -61,7 +57,7 @@ def score(env: str, policy: str, args, pairs_seed: int, episodes: int | None) ->
 def summarise(per_run: dict[str, dict], key: str) -> dict:
     groups: dict[str, list[dict]] = {}
     for run, r in per_run.items():
-        groups.setdefault(group_of(Path(run)), []).append(r[key])
+        groups.setdefault(folder_variant(Path(run)), []).append(r[key])
     out = {}
     for g, rs in groups.items():
         without = np.array([r["without"] for r in rs])

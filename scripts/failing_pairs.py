@@ -25,12 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np  # noqa: E402
 
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
+from coe_mj.experiments.sweep import folder_variant  # noqa: E402
 from coe_mj.training.checkpoint import read_config  # noqa: E402
-
-
-def group_of(run: Path) -> str:
-    """``FOLDER/VARIANT`` of a run folder ``results/FOLDER/runs/VARIANT-seedN``."""
-    return f"{run.parent.parent.name}/{run.name.rsplit('-seed', 1)[0]}"
 
 
 def summarise(won: np.ndarray, steps: np.ndarray, detour: np.ndarray) -> dict:
@@ -67,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     steps, detour = np.array(first["eval_pair_true_steps"]), np.array(first["eval_pair_detour"])
     groups: dict[str, list] = {}
     for run, r in per_run.items():
-        groups.setdefault(group_of(Path(run)), []).append(r["eval_success_per_pair"])
+        groups.setdefault(folder_variant(Path(run)), []).append(r["eval_success_per_pair"])
     out = {"env": envs.pop(), "pair_true_steps": steps.tolist(), "pair_detour": detour.tolist(),
            "groups": {g: summarise(np.array(w), steps, detour) for g, w in groups.items()},
            "runs": {run: r["eval_success_per_pair"] for run, r in per_run.items()}}

@@ -8,7 +8,8 @@ from pathlib import Path
 
 def test_groups_means_and_improvement(load_script):
     ev = load_script("escape_eval")
-    assert ev.group_of(Path("results/her_large_replay/runs/ddpg+her-seed3")) == "her_large_replay/ddpg+her"
+    run = Path("results/her_large_replay/runs/ddpg+her-seed3")
+    assert ev.folder_variant(run) == "her_large_replay/ddpg+her"
     per_run = {}
     for seed, (plain, with_) in enumerate([(0.5, 0.7), (0.6, 0.8), (0.4, 0.6)]):
         per_run[f"results/f/runs/ddpg+her-seed{seed}"] = {"fixed": {"without": plain, "with_mean": with_}}

@@ -42,6 +42,12 @@ def variant_of(run_name: str) -> str:
     return re.sub(r"-seed\d+$", "", run_name)
 
 
+def folder_variant(run: Path) -> str:
+    """A run folder ``results/FOLDER/runs/VARIANT-seedN`` → ``FOLDER/VARIANT``: its seeds' group when
+    runs of several results folders are analysed together (:func:`variant_of` within one folder)."""
+    return f"{run.parent.parent.name}/{variant_of(run.name)}"
+
+
 @dataclass
 class Variant:
     """A named configuration: an algorithm and ``key=value`` overrides."""

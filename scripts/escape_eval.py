@@ -21,6 +21,7 @@ import argparse
 import json
 import os
 import sys
+from functools import cache
 from itertools import combinations
 from pathlib import Path
 
@@ -39,19 +40,31 @@ HELD_OUT_OFFSET = 100_000
 
 
 def score(env: str, policy: str, args, pairs_seed: int, episodes: int | None) -> dict:
-    """``policy``'s success without escapes and with each of ``args.draws`` escape seeds."""
+    """``policy``'s success without escapes and with each of ``args.draws`` escape seeds, with the
+    straight push's on the same pairs (:func:`straight`)."""
     from coe_mj.experiments.evaluate import evaluate_policy
 
-    plain = evaluate_policy(env, policy, episodes, pairs_seed=pairs_seed)
-    draws = [evaluate_policy(env, policy, episodes, seed=d, escape_steps=args.steps, pairs_seed=pairs_seed)
-             for d in range(args.draws)]
+    plain = evaluate_policy(env, policy, episodes, pairs_seed=pairs_seed, straight_push=False)
+    draws = [evaluate_policy(env, policy, episodes, seed=d, escape_steps=args.steps, pairs_seed=pairs_seed,
+                             straight_push=False) for d in range(args.draws)]
+    n = plain["episodes"]
     return {"without": plain["eval_success_rate"], "with": [d["eval_success_rate"] for d in draws],
             "with_mean": float(np.mean([d["eval_success_rate"] for d in draws])),
             "detour_without": plain.get("eval_success_detour"),
             "detour_with_mean": float(np.mean([d["eval_success_detour"] for d in draws]))
             if "eval_success_detour" in plain else None,
-            "straight_without": plain["straight_push"]["eval_success_rate"],
-            "straight_with": [d["straight_push"]["eval_success_rate"] for d in draws]}
+            "straight_without": straight(env, n, pairs_seed, 0, 0),
+            "straight_with": [straight(env, n, pairs_seed, args.steps, d) for d in range(args.draws)]}
+
+
+@cache
+def straight(env: str, episodes: int, pairs_seed: int, escape_steps: int, draw: int) -> float:
+    """The straight push's success on a pair set, with escapes of ``escape_steps`` (0: none) drawn
+    from ``draw``: the same for every run of ``env``, so scored once."""
+    from coe_mj.experiments.evaluate import evaluate_policy
+
+    return evaluate_policy(env, "straight", episodes, seed=draw, escape_steps=escape_steps,
+                           pairs_seed=pairs_seed)["eval_success_rate"]
 
 
 def summarise(per_run: dict[str, dict], key: str) -> dict:

@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
 
         def success(steps: int, draw: int = 0, env=env, run=run) -> float:
             return evaluate_policy(env, str(run), args.episodes, seed=draw, escape_steps=steps,
-                                   pairs_seed=seed)["eval_success_rate"]
+                                   pairs_seed=seed, straight_push=False)["eval_success_rate"]
 
         with_ = {str(n): float(np.mean([success(n, d) for d in range(args.draws)])) for n in lengths}
         rows[str(run)] = {"without": success(0), **with_}

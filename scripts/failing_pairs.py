@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     for run in args.runs:
         env = read_config(run)["env"]
         envs.add(env)
-        r = evaluate_policy(env, str(run))
+        r = evaluate_policy(env, str(run), straight_push=False)
         per_run[str(run)] = r
         print(f"{run}: {r['eval_success_rate']:.2f}", flush=True)
     if len(envs) != 1:

@@ -170,11 +170,12 @@ def resolve_policy(spec: str, adapter, seed: int = 0, trusted: bool = False) -> 
 
 def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset: str = "fast",
                     seed: int = 0, trusted: bool = False, escape_steps: int = 0,
-                    pairs_seed: int | None = None) -> dict[str, Any]:
+                    pairs_seed: int | None = None, straight_push: bool = True) -> dict[str, Any]:
     """The protocol's numbers for policy ``spec`` on ``env_id`` and, beside them, the straight push's.
     ``escape_steps``: both act with stall escapes of that many random actions
     (:func:`coe_mj.training.stall.escaping_policy`, drawn from ``seed``; 0: off); ``pairs_seed``: the
-    pair set's reset seed (None: the fixed evaluation set's, ``EVAL_SEED``)."""
+    pair set's reset seed (None: the fixed evaluation set's, ``EVAL_SEED``); ``straight_push=False``
+    leaves the straight push out (a caller scoring many policies on one set scores it once)."""
     from coe_mj.training.config import preset_config
     from coe_mj.training.stall import escaping_policy
     from coe_mj.training.trainer import EVAL_SEED, fixed_set_metrics
@@ -205,7 +206,7 @@ def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset:
                            "stall_escape_steps": escape_steps, "pairs_seed": pairs_seed, **metrics}
     if kind == "straight":
         out["straight_push"] = metrics
-    elif adapter.action_moves_goal:
+    elif adapter.action_moves_goal and straight_push:
         out["straight_push"], _ = scored(adapter.straight_action, truth)
     return out
 
@@ -215,11 +216,11 @@ def lines(result: dict[str, Any]) -> list[str]:
     def fmt(x, spec="{:.2f}") -> str:
         return "—" if x is None else spec.format(x)
 
+    from coe_mj.training.trainer import EVAL_SEED
+
     ref = result.get("straight_push") or {}
     rows = [("success", "eval_success_rate", "{:.2f}"), ("around the wall", "eval_success_detour", "{:.2f}"),
             ("mean steps of successes", "eval_mean_steps_success", "{:.1f}")]
-    from coe_mj.training.trainer import EVAL_SEED
-
     how = "" if not result.get("stall_escape_steps") else \
         f", with stall escapes of {result['stall_escape_steps']} steps"
     if result.get("pairs_seed", EVAL_SEED) != EVAL_SEED:

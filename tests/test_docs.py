@@ -342,11 +342,12 @@ def test_the_act_time_escape_findings_quote_the_committed_scores():
     eps = results("her_large_replay/escape_episodes.json")["runs"]
     ends = [r["with"]["failures_stalled_at_end"] for r in eps.values()]
 
+    from coe_mj.experiments.sweep import folder_variant
+
     def by_group(key, part):
         out = {}
         for run, r in eps.items():
-            folder_variant = (Path(run).parent.parent.name, Path(run).name.rsplit("-seed", 1)[0])
-            out.setdefault(folder_variant, []).append(r[part][key])
+            out.setdefault(folder_variant(Path(run)), []).append(r[part][key])
         return [sum(x) / len(x) for x in out.values()]
 
     stalled = by_group("failures_stalled_at_end", "with")

@@ -102,3 +102,40 @@ def test_escaping_policy_holds_a_random_heading_only_where_the_ball_rests():
     assert act.escapes_begun.tolist() == [3, 0]  # at rest from the third step on: one escape a step
     with pytest.raises(ValueError, match="kind"):
         escaping_policy(pushing, a, 2, steps=4, rng=np.random.default_rng(0), kind="sideways")
+
+
+def test_evaluation_escapes_log_their_own_numbers_and_leave_training_as_it_is(tmp_path):
+    """``eval_stall_escape_steps``: every evaluation also scores the fixed set with act-time escapes
+    (``eval_escape_*``, a rate in [0, 1], escapes counted per episode), drawn from their own generator:
+    two epochs on the continuous gridworld give the same losses, evaluations and weights with and
+    without them; the config check treats the field as logging only."""
+    import torch
+
+    from coe_mj.training.config import config_differences
+
+    def train(folder, **kw):
+        cfg = preset_config("smoke", epochs=2, steps_per_epoch=300, updates_per_epoch=50,
+                            exploration_noise=0.0, tensorboard=False, **kw)
+        tr = Trainer(cfg, tmp_path / folder)
+        tr.run()
+        return tr
+
+    plain, escaped = train("plain"), train("escaped", eval_stall_escape_steps=10, stall_window=5,
+                                         stall_distance=0.5)
+    assert plain.cfg.eval_stall_escape_steps == 0
+    for a, b in zip(plain.state.metrics, escaped.state.metrics, strict=True):
+        same = {k for k in a if k not in ("wall_seconds", "steps_per_second", "updates_per_second")}
+        assert {k: a[k] for k in same} == {k: b[k] for k in same}
+        assert 0.0 <= b["eval_escape_success_rate"] <= 1.0 and b["eval_escapes_per_episode"] >= 0.0
+        assert not any(k.startswith("eval_escape") for k in a)
+    assert any(r["eval_escapes_per_episode"] > 0 for r in escaped.state.metrics)  # escapes did happen
+    for x, y in zip(plain.agent.state_dict()["actor"].values(), escaped.agent.state_dict()["actor"].values(),
+                    strict=True):
+        assert torch.equal(x, y)
+    saved = plain.cfg.to_dict()
+    assert config_differences(saved, {**saved, "eval_stall_escape_steps": 40}) == []
+    with pytest.raises(ConfigError, match="eval_stall_escape_steps must be an integer >= 0"):
+        preset_config("smoke", eval_stall_escape_steps=-1).validate()
+    with pytest.raises(ConfigError, match="eval_stall_escape_steps is for continuous actions"):
+        preset_config("smoke", algo="dqn", env="coe_mj/ContinuousGridDiscrete-v0",
+                      eval_stall_escape_steps=5).validate()

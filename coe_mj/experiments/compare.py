@@ -126,9 +126,12 @@ def run_ours(variant: str, args, seed: int, run_dir: Path) -> dict[str, Any]:
             tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
     tr.run()
     m = tr.state.metrics
-    return {"curve": [(r["env_steps"], r["eval_success_rate"]) for r in m],
-            "detour_curve": [(r["env_steps"], r.get("eval_success_detour")) for r in m],
-            "values": [{"env_steps": r["env_steps"], "values": r.get("values")} for r in m]}
+    out = {"curve": [(r["env_steps"], r["eval_success_rate"]) for r in m],
+           "detour_curve": [(r["env_steps"], r.get("eval_success_detour")) for r in m],
+           "values": [{"env_steps": r["env_steps"], "values": r.get("values")} for r in m]}
+    if cfg.eval_stall_escape_steps:  # the same evaluations with act-time stall escapes
+        out["escape_curve"] = [(r["env_steps"], r["eval_escape_success_rate"]) for r in m]
+    return out
 
 
 def detour_rate(adapter, success: np.ndarray, starts: np.ndarray, goals: np.ndarray) -> float | None:
@@ -275,7 +278,20 @@ def summarise(curves: list[list[tuple[int, float]]], runs: list[dict[str, Any]])
             "mean_over_evals": float(np.mean([np.mean([v for _, v in c]) for c in curves])),
             "steps_to_50": [steps_to(c, 0.5) for c in curves],
             "steps_to_90": [steps_to(c, 0.9) for c in curves],
-            "wall_seconds_mean": None if None in walls else float(np.mean(walls))}
+            "wall_seconds_mean": None if None in walls else float(np.mean(walls)),
+            **escape_summary(runs)}
+
+
+def escape_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """With ``eval_stall_escape_steps`` (every run of the variant evaluated with act-time stall escapes
+    too): the same evaluations' final success, lowest after 90% and steps to 90% with escapes; else {}."""
+    if not runs or any("escape_curve" not in r for r in runs):
+        return {}
+    curves = [[tuple(p) for p in r["escape_curve"]] for r in runs]
+    return {"escape_final_success_per_seed": [c[-1][1] for c in curves],
+            "escape_final_success_mean": float(np.mean([c[-1][1] for c in curves])),
+            "escape_min_after_90": [min_after(c, 0.9) for c in curves],
+            "escape_steps_to_90": [steps_to(c, 0.9) for c in curves]}
 
 
 def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None) -> list[str]:
@@ -292,6 +308,13 @@ def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None) ->
         md.append(f"| {v} | {r['final_success_mean']:.2f} | {r['final_success_per_seed']} | {det} | "
                   f"{r['mean_over_evals']:.2f} | {r['steps_to_50']} | {r['steps_to_90']} | "
                   f"{r.get('min_after_90', '—')} | {wall} |")
+    escaped = {v: r for v, r in rows.items() if "escape_final_success_mean" in r}
+    if escaped:
+        md += ["", "The same evaluations with act-time stall escapes (`eval_stall_escape_steps`):", "",
+               "| variant | final success (mean) | per seed | env steps to 90% | lowest after 90% |",
+               "| --- | ---: | --- | --- | --- |"]
+        md += [f"| {v} | {r['escape_final_success_mean']:.2f} | {r['escape_final_success_per_seed']} | "
+               f"{r['escape_steps_to_90']} | {r['escape_min_after_90']} |" for v, r in escaped.items()]
     if straight is not None:
         md += ["", f"Reference, no learning: pushing straight at the goal succeeds on {straight:.2f} of the "
                    f"same evaluation set."]
@@ -455,7 +478,8 @@ def run(args: argparse.Namespace) -> int:
                 detour = record.get("detour_curve") or [(None, None)]
                 runs[v].append({"seed": seed, "git_revision": record["git_revision"],
                                 "wall_seconds": record.get("wall_seconds"),
-                                "final_detour_success": detour[-1][1]})
+                                "final_detour_success": detour[-1][1],
+                                **{k: record[k] for k in ("escape_curve",) if k in record}})
         rows = {v: summarise(curves[v], runs[v]) for v in variants}
         video = best_video(curves, runs, args) if args.video_episodes > 0 else None
         straight = straight_line_success(args)

@@ -92,6 +92,12 @@ class TrainConfig:
     stall_distance: float = 0.1
     """Stall escapes: the largest movement, in cells, that still counts as stalled (the policy
     audit's, a tenth of a cell)."""
+    eval_stall_escape_steps: int = 0
+    """Evaluation only (#24): every evaluation also runs the fixed set with act-time stall escapes of
+    this many actions (:func:`coe_mj.training.stall.escaping_policy`, with ``stall_window``,
+    ``stall_distance`` and ``stall_escape_action``), logged as ``eval_escape_*``. The escapes draw from
+    their own generator (seeded by the run's seed and env steps), so training is bit for bit the same
+    as without (0: off, the default)."""
     action_l2: float = 0.0
     """Weight of HER's action penalty on the actor (Andrychowicz et al. 2017; baselines' ``action_l2``):
     the actor's loss adds ``action_l2·mean(((μ(s, g) − centre)/halfwidth)²)``, the squared action in
@@ -303,6 +309,9 @@ class TrainConfig:
                 raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.random_action_prob <= 1.0:
             raise ConfigError(f"random_action_prob must be in [0, 1], got {self.random_action_prob}")
+        if not isinstance(self.eval_stall_escape_steps, int) or self.eval_stall_escape_steps < 0:
+            raise ConfigError(f"eval_stall_escape_steps must be an integer >= 0 (actions; 0: off), got "
+                              f"{self.eval_stall_escape_steps!r}")
         if self.stall_escape_steps < 0 or self.stall_window < 1 or not self.stall_distance > 0:
             raise ConfigError(f"stall escapes need stall_escape_steps >= 0, stall_window >= 1 and "
                               f"stall_distance > 0, got {self.stall_escape_steps}, {self.stall_window} "
@@ -330,9 +339,10 @@ class TrainConfig:
         if discrete != (self.env in DISCRETE_IDS):
             kind = "a discrete-action env (…Discrete-v0)" if discrete else "a continuous-action env"
             raise ConfigError(f"algo {self.algo!r} needs {kind}, got env {self.env!r}")
-        if self.stall_escape_steps and discrete:
-            raise ConfigError(f"stall_escape_steps is for continuous actions (uniform escapes from the "
-                              f"action box); {self.algo} has discrete actions")
+        for name in ("stall_escape_steps", "eval_stall_escape_steps"):
+            if getattr(self, name) and discrete:
+                raise ConfigError(f"{name} is for continuous actions (random escapes from the action "
+                                  f"box); {self.algo} has discrete actions")
         for name in ("action_l2", "preact_l2"):
             if getattr(self, name) and discrete:
                 raise ConfigError(f"{name} penalises a continuous actor; {self.algo} has none")
@@ -361,8 +371,8 @@ class TrainConfig:
 
 
 #: fields that change what a run logs or how fast, never its critic and policy (``generator_training``:
-#: only an unused Generator's weights)
-LOGGING_FIELDS = ("tensorboard", "generator_training", "planner_eval_every")
+#: only an unused Generator's weights; ``eval_stall_escape_steps``: an extra evaluation)
+LOGGING_FIELDS = ("tensorboard", "generator_training", "planner_eval_every", "eval_stall_escape_steps")
 
 
 def normalised(config: dict[str, Any]) -> dict[str, Any]:

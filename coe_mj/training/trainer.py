@@ -51,7 +51,7 @@ from coe_mj.training.checkpoint import (
     tensors_to_arrays,
 )
 from coe_mj.training.config import TrainConfig
-from coe_mj.training.stall import StallEscape
+from coe_mj.training.stall import StallEscape, escaping_policy
 from coe_mj.training.values import ValueProbe, success_by_distance
 from envs.adapter import make_adapter
 
@@ -449,6 +449,8 @@ class Trainer:
         out, self._eval_truth = fixed_set_metrics(self.adapter, self.eval_envs, self.agent.act, edges,
                                                   self._eval_truth)
         rate = out.pop("eval_success_rate")
+        if self.cfg.eval_stall_escape_steps:
+            out.update(self.evaluate_escapes(edges))
         every = self.cfg.planner_eval_every
         planned_now = epoch is None or epoch % every == 0 or epoch == self.cfg.epochs
         if self.planner is not None and planned_now:  # the same pairs, the actor pursuing the waypoints
@@ -463,6 +465,21 @@ class Trainer:
         if self.probe is not None:
             out = {"values": self.probe.report(self.agent, self.adapter), **out}
         return rate, out
+
+    def evaluate_escapes(self, edges: tuple[int, ...] | None) -> dict[str, Any]:
+        """The fixed set once more with act-time stall escapes (``eval_stall_escape_steps``): the
+        :func:`fixed_set_metrics` keys as ``eval_escape_*`` and the mean escapes begun per episode. The
+        escapes draw from a generator of their own, seeded by the run's seed and env steps, so the
+        training run is exactly as it is without them."""
+        cfg = self.cfg
+        rng = np.random.default_rng([cfg.seed, self.state.env_steps, 11])
+        act = escaping_policy(self.agent.act, self.adapter, self.eval_envs.num_envs,
+                              cfg.eval_stall_escape_steps, rng, cfg.stall_window, cfg.stall_distance,
+                              cfg.stall_escape_action)
+        escaped, _ = fixed_set_metrics(self.adapter, self.eval_envs, act, edges, self._eval_truth)
+        out = {k.replace("eval_", "eval_escape_", 1): v for k, v in escaped.items()}
+        out["eval_escapes_per_episode"] = float(act.escapes_begun.mean())
+        return out
 
     def refresh_planner(self, env_steps: int, planner=None, draw: int = 0) -> None:
         """New landmarks from the buffer for ``planner`` (default: the run's), drawn with their own

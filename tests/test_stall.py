@@ -139,3 +139,26 @@ def test_evaluation_escapes_log_their_own_numbers_and_leave_training_as_it_is(tm
     with pytest.raises(ConfigError, match="eval_stall_escape_steps is for continuous actions"):
         preset_config("smoke", algo="dqn", env="coe_mj/ContinuousGridDiscrete-v0",
                       eval_stall_escape_steps=5).validate()
+
+
+def test_across_turns_the_push_a_quarter_turn_to_the_edge_of_the_box():
+    """``across``: each row's push turned ±90° (perpendicular to it), scaled to the box's edge, both
+    sides drawn; no push: a uniform draw; actions of more than 2 dimensions are refused, and so is the
+    setting on a robot env."""
+    from coe_mj.training.stall import across
+
+    low, high = -np.ones(2), np.ones(2)
+    push = np.array([[1.0, 1.0], [0.3, -1.0], [-1.0, 0.0]] * 20)
+    out = across(push, low, high, np.random.default_rng(0))
+    np.testing.assert_allclose((out * push).sum(-1), 0.0, atol=1e-12)  # perpendicular
+    np.testing.assert_allclose(np.abs(out).max(-1), 1.0)  # at the edge of the box
+    first = out[::3, 0]
+    assert (first > 0).any() and (first < 0).any()  # both sides
+    still = across(np.zeros((4, 2)), low, high, np.random.default_rng(0))
+    assert np.all(np.abs(still) <= 1.0) and len(np.unique(still, axis=0)) == 4
+    box = across(np.array([[3.0, 2.0]]), np.array([0.0, 0.0]), np.array([4.0, 2.0]), np.random.default_rng(1))
+    assert np.isclose(abs(box[0, 0] - 2.0) / 2.0, 1.0) or np.isclose(abs(box[0, 1] - 1.0), 1.0)
+    with pytest.raises(ValueError, match="2-D"):
+        across(np.ones((1, 4)), -np.ones(4), np.ones(4), np.random.default_rng(0))
+    with pytest.raises(ConfigError, match="across"):
+        preset_config("smoke", env="FetchReach-v4", stall_escape_action="across").validate()

@@ -85,8 +85,10 @@ class TrainConfig:
     (0: off, the default; not in the paper). Continuous-action agents only."""
     stall_escape_action: str = "held"
     """Stall escapes: ``held``, one action drawn uniformly from the action box when the stall is seen
-    and held for the escape (a random heading; the default), or ``uniform``, a fresh draw every step
-    (moves a resting PointMaze ball about a third as far in 20 steps)."""
+    and held for the escape (a random heading; the default), ``uniform``, a fresh draw every step
+    (moves a resting PointMaze ball about a third as far in 20 steps), or ``across``, the policy's
+    own push at the stall turned a quarter turn to a random side, at full force, held (slides a
+    pinned ball along its wall; 2-D actions only)."""
     stall_window: int = 50
     """Stall escapes: the steps over which a stall is judged (the policy audit's window, 50)."""
     stall_distance: float = 0.1
@@ -317,6 +319,11 @@ class TrainConfig:
                               f"stall_distance > 0, got {self.stall_escape_steps}, {self.stall_window} "
                               f"and {self.stall_distance}")
         _choice("stall_escape_action", self.stall_escape_action, ESCAPE_ACTIONS)
+        from envs.robots import ROBOT_IDS
+
+        if self.stall_escape_action == "across" and self.env in ROBOT_IDS:
+            raise ConfigError(f"stall_escape_action='across' turns 2-D actions (the mazes and grids); "
+                              f"{self.env} has more")
         if self.batch_size > self.replay_capacity:
             raise ConfigError(f"batch_size ({self.batch_size}) exceeds replay_capacity "
                               f"({self.replay_capacity})")

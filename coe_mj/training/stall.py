@@ -9,10 +9,13 @@ last ``stall_window`` positions (the audit's own stall test) takes its next ``st
 actions at random, so the replay buffer holds ways out of the states the policy gets stuck in.
 
 ``stall_escape_action`` says which random actions: ``held``, one action drawn uniformly from the
-action box when the stall is seen and held for the escape (a random heading), or ``uniform``, a fresh
-draw every step. From rest in PointMaze_Large a fresh draw every step moves the ball 0.10 cells in 20
-steps and 0.32 in 50 (a random walk of forces), a held draw 0.35 cells in 20 steps and 0.75 in 30 (20
-episodes each, measured when this was written): ``held`` is the default. Off by default
+action box when the stall is seen and held for the escape (a random heading), ``uniform``, a fresh
+draw every step, or ``across``, for 2-D actions, the policy's own action at the stall turned a
+quarter turn either way (the side drawn at random) and scaled to the edge of the box, held: a pinned
+ball is pushed at full force into a wall, and the push turned slides it along the wall. From rest
+in PointMaze_Large a fresh draw every step moves the ball 0.10 cells in 20 steps and 0.32 in 50 (a
+random walk of forces), a held draw 0.35 cells in 20 steps and 0.75 in 30 (20 episodes each,
+measured when this was written): ``held`` is the default. Off by default
 (``stall_escape_steps = 0``); not in the paper.
 
 :func:`escaping_policy` puts the same escapes on any policy at act time, for evaluation
@@ -26,7 +29,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-ESCAPE_ACTIONS = ("held", "uniform")
+ESCAPE_ACTIONS = ("held", "uniform", "across")
 
 
 class StallEscape:
@@ -66,6 +69,9 @@ class StallEscape:
         escape, begun = self.escaping(achieved)
         if self.kind == "uniform":
             action[escape] = rng.uniform(low, high, size=(int(escape.sum()), action.shape[-1]))
+        elif self.kind == "across":
+            self.held[begun] = across(action[begun], low, high, rng)
+            action[escape] = self.held[escape]
         else:
             self.held[begun] = rng.uniform(low, high, size=(int(begun.sum()), action.shape[-1]))
             action[escape] = self.held[escape]
@@ -75,6 +81,21 @@ class StallEscape:
         """Episodes ``done`` start afresh: no history, no escape under way."""
         self.seen[done] = 0
         self.left[done] = 0
+
+
+def across(push: np.ndarray, low: np.ndarray, high: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """``push`` (rows of 2-D actions) turned a quarter turn, each row's side drawn at random, and
+    scaled from the box's centre to its edge; a row with no push gets a uniform draw instead."""
+    if push.shape[-1] != 2:
+        raise ValueError(f"across escapes turn 2-D actions, got {push.shape[-1]}-D ones")
+    centre, half = (high + low) / 2, (high - low) / 2
+    x = (push - centre) / half
+    turned = x[:, ::-1] * np.array([-1.0, 1.0]) * rng.choice([-1.0, 1.0], size=(len(x), 1))
+    size = np.abs(turned).max(axis=-1, keepdims=True)
+    out = centre + half * turned / np.maximum(size, 1e-12)
+    still = size[:, 0] < 1e-6
+    out[still] = rng.uniform(low, high, size=(int(still.sum()), 2))
+    return out
 
 
 def escaping_policy(act: Callable[[np.ndarray, np.ndarray], np.ndarray], adapter, n: int, steps: int,

@@ -124,3 +124,24 @@ def test_tqc_her_trains_on_the_same_protocol(compare_her, tmp_path):
     assert [s for s, _ in result["curve"]] == [1000, 1500]
     assert all(0.0 <= r <= 1.0 for _, r in result["curve"])
     assert "sb3-tqc+her" not in compare_her.DEFAULT_VARIANTS and "sb3-tqc+her" in compare_her.SB3
+
+
+def test_escape_curves_are_summarised_and_drawn_only_where_every_run_has_one(compare_her, tmp_path):
+    """``eval_stall_escape_steps``: a variant whose runs all carry an ``escape_curve`` gets its final,
+    lowest-after-90% and steps-to-90% with escapes beside the plain ones; a variant with one run
+    lacking it gets none; the plot draws the escape means without failing."""
+    plain = [[(100, 0.5), (200, 0.92), (300, 0.88)], [(100, 0.2), (200, 0.6), (300, 0.95)]]
+    escaped = [[(100, 0.6), (200, 0.95), (300, 0.97)], [(100, 0.4), (200, 0.91), (300, 0.86)]]
+    runs = [{"wall_seconds": 1.0, "escape_curve": [list(p) for p in c]} for c in escaped]
+    row = compare_her.summarise(plain, runs)
+    assert row["min_after_90"] == [0.88, 0.95] and row["steps_to_90"] == [200, 300]
+    assert row["escape_final_success_per_seed"] == [0.97, 0.86]
+    assert row["escape_final_success_mean"] == pytest.approx(0.915)
+    assert row["escape_min_after_90"] == [0.95, 0.86] and row["escape_steps_to_90"] == [200, 200]
+    assert "escape_final_success_mean" not in compare_her.summarise(plain, [runs[0], {"wall_seconds": 1.0}])
+    md = "\n".join(compare_her.summary_markdown({"coe": row}, None))
+    assert "act-time stall escapes" in md
+    mean = f"{row['escape_final_success_mean']:.2f}"
+    assert f"| coe | {mean} | [0.97, 0.86] | [200, 200] | [0.95, 0.86] |" in md
+    compare_her.plot({"coe": plain}, tmp_path / "c.png", "t", 0.5, {"coe": escaped})
+    assert (tmp_path / "c.png").stat().st_size > 0

@@ -371,20 +371,28 @@ def straight_line_success(args) -> float | None:
 
 
 def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: str,
-         reference: float | None = None) -> None:
-    """Mean and min-max over seeds of each variant's evaluation success, with the straight push."""
+         reference: float | None = None,
+         escapes: dict[str, list[list[tuple[int, float]]]] | None = None) -> None:
+    """Mean and min-max over seeds of each variant's evaluation success, with the straight push; a
+    variant in ``escapes`` (its runs' ``escape_curve``) also has its mean with act-time stall escapes,
+    dashed in its colour."""
     from coe_mj.training.plots import pyplot, save_png
+
+    def mean_of(runs):
+        n = min(len(r) for r in runs)
+        return (np.array([s for s, _ in runs[0][:n]]), np.array([[v for _, v in r[:n]] for r in runs]))
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4), dpi=90)
     for name, runs in curves.items():
         if not runs:
             continue
-        n = min(len(r) for r in runs)
-        x = np.array([s for s, _ in runs[0][:n]])
-        y = np.array([[v for _, v in r[:n]] for r in runs])
-        ax.plot(x, y.mean(0), label=f"{name} (n={len(runs)})")
+        x, y = mean_of(runs)
+        (line,) = ax.plot(x, y.mean(0), label=f"{name} (n={len(runs)})")
         ax.fill_between(x, y.min(0), y.max(0), alpha=0.2)
+        if (escaped := (escapes or {}).get(name)):
+            x, y = mean_of(escaped)
+            ax.plot(x, y.mean(0), ls="--", color=line.get_color(), label=f"{name}, with stall escapes")
     if reference is not None:
         ax.axhline(reference, color="0.4", ls="--", lw=1, label="straight at the goal (no learning)")
     ax.set(xlabel="env steps", ylabel="success on the fixed evaluation set", ylim=(-0.03, 1.03), title=title)
@@ -509,6 +517,8 @@ def run(args: argparse.Namespace) -> int:
         md += ["", "## As the field reports it (rliable)", "", report_markdown(report).split("\nMade by")[0]]
         md += ["", f"Made by `{prov['command']}`."]
         atomic_write_bytes(args.out / "her.md", ("\n".join(md) + "\n").encode())
-        plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps", straight)
+        escapes = {v: [[tuple(p) for p in r["escape_curve"]] for r in runs[v]] for v in variants
+                   if runs[v] and all("escape_curve" in r for r in runs[v])}
+        plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps", straight, escapes)
         print("\n".join(md))
         return 0

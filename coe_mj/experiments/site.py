@@ -157,6 +157,10 @@ def _compare(entry: Entry, d: dict[str, Any], rel: str) -> None:
     best = max(finals, key=finals.get)
     parts = [f"{best} {finals[best]:.2f}"] + [f"{v} {finals[v]:.2f}" for v in ("ddpg+her",)
                                                if v in finals and v != best]
+    escaped = {v: r["escape_final_success_mean"] for v, r in d["summary"].items()
+               if "escape_final_success_mean" in r}
+    if escaped:  # eval_stall_escape_steps: the same evaluations with act-time escapes
+        parts.append("with stall escapes " + ", ".join(f"{v} {x:.2f}" for v, x in escaped.items()))
     if d.get("straight_line_success") is not None:
         parts.append(f"straight push {d['straight_line_success']:.2f}")
     entry.headline = "final success: " + "; ".join(parts)

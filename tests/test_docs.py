@@ -397,3 +397,29 @@ def test_the_medium_whole_run_buffer_and_escape_findings_quote_the_committed_run
     u = results("her_umaze_replay/escape_eval.json")["summary"]
     ends = [s["with_mean"] for k in u for s in u[k].values()]
     assert f"every group ends at {low(ends)} with escapes on both sets" in text
+
+
+def test_the_medium_escape_at_every_evaluation_findings_quote_the_committed_runs():
+    """Escapes at every evaluation in the medium maze (docs/findings.md): the plain curves are
+    her_medium_replay's, point for point; the table's finals, steps to 90% and lowest values with and
+    without escapes; the counts after 150k."""
+    seeds = lambda xs: "[" + ", ".join(f"{x:.2f}" for x in xs) + "]"  # noqa: E731
+    coe = "coe-ddpg-insample-twin-junction+her"
+    d = results("her_medium_escape_eval/her.json")
+    assert d["curves"][coe] == results("her_medium_replay/her.json")["curves"][coe]
+    s = d["summary"][coe]
+    curves = d["curves"][coe]
+    escapes = [r["escape_curve"] for r in d["runs"][coe]]
+    firsts = [next(i for i, (_, x) in enumerate(c) if x >= 0.9) for c in curves]
+    from_plain = [min(x for _, x in e[i:]) for e, i in zip(escapes, firsts, strict=True)]
+    assert (f"| actor alone | {s['final_success_mean']:.2f} {seeds(s['final_success_per_seed'])} | "
+            f"[{', '.join(map(str, s['steps_to_90']))}] | {seeds(s['min_after_90'])} | — |") in DOCS
+    assert (f"| with stall escapes | {s['escape_final_success_mean']:.2f} "
+            f"{seeds(s['escape_final_success_per_seed'])} | [{', '.join(map(str, s['escape_steps_to_90']))}] | "
+            f"{seeds(s['escape_min_after_90'])} | {seeds(from_plain)} |") in DOCS
+    passing = sum(x >= 0.85 for x in s["escape_min_after_90"])
+    assert passing == 3 and sum(x >= 0.85 for x in s["min_after_90"]) == 1
+    assert min(from_plain) >= 0.86
+    late = [x for c in curves for st, x in c if st > 150_000]
+    late_escaped = [x for e in escapes for st, x in e if st > 150_000]
+    assert sum(x < 0.85 for x in late) == 9 and min(late) == 0.74 and min(late_escaped) == 0.88

@@ -414,8 +414,9 @@ def test_the_medium_escape_at_every_evaluation_findings_quote_the_committed_runs
     from_plain = [min(x for _, x in e[i:]) for e, i in zip(escapes, firsts, strict=True)]
     assert (f"| actor alone | {s['final_success_mean']:.2f} {seeds(s['final_success_per_seed'])} | "
             f"[{', '.join(map(str, s['steps_to_90']))}] | {seeds(s['min_after_90'])} | — |") in DOCS
+    steps = ", ".join(map(str, s["escape_steps_to_90"]))
     assert (f"| with stall escapes | {s['escape_final_success_mean']:.2f} "
-            f"{seeds(s['escape_final_success_per_seed'])} | [{', '.join(map(str, s['escape_steps_to_90']))}] | "
+            f"{seeds(s['escape_final_success_per_seed'])} | [{steps}] | "
             f"{seeds(s['escape_min_after_90'])} | {seeds(from_plain)} |") in DOCS
     passing = sum(x >= 0.85 for x in s["escape_min_after_90"])
     assert passing == 3 and sum(x >= 0.85 for x in s["min_after_90"]) == 1

@@ -8,7 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from coe_base.errors import ConfigError
 from coe_mj.cli import main
+from coe_mj.experiments.evaluate import evaluate_policy
 
 ROOT = Path(__file__).resolve().parent.parent
 KEYS = {"env", "policy", "kind", "episodes", "eval_success_rate", "eval_mean_steps_success",
@@ -105,3 +107,11 @@ def test_escapes_and_a_held_out_pair_set(tmp_path, capsys):
                  "--stall-escape-steps", "-1"]) == 2
     err = capsys.readouterr().err
     assert "--stall-escape-steps must be >= 0, got -1" in err and len(err.strip().splitlines()) == 1
+    # across: the push turned a quarter turn; the straight push then moves along the wall, not at it
+    turned = ev("--stall-escape-steps", "40", "--stall-escape-action", "across")
+    assert turned["stall_escape_action"] == "across" and plain["stall_escape_action"] == "held"
+    assert turned["eval_success_per_pair"] == ev("--stall-escape-steps", "40", "--stall-escape-action",
+                                                 "across")["eval_success_per_pair"]
+    assert "stall escapes of 40 steps (across)" in capsys.readouterr().out
+    with pytest.raises(ConfigError, match="across turns 2-D actions"):
+        evaluate_policy("FetchReach-v4", "random", episodes=2, escape_steps=5, escape_action="across")

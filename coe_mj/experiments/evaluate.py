@@ -170,14 +170,16 @@ def resolve_policy(spec: str, adapter, seed: int = 0, trusted: bool = False) -> 
 
 def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset: str = "fast",
                     seed: int = 0, trusted: bool = False, escape_steps: int = 0,
-                    pairs_seed: int | None = None, straight_push: bool = True) -> dict[str, Any]:
+                    pairs_seed: int | None = None, straight_push: bool = True,
+                    escape_action: str = "held") -> dict[str, Any]:
     """The protocol's numbers for policy ``spec`` on ``env_id`` and, beside them, the straight push's.
     ``escape_steps``: both act with stall escapes of that many random actions
-    (:func:`coe_mj.training.stall.escaping_policy`, drawn from ``seed``; 0: off); ``pairs_seed``: the
+    (:func:`coe_mj.training.stall.escaping_policy`, drawn from ``seed``; 0: off), of kind
+    ``escape_action`` (``stall_escape_action``'s: ``held``, ``uniform``, ``across``); ``pairs_seed``: the
     pair set's reset seed (None: the fixed evaluation set's, ``EVAL_SEED``); ``straight_push=False``
     leaves the straight push out (a caller scoring many policies on one set scores it once)."""
     from coe_mj.training.config import preset_config
-    from coe_mj.training.stall import escaping_policy
+    from coe_mj.training.stall import ESCAPE_ACTIONS, escaping_policy
     from coe_mj.training.trainer import EVAL_SEED, fixed_set_metrics
     from coe_mj.training.values import bucket_edges
     from envs.adapter import SUPPORTED_IDS, make_adapter
@@ -186,6 +188,12 @@ def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset:
         raise ConfigError(f"unknown env {env_id!r}; allowed: {', '.join(SUPPORTED_IDS)}")
     cfg = preset_config(preset, env=env_id)
     adapter = make_adapter(env_id, cfg.env_kwargs)
+    if escape_action not in ESCAPE_ACTIONS:
+        raise ConfigError(f"--stall-escape-action must be one of {', '.join(ESCAPE_ACTIONS)}, "
+                          f"got {escape_action!r}")
+    if escape_action == "across" and adapter.action_dim != 2:
+        raise ConfigError(f"--stall-escape-action across turns 2-D actions (the mazes and grids); {env_id} "
+                          f"has {adapter.action_dim}")
     act, kind, own = resolve_policy(spec, adapter, seed, trusted)
     n = episodes or own or cfg.eval_episodes
     if n < 1:
@@ -198,12 +206,14 @@ def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset:
 
     def scored(policy, truth=None):
         if escape_steps:  # a fresh escape state and draw per evaluation, so both start alike
-            policy = escaping_policy(policy, adapter, n, escape_steps, np.random.default_rng(seed))
+            policy = escaping_policy(policy, adapter, n, escape_steps, np.random.default_rng(seed),
+                                     kind=escape_action)
         return fixed_set_metrics(adapter, batch, policy, edges, truth, per_pair=True, seed=pairs_seed)
 
     metrics, truth = scored(act)
     out: dict[str, Any] = {"env": env_id, "policy": spec, "kind": kind, "episodes": n,
-                           "stall_escape_steps": escape_steps, "pairs_seed": pairs_seed, **metrics}
+                           "stall_escape_steps": escape_steps, "stall_escape_action": escape_action,
+                           "pairs_seed": pairs_seed, **metrics}
     if kind == "straight":
         out["straight_push"] = metrics
     elif adapter.action_moves_goal and straight_push:
@@ -222,7 +232,8 @@ def lines(result: dict[str, Any]) -> list[str]:
     rows = [("success", "eval_success_rate", "{:.2f}"), ("around the wall", "eval_success_detour", "{:.2f}"),
             ("mean steps of successes", "eval_mean_steps_success", "{:.1f}")]
     how = "" if not result.get("stall_escape_steps") else \
-        f", with stall escapes of {result['stall_escape_steps']} steps"
+        f", with stall escapes of {result['stall_escape_steps']} steps " \
+        f"({result.get('stall_escape_action', 'held')})"
     if result.get("pairs_seed", EVAL_SEED) != EVAL_SEED:
         how += f", held-out pairs (reset seed {result['pairs_seed']})"
     out = [f"{result['policy']} ({result['kind']}) on {result['env']}, {result['episodes']} evaluation "
@@ -260,6 +271,10 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="act with stall escapes: where the ball has moved under a tenth of a cell over 50 "
                          "steps, this many random actions, one heading held (the training switch "
                          "stall_escape_steps at act time; the straight push too; default 0: off)")
+    ap.add_argument("--stall-escape-action", default="held", choices=("held", "uniform", "across"),
+                    help="the escapes' actions: held, one uniform heading (default); uniform, a fresh draw "
+                         "each step; across, the policy's push at the stall turned a quarter turn to a "
+                         "random side, at full force (2-D actions)")
     ap.add_argument("--pairs-seed", type=int, default=None,
                     help="reset seed of the start-goal pairs (default: the fixed evaluation set's; another "
                          "value: a held-out set)")
@@ -274,7 +289,8 @@ def run(args: argparse.Namespace) -> int:
     if args.episodes is not None and args.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
     result = evaluate_policy(args.env, args.policy, args.episodes, args.preset, args.seed, args.trusted,
-                             args.stall_escape_steps, args.pairs_seed)
+                             args.stall_escape_steps, args.pairs_seed,
+                             escape_action=args.stall_escape_action)
     print("\n".join(lines(result)))
     if args.json:
         atomic_write_json(args.json, {**result, **provenance()})

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import sys
 import time
@@ -135,7 +136,9 @@ def summarise(per_run: dict[str, dict], ways: list[str]) -> dict:
         per = {"without": np.array([r["without"]["success"] for r in rs]),
                **{w: np.array([r[w]["mean"] for r in rs]) for w in ways}}
         out[g] = {"runs": len(rs), **{f"{k}_mean": float(v.mean()) for k, v in per.items()},
-                  **{f"{k}_per_run": v.tolist() for k, v in per.items()}}
+                  **{f"{k}_per_run": v.tolist() for k, v in per.items()},
+                  **{f"{w}_draws_per_run": [[d["success"] for d in r[w].get("draws", [])] for r in rs]
+                     for w in ways}}
         if "random" in ways:
             out[g].update({f"{w}_over_random": probability_of_improvement(per[w], per["random"])
                            for w in ways if w != "random"})
@@ -152,15 +155,46 @@ def markdown(summary: dict, head: str, ways: list[str]) -> list[str]:
            + " | ".join(f"{s[f'{w}_mean']:.2f}" for w in ways) + " |" for g, s in summary.items()]
     others = [w for w in ways if w != "random"]
     if "random" in ways and others:
-        md += ["", "P(way > random heading), rliable, 95% intervals:", ""]
-        md += [f"- {g}: " + "; ".join(f"{w} {ci(s[f'{w}_over_random'])}" for w in others)
-               for g, s in summary.items()]
+        md += ["", "P(way > random heading), rliable, 95% intervals, over runs (one run: no interval, "
+                   "its draws instead):", ""]
+        def line(g: str, s: dict) -> str:
+            if s["runs"] > 1:
+                return f"- {g}: " + "; ".join(f"{w} {ci(s[f'{w}_over_random'])}" for w in others)
+            return f"- {g}: one run; draws " + "; ".join(f"{w} {s[f'{w}_draws_per_run'][0]}" for w in ways)
+
+        md += [line(g, s) for g, s in summary.items()]
     return md
+
+
+SETTINGS = ("pairs", "ways", "steps", "draws", "landmarks", "cut", "min_steps")
+"""What two score files must share to be merged."""
+
+
+def merge(files: list[Path]) -> tuple[dict, dict[str, dict], list[dict]]:
+    """Score files written by this script with the same settings, as one: (settings, per-run scores,
+    each file's provenance). Runs scored twice, or settings that differ, are an error naming them."""
+    settings, per_run, sources = None, {}, []
+    for f in files:
+        d = json.loads(f.read_text())
+        mine = {k: d[k] for k in (*SETTINGS, "pairs_seed", "episodes")}
+        if settings is not None and mine != settings:
+            diff = [k for k in mine if mine[k] != settings[k]]
+            raise SystemExit(f"escape_ways.py: --merge {f} differs from {files[0]} in {', '.join(diff)}")
+        settings = mine
+        twice = sorted(set(per_run) & set(d["runs"]))
+        if twice:
+            raise SystemExit(f"escape_ways.py: --merge {f} scores {', '.join(twice)} again")
+        per_run.update(d["runs"])
+        sources.append({"file": str(f), **{k: d.get(k) for k in ("command", "git_revision")}})
+    return settings, per_run, sources
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="+", type=Path, help="run folders with a checkpoint.pt")
+    ap.add_argument("runs", nargs="+", type=Path,
+                    help="run folders with a checkpoint.pt (with --merge: score files of this script)")
+    ap.add_argument("--merge", action="store_true",
+                    help="summarise the score files given as one (same settings, other runs); score nothing")
     ap.add_argument("--pairs", choices=tuple(PAIR_SETS), default="validation")
     ap.add_argument("--ways", default=",".join(WAYS), help=f"comma-separated, of {', '.join(WAYS)}")
     ap.add_argument("--steps", type=int, default=40, help="escape steps (the random heading's 40)")
@@ -176,6 +210,8 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"escape_ways.py: --steps and --draws must be >= 1, --landmarks >= 2, "
                          f"--cut > 0 and --min-steps >= 0, got {args.steps}, {args.draws}, {args.landmarks}, "
                          f"{args.cut}, {args.min_steps}")
+    if args.merge:
+        return write(*merge(args.runs), args)
     args.ways = [w for w in args.ways.split(",") if w]
     bad = [w for w in args.ways if w not in WAYS]
     if bad or not args.ways:
@@ -188,18 +224,26 @@ def main(argv: list[str] | None = None) -> int:
         r = per_run[str(run)]
         print(run, r["without"]["success"], {w: r[w]["mean"] for w in args.ways}, flush=True)
     offset, n = PAIR_SETS[args.pairs]
-    summary = summarise(per_run, args.ways)
+    settings = {**{k: getattr(args, k) for k in SETTINGS}, "pairs_seed": EVAL_SEED + offset, "episodes": n}
+    return write(settings, per_run, None, args)
+
+
+def write(settings: dict, per_run: dict[str, dict], sources: list[dict] | None, args) -> int:
+    """The summary of ``per_run`` as a table (printed, ``--md``) and with every score (``--json``);
+    ``sources``: the merged files' provenance."""
+    ways = settings["ways"]
+    summary = summarise(per_run, ways)
     prov = provenance()
-    head = (f"Ways out of a stall ({args.steps} steps, K = {args.landmarks} landmarks, cut "
-            f"{args.cut:g}, waypoints at least {args.min_steps:g} learned steps away; {args.draws} draws), "
-            f"{args.pairs} pairs ({n}, reset seed {EVAL_SEED + offset}). Made by `{prov['command']}`.")
-    md = markdown(summary, head, args.ways)
+    head = (f"Ways out of a stall ({settings['steps']} steps, K = {settings['landmarks']} landmarks, cut "
+            f"{settings['cut']:g}, waypoints at least {settings['min_steps']:g} learned steps away; "
+            f"{settings['draws']} draws), {settings['pairs']} pairs ({settings['episodes']}, reset seed "
+            f"{settings['pairs_seed']}). Made by `{prov['command']}`"
+            + ("" if not sources else ", from " + ", ".join(f"`{s['command']}`" for s in sources)) + ".")
+    md = markdown(summary, head, ways)
     print("\n".join(md))
-    settings = {k: getattr(args, k)
-                for k in ("pairs", "ways", "steps", "draws", "landmarks", "cut", "min_steps")}
     if args.json:
-        atomic_write_json(args.json, {**settings, "pairs_seed": EVAL_SEED + offset, "episodes": n,
-                                      "runs": per_run, "summary": summary, **prov})
+        atomic_write_json(args.json, {**settings, "runs": per_run, "summary": summary,
+                                      **({"sources": sources} if sources else {}), **prov})
     if args.md:
         atomic_write_bytes(args.md, ("\n".join(md) + "\n").encode())
     return 0

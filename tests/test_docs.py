@@ -424,3 +424,42 @@ def test_the_medium_escape_at_every_evaluation_findings_quote_the_committed_runs
     late = [x for c in curves for st, x in c if st > 150_000]
     late_escaped = [x for e in escapes for st, x in e if st > 150_000]
     assert sum(x < 0.85 for x in late) == 9 and min(late) == 0.74 and min(late_escaped) == 0.88
+
+
+def test_the_large_escape_at_every_evaluation_and_ways_findings_quote_the_committed_scores():
+    """Escapes at every evaluation in the large maze and the ways out of a stall (docs/findings.md):
+    the plain curves are her_large_replay's seeds 0 and 1; the escape table and both ways tables are the
+    committed summaries; the escape counts quoted for COE seed 0."""
+    seeds = lambda xs: "[" + ", ".join(f"{x:.2f}" for x in xs) + "]"  # noqa: E731
+    coe, ddpg = "coe-ddpg-insample-twin-junction+her", "ddpg+her"
+    d, ref = results("her_large_escape_eval/her.json"), results("her_large_replay/her.json")
+    for v, label in ((coe, "`insample-twin-junction`"), (ddpg, "DDPG+HER")):
+        assert d["curves"][v] == ref["curves"][v][:2]
+        s, runs, curves = d["summary"][v], d["runs"][v], d["curves"][v]
+        high = [max(x for _, x in r["escape_curve"]) for r in runs]
+        alone = sum(sum(x for _, x in c[-10:]) / 10 for c in curves) / len(curves)
+        escaped = sum(sum(x for _, x in r["escape_curve"][-10:]) / 10 for r in runs) / len(runs)
+        assert (f"| {label} | {s['final_success_mean']:.2f} {seeds(s['final_success_per_seed'])} | "
+                f"{s['escape_final_success_mean']:.2f} {seeds(s['escape_final_success_per_seed'])} | "
+                f"{seeds(high)} | {alone:.2f} → {escaped:.2f} |") in DOCS
+    at_90 = [sum(x >= 0.9 for _, x in r["escape_curve"]) for v in (coe, ddpg) for r in d["runs"][v]]
+    assert at_90 == [1, 0, 0, 0]
+    labels = {"without": "actor alone", "random": "random heading (as committed)",
+              "across": "push turned a quarter turn (`across`)",
+              "one": "waypoint, one hop of the composition",
+              "graph": "waypoint, landmark graph", "after": "planner from the first stall on",
+              "planner": "planner, no escapes", "planner+random": "planner with random headings"}
+    cell = lambda s, k: f"{s[k + '_mean']:.2f} {seeds(s[k + '_per_run'])}"  # noqa: E731
+    for name, n in (("validation", 50), ("heldout", 100)):
+        w = results(f"her_large_escape_eval/escape_ways_{name}.json")
+        assert w["episodes"] == n and w["draws"] == 3 and len(w["runs"]) == 4
+        s = w["summary"]
+        for k in ("without", *w["ways"]):
+            c, b = s[f"her_large_escape_eval/{coe}"], s[f"her_large_escape_eval/{ddpg}"]
+            assert f"| {labels[k]} | {cell(c, k)} | {cell(b, k)} |" in DOCS, (name, k)
+    one = results("her_large_escape_eval/escape_ways/escape_ways_validation_coe.json")["runs"]
+    (r,) = one.values()
+    per = {k: [x["escapes_per_episode"] for x in r[k]["draws"]] for k in ("random", "across", "one", "graph")}
+    assert 1.5 <= min(per["random"]) and max(per["random"]) <= 1.6
+    assert 1.15 <= min(per["across"]) and max(per["across"]) <= 1.3
+    assert 1.55 <= min(per["one"] + per["graph"]) and max(per["one"] + per["graph"]) <= 2.5

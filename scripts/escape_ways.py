@@ -137,7 +137,7 @@ def summarise(per_run: dict[str, dict], ways: list[str]) -> dict:
                **{w: np.array([r[w]["mean"] for r in rs]) for w in ways}}
         out[g] = {"runs": len(rs), **{f"{k}_mean": float(v.mean()) for k, v in per.items()},
                   **{f"{k}_per_run": v.tolist() for k, v in per.items()},
-                  **{f"{w}_draws_per_run": [[d["success"] for d in r[w].get("draws", [])] for r in rs]
+                  **{f"{w}_draws_per_run": [[d["success"] for d in r[w]["draws"]] for r in rs]
                      for w in ways}}
         if "random" in ways:
             out[g].update({f"{w}_over_random": probability_of_improvement(per[w], per["random"])

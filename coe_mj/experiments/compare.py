@@ -282,12 +282,20 @@ def summarise(curves: list[list[tuple[int, float]]], runs: list[dict[str, Any]])
             **escape_summary(runs)}
 
 
+def escape_curves(runs: list[dict[str, Any]]) -> list[list[tuple[int, float]]] | None:
+    """The runs' curves with act-time stall escapes (``eval_stall_escape_steps``), if every run of the
+    variant has one; else None."""
+    if not runs or any("escape_curve" not in r for r in runs):
+        return None
+    return [[tuple(p) for p in r["escape_curve"]] for r in runs]
+
+
 def escape_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """With ``eval_stall_escape_steps`` (every run of the variant evaluated with act-time stall escapes
     too): the same evaluations' final success, lowest after 90% and steps to 90% with escapes; else {}."""
-    if not runs or any("escape_curve" not in r for r in runs):
+    curves = escape_curves(runs)
+    if curves is None:
         return {}
-    curves = [[tuple(p) for p in r["escape_curve"]] for r in runs]
     return {"escape_final_success_per_seed": [c[-1][1] for c in curves],
             "escape_final_success_mean": float(np.mean([c[-1][1] for c in curves])),
             "escape_min_after_90": [min_after(c, 0.9) for c in curves],
@@ -517,8 +525,7 @@ def run(args: argparse.Namespace) -> int:
         md += ["", "## As the field reports it (rliable)", "", report_markdown(report).split("\nMade by")[0]]
         md += ["", f"Made by `{prov['command']}`."]
         atomic_write_bytes(args.out / "her.md", ("\n".join(md) + "\n").encode())
-        escapes = {v: [[tuple(p) for p in r["escape_curve"]] for r in runs[v]] for v in variants
-                   if runs[v] and all("escape_curve" in r for r in runs[v])}
+        escapes = {v: c for v in variants if (c := escape_curves(runs[v])) is not None}
         plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps", straight, escapes)
         print("\n".join(md))
         return 0

@@ -253,6 +253,7 @@ def lines(result: dict[str, Any]) -> list[str]:
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     """The flags of ``coe-mj evaluate``."""
+    from coe_mj.training.stall import ESCAPE_ACTIONS
     from envs.adapter import SUPPORTED_IDS
 
     ap.add_argument("--env", required=True, help=f"env id: {', '.join(SUPPORTED_IDS)}")
@@ -271,7 +272,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="act with stall escapes: where the ball has moved under a tenth of a cell over 50 "
                          "steps, this many random actions, one heading held (the training switch "
                          "stall_escape_steps at act time; the straight push too; default 0: off)")
-    ap.add_argument("--stall-escape-action", default="held", choices=("held", "uniform", "across"),
+    ap.add_argument("--stall-escape-action", default="held", choices=ESCAPE_ACTIONS,
                     help="the escapes' actions: held, one uniform heading (default); uniform, a fresh draw "
                          "each step; across, the policy's push at the stall turned a quarter turn to a "
                          "random side, at full force (2-D actions)")

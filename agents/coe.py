@@ -43,6 +43,19 @@ from agents.targets import bellman_target, combine_targets, expectile_weights
 class COEMixin:
     """The COE parts of Algorithms 2 and 3, on top of a Bellman agent's q, q_t, v_t and features."""
 
+    @classmethod
+    def network_layers(cls, cfg) -> int:
+        """Hidden layers built: the actor's, the critic's and the Generator's."""
+        return cfg.actor_layers + cfg.critic_layers + cfg.generator_layers
+
+    @property
+    def batch_parts(self) -> tuple[str, ...]:
+        """In-sample subgoals where the target reads them (``subgoals`` ≠ ``generator``), with the action
+        taken from them for ``second_factor=stored`` (:mod:`agents.samplers`)."""
+        if self.cfg.subgoals == "generator":
+            return ()
+        return ("subgoals", "subgoal_action") if self.cfg.second_factor == "stored" else ("subgoals",)
+
     def _init_generator(self, cfg, adapter) -> None:
         self.generator = Generator(InputScales(adapter), adapter.goal_low, adapter.goal_high, cfg.hidden,
                                    cfg.generator_layers).to(self.device)

@@ -3,6 +3,8 @@
 Actor μ(s, g), critic Q(s, a, g) ∈ (0, 1), target networks with Polyak averaging, Gaussian exploration
 noise. The critic regresses on :func:`agents.targets.bellman_target`; COE-DDPG
 (:class:`agents.coe.COEDDPG`) changes the target and adds the Generator and the grounding update.
+With ``critic_arch=mrn`` the critic is a Metric Residual Network (:class:`agents.quasimetric.MRNCritic`,
+Liu et al. 2022): DDPG+HER with the MRN critic is the variant ``ddpg-mrn``.
 With ``critics=2`` (not the paper's) the critic is a pair whose smaller estimate is every value read:
 the target, the actor's objective and, in COE, both factors of the composition (clipped double Q
 learning, TD3's answer to maximisation bias).
@@ -17,8 +19,34 @@ import torch
 
 from agents.base import GoalAgent, adam, step_only, target_copy
 from agents.networks import Actor, Critic, InputScales, TwinCritic
+from agents.quasimetric import MRNCritic
 
 SATURATED = 3.0  # |x| beyond which the tanh head's slope is under 0.01 (tanh'(3) = 0.0099)
+
+
+@torch.no_grad()
+def noisy_action(actor, adapter, device, state: np.ndarray, goal: np.ndarray, noise_std: float,
+                 rng: np.random.Generator | None) -> np.ndarray:
+    """A deterministic actor's action with Gaussian exploration noise, clipped to the action box:
+    ``clip(μ(s, g) + ε, low, high)``, ``ε ~ N(0, noise_std²)`` (every agent with a DDPG-style actor)."""
+    s = torch.as_tensor(state, dtype=torch.float32, device=device)
+    g = torch.as_tensor(goal, dtype=torch.float32, device=device)
+    a = actor(s, g).cpu().numpy()
+    if noise_std > 0:
+        a = a + rng.normal(0.0, noise_std, size=a.shape)
+    return np.clip(a, adapter.action_low, adapter.action_high)
+
+
+def make_critic(cfg, scales: InputScales, bound: float):
+    """The critic ``critic_arch`` names (``mlp``: the paper's dense network; ``mrn``: the Metric Residual
+    Network, :class:`agents.quasimetric.MRNCritic`), one or a clipped twin pair (``critics``)."""
+    if cfg.critic_arch == "mrn":
+        def member():
+            return MRNCritic(scales, cfg.hidden, cfg.critic_layers, bound, cfg.gamma)
+    else:
+        def member():
+            return Critic(scales, cfg.hidden, cfg.critic_layers, bound)
+    return TwinCritic(scales, cfg.hidden, cfg.critic_layers, bound, member) if cfg.critics == 2 else member()
 
 
 class DDPG(GoalAgent):
@@ -31,21 +59,15 @@ class DDPG(GoalAgent):
         scales = InputScales(adapter)
         self.actor = Actor(scales, adapter.action_low, adapter.action_high, cfg.hidden,
                            cfg.actor_layers).to(self.device)
-        critic = TwinCritic if cfg.critics == 2 else Critic
-        self.critic = critic(scales, cfg.hidden, cfg.critic_layers, self.critic_bound).to(self.device)
+        self.critic = make_critic(cfg, scales, self.critic_bound).to(self.device)
         self.actor_t, self.critic_t = target_copy(self.actor), target_copy(self.critic)
         self.actor_opt = adam(self.actor, cfg.lr_actor, cfg.fused_adam)
         self.critic_opt = adam(self.critic, cfg.lr_critic, cfg.fused_adam)
 
-    @torch.no_grad()
     def act(self, state: np.ndarray, goal: np.ndarray, noise_std: float = 0.0,
             rng: np.random.Generator | None = None) -> np.ndarray:
         """``clip(μ(s, g) + ε, low, high)`` with ``ε ~ N(0, noise_std²)`` (Algorithm 3, line 4)."""
-        s, g = self.tensors(state, goal)
-        a = self.actor(s, g).cpu().numpy()
-        if noise_std > 0:
-            a = a + rng.normal(0.0, noise_std, size=a.shape)
-        return np.clip(a, self.adapter.action_low, self.adapter.action_high)
+        return noisy_action(self.actor, self.adapter, self.device, state, goal, noise_std, rng)
 
     def q(self, s, a, g):
         return self.critic(s, a, g)

@@ -87,13 +87,15 @@ class Critic(nn.Module):
 
 
 class TwinCritic(nn.Module):
-    """Two critics ``Q_1, Q_2`` (``critics=2``): clipped double Q learning (TD3, Fujimoto et al. 2018).
+    """Two critics ``Q_1, Q_2`` (``critics=2``): clipped double Q learning (TD3, Fujimoto et al. 2018);
+    ``member()`` builds each (default: a :class:`Critic`).
     ``forward`` is the pessimistic value ``min(Q_1, Q_2)``, what every target, the actor and the
     Generator read; :meth:`each` is both estimates, stacked, for the loss (both fit the same target)."""
 
-    def __init__(self, scales: InputScales, hidden: int, layers: int, bound: float = 1.0):
+    def __init__(self, scales: InputScales, hidden: int, layers: int, bound: float = 1.0, member=None):
         super().__init__()
-        self.members = nn.ModuleList([Critic(scales, hidden, layers, bound) for _ in range(2)])
+        member = member or (lambda: Critic(scales, hidden, layers, bound))
+        self.members = nn.ModuleList([member() for _ in range(2)])
 
     def each(self, s: torch.Tensor, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
         """``(2, batch)``: both critics' estimates."""

@@ -98,6 +98,22 @@ class PointMazeBatch:
             self._reset_slot(i)
         return self._observation(self._obs)
 
+    def place(self, starts: np.ndarray, goals: np.ndarray) -> dict[str, np.ndarray]:
+        """Put slot ``i``'s ball at rest at ``starts[i]`` with goal ``goals[i]`` (after :meth:`reset`,
+        for its first episode: a fixed start-goal set of :mod:`envs.pair_sets`); later resets of a slot
+        draw from its generator as always."""
+        for i, d in enumerate(self.data):
+            self._mj.mj_resetData(self.model, d)
+            qpos = self.init_qpos.copy()
+            qpos[:2] = starts[i]
+            d.qpos[:] = qpos
+            d.qvel[:] = self.init_qvel
+            self._mj.mj_forward(self.model, d)
+            self.goals[i] = goals[i]
+            self.elapsed[i] = 0
+            self._obs[i, :2], self._obs[i, 2:] = d.qpos, d.qvel
+        return self._observation(self._obs)
+
     def _observation(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         return {"observation": obs.copy(), "achieved_goal": obs[:, :2].copy(),
                 "desired_goal": self.goals.copy()}

@@ -66,7 +66,8 @@ OURS: dict[str, tuple[str, list[str]]] = {
                                       "coe-ddpg-insample", "coe-ddpg-insample-expectile",
                                       "coe-ddpg-insample-twin", "coe-ddpg-insample-junction",
                                       "coe-ddpg-insample-twin-junction", "coe-ddpg-insample-stored-junction",
-                                      "coe-ddpg-anchored")}
+                                      "coe-ddpg-anchored", "ddpg-mrn", "coe-ddpg-insample-twin-junction-mrn",
+                                      "qrl", "crl", "trl")}
 #: SB3's agents with its HerReplayBuffer; TQC (Kuznetsov et al. 2020) is sb3-contrib's, RL Baselines3 Zoo's
 #: choice for the Fetch tasks, and is left out of the default ``--variants``
 SB3 = ("sb3-td3+her", "sb3-sac+her", "sb3-tqc+her")
@@ -131,6 +132,8 @@ def run_ours(variant: str, args, seed: int, run_dir: Path) -> dict[str, Any]:
            "values": [{"env_steps": r["env_steps"], "values": r.get("values")} for r in m]}
     if cfg.eval_stall_escape_steps:  # the same evaluations with act-time stall escapes
         out["escape_curve"] = [(r["env_steps"], r["eval_escape_success_rate"]) for r in m]
+    if m and "eval_detour_set_success_rate" in m[-1]:  # the around-the-wall set, at every evaluation
+        out["detour_set_curve"] = [(r["env_steps"], r["eval_detour_set_success_rate"]) for r in m]
     return out
 
 
@@ -271,6 +274,9 @@ def summarise(curves: list[list[tuple[int, float]]], runs: list[dict[str, Any]])
     detour = [r.get("final_detour_success") for r in runs]
     known = [d for d in detour if d is not None]
     return {"final_success_mean": float(np.mean([c[-1][1] for c in curves])),
+            "final_last3_per_seed": [last_three(c) for c in curves],
+            "final_last3_mean": float(np.mean([last_three(c) for c in curves])),
+            **detour_set_summary(runs),
             "final_detour_success_per_seed": detour,
             "final_detour_success_mean": float(np.mean(known)) if known else None,
             "min_after_90": [min_after(c, 0.9) for c in curves],
@@ -280,6 +286,24 @@ def summarise(curves: list[list[tuple[int, float]]], runs: list[dict[str, Any]])
             "steps_to_90": [steps_to(c, 0.9) for c in curves],
             "wall_seconds_mean": None if None in walls else float(np.mean(walls)),
             **escape_summary(runs)}
+
+
+def last_three(curve: list[tuple[int, float]]) -> float:
+    """The mean of a curve's last three evaluations (OGBench's final: one noisy evaluation does not
+    decide it); of all of them where it has fewer."""
+    return float(np.mean([v for _, v in curve[-3:]]))
+
+
+def detour_set_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Where every run scored the around-the-wall set (``eval_detour_pairs``): its final and the mean of
+    its last three evaluations, per seed and mean; else {}."""
+    if not runs or any("detour_set_curve" not in r for r in runs):
+        return {}
+    curves = [[tuple(p) for p in r["detour_set_curve"]] for r in runs]
+    return {"detour_set_final_per_seed": [c[-1][1] for c in curves],
+            "detour_set_final_mean": float(np.mean([c[-1][1] for c in curves])),
+            "detour_set_last3_per_seed": [last_three(c) for c in curves],
+            "detour_set_last3_mean": float(np.mean([last_three(c) for c in curves]))}
 
 
 def escape_curves(runs: list[dict[str, Any]]) -> list[list[tuple[int, float]]] | None:
@@ -302,7 +326,8 @@ def escape_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
             "escape_steps_to_90": [steps_to(c, 0.9) for c in curves]}
 
 
-def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None) -> list[str]:
+def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None,
+                     oracle: dict[str, float] | None = None) -> list[str]:
     """The comparison's table (one row per variant: final success, around the wall, env steps to 50% and
     90%, minutes per run) and the straight push's reference, as markdown lines (``her.md`` and the docs'
     results pages, from ``her.json``)."""
@@ -316,6 +341,24 @@ def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None) ->
         md.append(f"| {v} | {r['final_success_mean']:.2f} | {r['final_success_per_seed']} | {det} | "
                   f"{r['mean_over_evals']:.2f} | {r['steps_to_50']} | {r['steps_to_90']} | "
                   f"{r.get('min_after_90', '—')} | {wall} |")
+    walled = {v: r for v, r in rows.items() if "detour_set_final_mean" in r}
+    if walled or any("final_last3_mean" in r for r in rows.values()):
+        md += ["", "Finals as the mean of the last three evaluations (OGBench's convention), on the fixed "
+                   "set and on the around-the-wall set (`eval_detour_pairs` pairs that must go around a "
+                   "wall):", "",
+               "| variant | fixed set, last 3 (mean) | per seed | around-the-wall set, final (mean) "
+               "| around-the-wall set, last 3 (mean) | per seed |",
+               "| --- | ---: | --- | ---: | ---: | --- |"]
+        for v, r in rows.items():
+            if "final_last3_mean" not in r:
+                continue
+            per = ", ".join(f"{x:.2f}" for x in r["final_last3_per_seed"])
+            if v in walled:
+                wper = ", ".join(f"{x:.2f}" for x in r["detour_set_last3_per_seed"])
+                wall_cells = f"{r['detour_set_final_mean']:.2f} | {r['detour_set_last3_mean']:.2f} | {wper}"
+            else:
+                wall_cells = "— | — | —"
+            md.append(f"| {v} | {r['final_last3_mean']:.2f} | {per} | {wall_cells} |")
     escaped = {v: r for v, r in rows.items() if "escape_final_success_mean" in r}
     if escaped:
         md += ["", "The same evaluations with act-time stall escapes (`eval_stall_escape_steps`):", "",
@@ -326,6 +369,10 @@ def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None) ->
     if straight is not None:
         md += ["", f"Reference, no learning: pushing straight at the goal succeeds on {straight:.2f} of the "
                    f"same evaluation set."]
+    if oracle is not None:
+        md += ["", f"Ceiling: a controller that knows the maze (`coe-mj evaluate --policy oracle`) "
+                   f"succeeds on {oracle['fixed_set']:.2f} of the fixed set and "
+                   f"{oracle['detour_set']:.2f} of the around-the-wall set."]
     return md
 
 
@@ -378,9 +425,27 @@ def straight_line_success(args) -> float | None:
     return evaluate_fixed_set(adapter, adapter.make_batch(cfg.eval_episodes), adapter.straight_action)
 
 
+def oracle_success(args) -> dict[str, float] | None:
+    """The ceiling (:class:`envs.oracle.MazeOracle`, a PD controller along the maze geodesic) on the
+    fixed evaluation set and on the around-the-wall set; None off the mazes."""
+    cfg = preset_config(args.preset, env=args.env)
+    adapter = make_adapter(args.env)
+    if adapter.free_cells is None:
+        return None
+    from envs.oracle import MazeOracle
+    from envs.pair_sets import detour_pairs
+
+    oracle = MazeOracle(adapter)
+    walled = run_fixed_set(adapter, adapter.make_batch(cfg.eval_detour_pairs), oracle,
+                           pairs=detour_pairs(adapter, cfg.eval_detour_pairs))[0]
+    return {"fixed_set": evaluate_fixed_set(adapter, adapter.make_batch(cfg.eval_episodes), oracle),
+            "detour_set": float(walled.mean())}
+
+
 def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: str,
          reference: float | None = None,
-         escapes: dict[str, list[list[tuple[int, float]]]] | None = None) -> None:
+         escapes: dict[str, list[list[tuple[int, float]]]] | None = None,
+         ceiling: float | None = None) -> None:
     """Mean and min-max over seeds of each variant's evaluation success, with the straight push; a
     variant in ``escapes`` (its runs' ``escape_curve``) also has its mean with act-time stall escapes,
     dashed in its colour."""
@@ -403,6 +468,8 @@ def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: st
             ax.plot(x, y.mean(0), ls="--", color=line.get_color(), label=f"{name}, with stall escapes")
     if reference is not None:
         ax.axhline(reference, color="0.4", ls="--", lw=1, label="straight at the goal (no learning)")
+    if ceiling is not None:
+        ax.axhline(ceiling, color="0.1", ls=":", lw=1.2, label="oracle (knows the maze)")
     ax.set(xlabel="env steps", ylabel="success on the fixed evaluation set", ylim=(-0.03, 1.03), title=title)
     ax.legend(fontsize=8)
     save_png(fig, path)
@@ -495,19 +562,22 @@ def run(args: argparse.Namespace) -> int:
                 runs[v].append({"seed": seed, "git_revision": record["git_revision"],
                                 "wall_seconds": record.get("wall_seconds"),
                                 "final_detour_success": detour[-1][1],
-                                **{k: record[k] for k in ("escape_curve",) if k in record}})
+                                **{k: record[k] for k in ("escape_curve", "detour_set_curve")
+                                   if k in record}})
         rows = {v: summarise(curves[v], runs[v]) for v in variants}
         video = best_video(curves, runs, args) if args.video_episodes > 0 else None
         straight = straight_line_success(args)
+        oracle = oracle_success(args)
         atomic_write_json(args.out / "her.json", {"env": args.env, "steps": args.steps,
                                                   "eval_every": args.eval_every,
                                                   "updates_per_step": args.updates_per_step,
                                                   "sb3_schedule": sb3_schedule(args.updates_per_step),
                                                   "curves": curves, "runs": runs, "summary": rows,
                                                   "straight_line_success": straight,
+                                                  "oracle_success": oracle,
                                                   "video": video,
                                                   "missing_runs": [jobs[k].id for k in missing], **prov})
-        md = summary_markdown(rows, straight)
+        md = summary_markdown(rows, straight, oracle)
         if missing:
             md += ["", f"Partial (`--summarise-only`): {len(missing)} of {len(jobs)} runs were not finished "
                        f"when this was written: {', '.join(jobs[k].id for k in missing)}."]
@@ -526,6 +596,7 @@ def run(args: argparse.Namespace) -> int:
         md += ["", f"Made by `{prov['command']}`."]
         atomic_write_bytes(args.out / "her.md", ("\n".join(md) + "\n").encode())
         escapes = {v: c for v in variants if (c := escape_curves(runs[v])) is not None}
-        plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps", straight, escapes)
+        plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps", straight, escapes,
+             None if oracle is None else oracle["fixed_set"])
         print("\n".join(md))
         return 0

@@ -146,6 +146,13 @@ def resolve_policy(spec: str, adapter, seed: int = 0, trusted: bool = False) -> 
             raise ConfigError(f"--policy straight: on {adapter.env_id} an action does not move the goal "
                               f"(there is no straight push)")
         return adapter.straight_action, "straight", None
+    if spec == "oracle":
+        if adapter.free_cells is None:
+            raise ConfigError(f"--policy oracle follows a maze's cell graph; {adapter.env_id} has no maze "
+                              f"(the PointMaze ids have)")
+        from envs.oracle import MazeOracle
+
+        return MazeOracle(adapter), "oracle", None
     if spec == "random":
         if adapter.n_actions:
             raise ConfigError("--policy random is for continuous actions; this env's actions are discrete")
@@ -165,19 +172,21 @@ def resolve_policy(spec: str, adapter, seed: int = 0, trusted: bool = False) -> 
     if ":" in spec and not spec.startswith((".", "/")):
         return load_callable(spec, adapter), "callable", None
     raise ConfigError(f"--policy {spec!r} is none of: a run folder, a checkpoint, an SB3 .zip, random, "
-                      f"straight, package.module:name")
+                      f"straight, oracle, package.module:name")
 
 
 def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset: str = "fast",
                     seed: int = 0, trusted: bool = False, escape_steps: int = 0,
                     pairs_seed: int | None = None, straight_push: bool = True,
-                    escape_action: str = "held") -> dict[str, Any]:
+                    escape_action: str = "held", pairs: str = "fixed") -> dict[str, Any]:
     """The protocol's numbers for policy ``spec`` on ``env_id`` and, beside them, the straight push's.
     ``escape_steps``: both act with stall escapes of that many random actions
     (:func:`coe_mj.training.stall.escaping_policy`, drawn from ``seed``; 0: off), of kind
     ``escape_action`` (``stall_escape_action``'s: ``held``, ``uniform``, ``across``); ``pairs_seed``: the
     pair set's reset seed (None: the fixed evaluation set's, ``EVAL_SEED``); ``straight_push=False``
-    leaves the straight push out (a caller scoring many policies on one set scores it once)."""
+    leaves the straight push out (a caller scoring many policies on one set scores it once); ``pairs``:
+    ``fixed`` (the env's own draw, reset by ``pairs_seed``) or ``detour`` (the maze's around-the-wall
+    set, :func:`envs.pair_sets.detour_pairs`, drawn by ``pairs_seed`` if given)."""
     from coe_mj.training.config import preset_config
     from coe_mj.training.stall import ESCAPE_ACTIONS, escaping_policy
     from coe_mj.training.trainer import EVAL_SEED, fixed_set_metrics
@@ -194,7 +203,13 @@ def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset:
     if escape_action == "across" and adapter.action_dim != 2:
         raise ConfigError(f"--stall-escape-action across turns 2-D actions (the mazes and grids); {env_id} "
                           f"has {adapter.action_dim}")
+    if pairs not in ("fixed", "detour"):
+        raise ConfigError(f"--pairs must be fixed or detour, got {pairs!r}")
+    if pairs == "detour" and adapter.free_cells is None:
+        raise ConfigError(f"--pairs detour is a maze's around-the-wall set; {env_id} has no maze")
     act, kind, own = resolve_policy(spec, adapter, seed, trusted)
+    if pairs == "detour":
+        own = cfg.eval_detour_pairs
     n = episodes or own or cfg.eval_episodes
     if n < 1:
         raise ConfigError(f"--episodes must be >= 1, got {n}")
@@ -202,18 +217,25 @@ def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset:
         raise ConfigError(f"--stall-escape-steps must be >= 0, got {escape_steps}")
     edges = bucket_edges(env_id) if adapter.has_truth else None
     batch = adapter.make_batch(n)
+    placed = None
+    if pairs == "detour":
+        from envs.pair_sets import DETOUR_SEED, detour_pairs
+
+        pairs_seed = DETOUR_SEED if pairs_seed is None else pairs_seed
+        placed = detour_pairs(adapter, n, pairs_seed)
     pairs_seed = EVAL_SEED if pairs_seed is None else pairs_seed
 
     def scored(policy, truth=None):
         if escape_steps:  # a fresh escape state and draw per evaluation, so both start alike
             policy = escaping_policy(policy, adapter, n, escape_steps, np.random.default_rng(seed),
                                      kind=escape_action)
-        return fixed_set_metrics(adapter, batch, policy, edges, truth, per_pair=True, seed=pairs_seed)
+        return fixed_set_metrics(adapter, batch, policy, edges, truth, per_pair=True, seed=pairs_seed,
+                                 pairs=placed)
 
     metrics, truth = scored(act)
     out: dict[str, Any] = {"env": env_id, "policy": spec, "kind": kind, "episodes": n,
                            "stall_escape_steps": escape_steps, "stall_escape_action": escape_action,
-                           "pairs_seed": pairs_seed, **metrics}
+                           "pairs_seed": pairs_seed, "pairs": pairs, **metrics}
     if kind == "straight":
         out["straight_push"] = metrics
     elif adapter.action_moves_goal and straight_push:
@@ -234,7 +256,9 @@ def lines(result: dict[str, Any]) -> list[str]:
     how = "" if not result.get("stall_escape_steps") else \
         f", with stall escapes of {result['stall_escape_steps']} steps " \
         f"({result.get('stall_escape_action', 'held')})"
-    if result.get("pairs_seed", EVAL_SEED) != EVAL_SEED:
+    if result.get("pairs") == "detour":
+        how += f", the around-the-wall set (seed {result['pairs_seed']})"
+    elif result.get("pairs_seed", EVAL_SEED) != EVAL_SEED:
         how += f", held-out pairs (reset seed {result['pairs_seed']})"
     out = [f"{result['policy']} ({result['kind']}) on {result['env']}, {result['episodes']} evaluation "
            f"episodes{how}",
@@ -259,7 +283,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--env", required=True, help=f"env id: {', '.join(SUPPORTED_IDS)}")
     ap.add_argument("--policy", required=True,
                     help="a run folder or checkpoint, an SB3 model .zip (with --trusted), random, straight, "
-                         "or "
+                         "oracle (the mazes: a PD controller along the maze geodesic, the ceiling), or "
                          "package.module:name (a policy(obs) -> action, or a factory of one)")
     ap.add_argument("--episodes", type=int, default=None,
                     help="evaluation episodes (default: a run's own set size, else the preset's: 50 on "
@@ -279,6 +303,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--pairs-seed", type=int, default=None,
                     help="reset seed of the start-goal pairs (default: the fixed evaluation set's; another "
                          "value: a held-out set)")
+    ap.add_argument("--pairs", default="fixed", choices=("fixed", "detour"),
+                    help="fixed: the env's own start-goal draw (default); detour: the maze's around-the-wall "
+                         "set, pairs that must go around a wall (100 unless --episodes)")
     ap.add_argument("--trusted", action="store_true",
                     help="allow loading an SB3 .zip (its load unpickles parts of the file, running any code "
                          "in it)")
@@ -291,7 +318,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
     result = evaluate_policy(args.env, args.policy, args.episodes, args.preset, args.seed, args.trusted,
                              args.stall_escape_steps, args.pairs_seed,
-                             escape_action=args.stall_escape_action)
+                             escape_action=args.stall_escape_action, pairs=args.pairs)
     print("\n".join(lines(result)))
     if args.json:
         atomic_write_json(args.json, {**result, **provenance()})

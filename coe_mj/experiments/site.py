@@ -167,7 +167,8 @@ def _compare(entry: Entry, d: dict[str, Any], rel: str) -> None:
     _provenance(entry, d)
     entry.sections += [f"**Comparison** (`{rel}`): final success on the fixed evaluation set, per seed "
                        f"and mean; env steps to 50% and 90% (per seed; None: never).", "",
-                       *summary_markdown(d["summary"], d.get("straight_line_success")), ""]
+                       *summary_markdown(d["summary"], d.get("straight_line_success"),
+                                        d.get("oracle_success")), ""]
     if d.get("missing_runs"):
         entry.sections += [f"Partial: written with `--summarise-only` before {len(d['missing_runs'])} run(s) "
                            f"had finished ({', '.join(d['missing_runs'])}); the same command without it "

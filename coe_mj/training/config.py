@@ -10,13 +10,13 @@ import json
 from dataclasses import dataclass, field
 from typing import Any
 
-from agents import DISCRETE_ALGOS
+from agents import BUILTIN, DISCRETE_ALGOS
 from agents.her import STRATEGIES as HER_STRATEGIES
 from agents.protocol import is_user_algo, load_agent_class
 from coe_base.errors import ConfigError
 from coe_mj.training.stall import ESCAPE_ACTIONS
 
-ALGOS = ("ddpg", "coe-ddpg", "dqn", "coe-dqn")
+ALGOS = tuple(BUILTIN)
 PRESETS = ("smoke", "fast", "paper")
 GENERATOR_OBJECTIVES = ("paper", "consistent")
 GENERATOR_TRAINING = ("auto", "always")
@@ -25,6 +25,7 @@ PLANNER_SELECTIONS = ("farthest", "uniform")
 PLANNER_REPLANS = ("step", "reach")
 GROUNDING_MODES = ("separate", "joint", "none")
 CRITIC_BOUNDS = ("one", "gamma")
+CRITIC_ARCHS = ("mlp", "mrn")
 SUBGOAL_SOURCES = ("generator", "in-sample", "mixed")
 COMPOSITIONS = ("replace", "max", "expectile")
 TARGET_CAPS = ("none", "speed")
@@ -45,6 +46,10 @@ class TrainConfig:
     """``ddpg``, ``coe-ddpg`` (continuous actions) or ``dqn``, ``coe-dqn`` (the ``…Discrete-v0`` envs);
     or a user's agent class ``package.module:Class`` following :mod:`agents.protocol` (continuous
     actions unless the class sets ``discrete = True``)."""
+    agent_kwargs: dict[str, Any] = field(default_factory=dict)
+    """The agent's own hyperparameters, for agents that keep them in a config of their own (``qrl``,
+    ``crl``, ``trl``: the ``Config`` dataclass in each agent's file, with every default and where it
+    comes from), e.g. ``--set 'agent_kwargs={"latent": 64}'``; checked against that dataclass."""
     preset: str = "fast"
     """The preset the other fields started from: ``smoke``, ``fast`` or ``paper``."""
     seed: int = 0
@@ -143,6 +148,12 @@ class TrainConfig:
     critic_bound: str = "one"
     """Upper bound of the critic's sigmoid head: ``one`` (paper §6.2, Q ∈ (0, 1)) or ``gamma``
     (Q ∈ (0, γ): every goal is at least one step away; :mod:`agents.networks`)."""
+    critic_arch: str = "mlp"
+    """DDPG and COE-DDPG: the critic's network. ``mlp`` — the paper's dense network on ``(s, a, g)``
+    (§6.2); ``mrn`` — a Metric Residual Network (Liu et al. 2022, :class:`agents.quasimetric.MRNCritic`):
+    ``Q = bound·γ^D`` with ``D`` a symmetric l2 distance plus an asymmetric max-residual one between
+    embeddings of ``(s, a)`` and ``(s, g)``, so ``D`` obeys the triangle inequality by construction.
+    Not the paper's."""
     critics: int = 1
     """DDPG and COE-DDPG: ``1`` (the paper's one critic) or ``2``: clipped double Q learning (TD3,
     Fujimoto et al. 2018) — both critics fit the same target, and every value read from the critic is
@@ -224,6 +235,10 @@ class TrainConfig:
     """Planner: run the fixed set through the planner at every this many-th evaluation and at the last
     epoch (1: at every one). A planned evaluation costs ~10x the actor's on PointMaze_Large; an
     evaluation-only planner changes no training, so this only thins the ``eval_planner_*`` rows."""
+    eval_detour_pairs: int = 100
+    """Evaluation only (#39): in the mazes, every evaluation also scores a second fixed set of this many
+    start-goal pairs that must go around a wall (:func:`envs.pair_sets.detour_pairs`), logged as
+    ``eval_detour_set_*`` (0: off). Draws nothing from the run's generators: training is the same."""
     value_diagnostics: bool = True
     """Record, after every epoch, the critic's value error by true distance on a fixed probe set and
     the evaluation success by distance (:mod:`coe_mj.training.values`); costs a few forward passes."""
@@ -270,6 +285,11 @@ class TrainConfig:
         _choice("grounding", self.grounding, GROUNDING_MODES)
         _choice("her", self.her, HER_STRATEGIES)
         _choice("critic_bound", self.critic_bound, CRITIC_BOUNDS)
+        _choice("critic_arch", self.critic_arch, CRITIC_ARCHS)
+        if self.critic_arch != "mlp" and self.algo not in ("ddpg", "coe-ddpg", "trl"):
+            raise ConfigError(f"critic_arch={self.critic_arch!r} is a critic for the DDPG family (ddpg, "
+                              f"coe-ddpg, trl); algo {self.algo!r} takes critic_arch='mlp'")
+        agent_config(self)
         _choice("subgoals", self.subgoals, SUBGOAL_SOURCES)
         if self.critics not in (1, 2):
             raise ConfigError(f"critics must be 1 or 2, got {self.critics!r}")
@@ -311,6 +331,9 @@ class TrainConfig:
                 raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.random_action_prob <= 1.0:
             raise ConfigError(f"random_action_prob must be in [0, 1], got {self.random_action_prob}")
+        if not isinstance(self.eval_detour_pairs, int) or self.eval_detour_pairs < 0:
+            raise ConfigError(f"eval_detour_pairs must be an integer >= 0 (pairs; 0: off), got "
+                              f"{self.eval_detour_pairs!r}")
         if not isinstance(self.eval_stall_escape_steps, int) or self.eval_stall_escape_steps < 0:
             raise ConfigError(f"eval_stall_escape_steps must be an integer >= 0 (actions; 0: off), got "
                               f"{self.eval_stall_escape_steps!r}")
@@ -379,7 +402,8 @@ class TrainConfig:
 
 #: fields that change what a run logs or how fast, never its critic and policy (``generator_training``:
 #: only an unused Generator's weights; ``eval_stall_escape_steps``: an extra evaluation)
-LOGGING_FIELDS = ("tensorboard", "generator_training", "planner_eval_every", "eval_stall_escape_steps")
+LOGGING_FIELDS = ("tensorboard", "generator_training", "planner_eval_every", "eval_stall_escape_steps",
+                  "eval_detour_pairs")
 
 
 def normalised(config: dict[str, Any]) -> dict[str, Any]:
@@ -504,6 +528,30 @@ def _parse(key: str, raw: str, typ: str) -> Any:
         return raw
     except ValueError:
         raise ConfigError(f"{key}={raw!r} is not a valid {typ.split('[')[0]}") from None
+
+
+def agent_config(cfg: TrainConfig):
+    """``cfg.agent_kwargs`` as the agent's own ``Config`` dataclass (None for an agent without one, whose
+    ``agent_kwargs`` must be empty); an unknown key or a bad value is a :class:`ConfigError`."""
+    from agents import agent_class
+
+    cls = getattr(agent_class(cfg.algo), "Config", None)
+    if not isinstance(cfg.agent_kwargs, dict):
+        raise ConfigError(f"agent_kwargs must be a dict, got {cfg.agent_kwargs!r}")
+    if cls is None:
+        if cfg.agent_kwargs:
+            raise ConfigError(f"algo {cfg.algo!r} has no agent_kwargs of its own, got {cfg.agent_kwargs}")
+        return None
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(cfg.agent_kwargs) - known)
+    if unknown:
+        raise ConfigError(f"agent_kwargs {unknown} unknown to {cfg.algo}; allowed: "
+                          f"{', '.join(sorted(known))}")
+    made = cls(**cfg.agent_kwargs)
+    check = getattr(made, "validate", None)
+    if callable(check):
+        check()
+    return made
 
 
 def _choice(name: str, value: str, allowed: tuple[str, ...]) -> None:

@@ -26,9 +26,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents import make_agent
-from agents.her import apply_relabel, following, in_sample_subgoals, relabel
-from agents.replay import ReplayBuffer, to_tensors
+from agents import agent_class, make_agent, samplers
+from agents.replay import ReplayBuffer
 from coe_base.errors import ConfigError, WriteError
 from coe_mj.artifacts import (
     atomic_write_bytes,
@@ -65,14 +64,18 @@ def evaluate_fixed_set(adapter, batch, act) -> float:
     return float(run_fixed_set(adapter, batch, act)[0].mean())
 
 
-def run_fixed_set(adapter, batch, act, observe=None, seed: int = EVAL_SEED
+def run_fixed_set(adapter, batch, act, observe=None, seed: int = EVAL_SEED,
+                  pairs: tuple[np.ndarray, np.ndarray] | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The episodes of :func:`evaluate_fixed_set`: per slot its success, start state and goal.
     ``observe(t, obs, live, ended)``, if given, sees every step ``t``: the observation each slot reached
     (before an auto-reset), the slots still in their first episode, and those whose episode ends now.
     ``seed``: slot ``i`` resets with ``seed + i``; another value than ``EVAL_SEED`` draws a held-out
-    set of pairs."""
+    set of pairs. ``pairs``: ``(starts, goals)`` placed in the slots after the reset instead of the
+    env's own draw (a batch with ``place``: the around-the-wall set of :mod:`envs.pair_sets`)."""
     obs = batch.reset(seed=seed)
+    if pairs is not None:
+        obs = batch.place(*pairs)
     starts, goals = adapter.state(obs), adapter.goal(obs)
     n = batch.num_envs
     live, success = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
@@ -89,7 +92,8 @@ def run_fixed_set(adapter, batch, act, observe=None, seed: int = EVAL_SEED
 
 def fixed_set_metrics(adapter, batch, act, edges: tuple[int, ...] | None,
                       truth: tuple[np.ndarray, np.ndarray] | None = None,
-                      per_pair: bool = False, seed: int = EVAL_SEED) -> tuple[dict[str, Any], tuple]:
+                      per_pair: bool = False, seed: int = EVAL_SEED,
+                      pairs: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[dict[str, Any], tuple]:
     """The numbers every run logs of the fixed evaluation set (:func:`run_fixed_set`), for any policy
     ``act(states, goals)``: ``eval_success_rate``, ``eval_mean_steps_success`` (mean episode length of
     the successes, None without one) and, with the true-distance bucket ``edges``, the success by true
@@ -97,13 +101,13 @@ def fixed_set_metrics(adapter, batch, act, edges: tuple[int, ...] | None,
     (``eval_success_detour``, ``eval_detour_pairs``). ``truth``: the pairs' (true steps, detour) from an
     earlier call on the same set, returned for the next. ``per_pair``: also each pair's success, in slot
     order (``eval_success_per_pair``) and, with ``edges``, its true steps and whether it must go around
-    a wall (``eval_pair_true_steps``, ``eval_pair_detour``). ``seed``: :func:`run_fixed_set`'s."""
+    a wall (``eval_pair_true_steps``, ``eval_pair_detour``). ``seed``, ``pairs``: :func:`run_fixed_set`'s."""
     lengths = np.zeros(batch.num_envs, dtype=np.int64)
 
     def observe(t: int, obs, live: np.ndarray, ended: np.ndarray) -> None:
         lengths[ended] = t + 1
 
-    success, starts, goals = run_fixed_set(adapter, batch, act, observe, seed)
+    success, starts, goals = run_fixed_set(adapter, batch, act, observe, seed, pairs)
     mean_steps = float(lengths[success].mean()) if success.any() else None
     out: dict[str, Any] = {"eval_success_rate": float(success.mean()), "eval_mean_steps_success": mean_steps}
     if edges is not None:
@@ -122,19 +126,38 @@ def fixed_set_metrics(adapter, batch, act, edges: tuple[int, ...] | None,
     return out, truth
 
 
+def detour_set(adapter, n: int):
+    """The batch and pairs of the around-the-wall set (:mod:`envs.pair_sets`) where the env is a maze
+    whose batch can place pairs and ``n`` > 0; else None."""
+    if not n or adapter.free_cells is None:
+        return None
+    from envs.pair_sets import detour_pairs
+
+    envs = adapter.make_batch(n)
+    if not hasattr(envs, "place"):
+        return None
+    return envs, detour_pairs(adapter, n)
+
+
 def check_memory(cfg: TrainConfig, adapter) -> None:
     """Refuse, before allocating, a config whose replay buffer and networks do not fit in memory: the
     buffer's arrays, and per hidden layer hidden² weights held five times (the network, its target,
     its gradient and Adam's two moments)."""
     replay = ReplayBuffer.nbytes(cfg.replay_capacity, adapter.state_dim, adapter.action_dim, adapter.goal_dim)
-    layers = cfg.actor_layers + cfg.critic_layers
-    layers += cfg.generator_layers if cfg.algo.startswith("coe-") else 0
+    layers = network_layers(cfg)
     nets = 5 * 4 * cfg.hidden ** 2 * layers
     need, have = replay + nets, available_memory()
     if need > 0.8 * have:
         raise ConfigError(f"replay_capacity={cfg.replay_capacity:,} and hidden={cfg.hidden:,} need about "
                           f"{need / 2**30:.3g} GiB (replay {replay / 2**30:.3g}, networks "
                           f"{nets / 2**30:.3g}); this machine has {have / 2**30:.3g} GiB available")
+
+
+def network_layers(cfg: TrainConfig) -> int:
+    """Hidden layers of width ``hidden`` the agent builds: its class's ``network_layers(cfg)``, else the
+    actor's and the critic's."""
+    count = getattr(agent_class(cfg.algo), "network_layers", None)
+    return int(count(cfg)) if callable(count) else cfg.actor_layers + cfg.critic_layers
 
 
 def tensorboard_writer(run_dir: Path, purge_step: int):
@@ -195,9 +218,10 @@ class Trainer:
         self.adapter = make_adapter(cfg.env, cfg.env_kwargs)
         check_memory(cfg, self.adapter)
         self.agent = make_agent(cfg, self.adapter)
+        self.batch_parts = samplers.parts_of(self.agent)
         a = self.adapter
         self.buffer = ReplayBuffer(cfg.replay_capacity, a.state_dim, a.action_dim, a.goal_dim,
-                                   track_episodes=cfg.her != "none")
+                                   track_episodes=samplers.needs_episodes(self.batch_parts, cfg.her))
         self.envs = a.make_batch(cfg.num_envs)
         self.eval_envs = a.make_batch(cfg.eval_episodes)
         self.state = Progress()
@@ -205,6 +229,8 @@ class Trainer:
         self._tb = None
         self.probe = ValueProbe.for_adapter(a) if cfg.value_diagnostics else None
         self._eval_truth: tuple[np.ndarray, np.ndarray] | None = None
+        self.detour_set = detour_set(a, cfg.eval_detour_pairs)
+        self._detour_truth: tuple[np.ndarray, np.ndarray] | None = None
         self.planner = make_planner(cfg, self.agent) if cfg.planner != "none" else None
         #: the epoch of the checkpoint in the run folder (0: exploration done; None: none yet)
         self.saved_epoch: int | None = None
@@ -408,25 +434,11 @@ class Trainer:
         return out
 
     def sample(self) -> dict[str, torch.Tensor]:
-        """A batch for one update: uniform rows, HER's relabelled goals and, for COE agents with
-        in-sample subgoals, each row's subgoal (all in numpy, then tensors once)."""
-        b, cfg = self.buffer, self.cfg
-        if cfg.her == "none":
-            return b.sample(cfg.batch_size, self.rng, self.agent.device)
-        idx = self.rng.integers(0, len(b), size=cfg.batch_size)
-        chosen, mask = relabel(idx, b, b.episodes, cfg.her, cfg.her_k, self.rng)
-        batch = apply_relabel(b.arrays(idx), b, chosen, mask, self.adapter.success)
-        if cfg.subgoals != "generator" and cfg.algo.startswith("coe-"):
-            k = in_sample_subgoals(idx, chosen, b, b.episodes, self.rng)
-            has = k >= 0
-            kk = np.where(has, k, idx)
-            batch["subgoal"] = b.data["next_achieved"][kk]
-            batch["subgoal_state"] = b.data["next_state"][kk]
-            batch["has_subgoal"] = has & ~batch["terminal"]
-            if cfg.second_factor == "stored":  # the action the episode took from s'_k
-                nxt = following(k, b, b.episodes)
-                batch["subgoal_action"] = b.data["action"][np.where(nxt >= 0, nxt, idx)]
-        return to_tensors(batch, self.agent.device)
+        """A batch for one update: uniform rows, HER's relabelled goals and the parts the agent
+        declares (:mod:`agents.samplers`)."""
+        cfg = self.cfg
+        return samplers.sample(self.buffer, self.batch_parts, cfg.batch_size, cfg.her, cfg.her_k, cfg.gamma,
+                               self.rng, self.adapter.success, self.agent.device)
 
     def update(self) -> dict[str, float]:
         if self.state.updates == 0:
@@ -449,6 +461,8 @@ class Trainer:
         out, self._eval_truth = fixed_set_metrics(self.adapter, self.eval_envs, self.agent.act, edges,
                                                   self._eval_truth)
         rate = out.pop("eval_success_rate")
+        if self.detour_set is not None:
+            out.update(self.evaluate_detour_set(edges))
         if self.cfg.eval_stall_escape_steps:
             out.update(self.evaluate_escapes(edges))
         every = self.cfg.planner_eval_every
@@ -465,6 +479,16 @@ class Trainer:
         if self.probe is not None:
             out = {"values": self.probe.report(self.agent, self.adapter), **out}
         return rate, out
+
+    def evaluate_detour_set(self, edges: tuple[int, ...] | None) -> dict[str, Any]:
+        """The around-the-wall set (:func:`envs.pair_sets.detour_pairs`, ``eval_detour_pairs`` pairs):
+        its success rate as ``eval_detour_set_success_rate`` and the rest of :func:`fixed_set_metrics`
+        as ``eval_detour_set_*``. Deterministic and drawing no random numbers of the run's."""
+        envs, pairs = self.detour_set
+        out, self._detour_truth = fixed_set_metrics(self.adapter, envs, self.agent.act, edges,
+                                                    self._detour_truth, pairs=pairs)
+        return {k.replace("eval_", "eval_detour_set_", 1): v for k, v in out.items()
+                if k not in ("eval_success_detour", "eval_detour_pairs")}
 
     def evaluate_escapes(self, edges: tuple[int, ...] | None) -> dict[str, Any]:
         """The fixed set once more with act-time stall escapes (``eval_stall_escape_steps``): the

@@ -23,6 +23,11 @@ place the comparison scripts take them from (``coe-mj table2``, ``coe-mj compare
   the subgoal on read with the action the episode took there, ``Q_t(s'_k, a_{k+1}, g)``, not through
   the policy (Transitive RL), so the composed value holds no maximisation over actions — the
   one-critic test of whether the policy's max in the second factor is what over-estimates;
+* ``ddpg-mrn``: DDPG with a Metric Residual Network critic (Liu et al. 2022, ``critic_arch=mrn``);
+  ``coe-ddpg-insample-twin-junction-mrn``: the best COE form on the same critic, COE on a quasimetric
+  (the triangle inequality holds by construction; the composed target pushes it to equality);
+* ``qrl``, ``crl``, ``trl``: Quasimetric RL, Contrastive RL and Transitive RL (:mod:`agents.qrl`,
+  :mod:`agents.crl`, :mod:`agents.trl`; ``trl`` with its published pair of critics);
 * ``…-anchored``: the consistent objective with both trivial fixed points of the composition ruled
   out (docs/findings.md, "why seed 2 defeats every COE form"): targets capped by a speed limit
   ``γ^(1 + L(s', g))`` (``target_cap=speed``, against ``Q ≡ 1``) and never below Bellman's
@@ -52,6 +57,12 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "coe-ddpg-insample-stored-junction": ("coe-ddpg", [*INSAMPLE, "junction=radius", "second_factor=stored"]),
     "coe-ddpg-anchored": ("coe-ddpg", ANCHORED),
     "ddpg-twin": ("ddpg", ["critics=2"]),
+    "ddpg-mrn": ("ddpg", ["critic_arch=mrn"]),
+    "coe-ddpg-insample-twin-junction-mrn": ("coe-ddpg", [*INSAMPLE, "critics=2", "junction=radius",
+                                                         "critic_arch=mrn"]),
+    "qrl": ("qrl", []),
+    "crl": ("crl", []),
+    "trl": ("trl", ["critics=2"]),
     "dqn": ("dqn", []),
     "coe-dqn": ("coe-dqn", []),
     "coe-dqn-consistent": ("coe-dqn", ["generator_objective=consistent"]),

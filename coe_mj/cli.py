@@ -440,6 +440,9 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
                                                    "local one")
     p.add_argument("--max-parallel", type=int, default=None, help="at most this many jobs at once "
                                                                  "(default: one per CPU)")
+    p.add_argument("--ship-results", action="store_true",
+                   help="on a cluster without a shared OUT: jobs run in a scratch folder on their node and "
+                        "send their run folders home through Ray after every epoch (the driver writes OUT)")
     p.set_defaults(func=cmd_sweep)
 
 
@@ -454,7 +457,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         grid = parse_grid(args.env, args.algo, args.seeds, args.seed_start, args.preset, args.epochs,
                           args.set)
     states = run_sweep(grid, args.out, address=args.address, max_parallel=args.max_parallel,
-                       progress=sys.stderr.isatty())
+                       progress=sys.stderr.isatty(), ship_results=args.ship_results)
     failed = {k: v for k, v in states.items() if v["state"] == "failed"}
     done = sum(v["state"] == "done" for v in states.values())
     print(f"sweep {args.out}: {done}/{len(states)} jobs done, {len(failed)} failed")

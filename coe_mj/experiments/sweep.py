@@ -23,6 +23,8 @@ import dataclasses
 import os
 import re
 import socket
+import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +35,8 @@ import tomllib
 from coe_base.errors import ConfigError
 
 MANIFEST = "sweep.json"
+#: the file a cluster sweep writes in OUT for a moment, to see which nodes share it (:func:`blind_nodes`)
+TOKEN = ".coe-mj-sweep-token"
 SPEC_KEYS = {"env", "algo", "seeds", "seed_start", "preset", "epochs", "set", "variants"}
 VARIANT_KEYS = {"algo", "set"}
 
@@ -277,11 +281,13 @@ def sweep_seconds(sessions: list[dict[str, Any]]) -> float:
 
 
 def run_sweep(grid: Grid, out: Path, address: str | None = None, max_parallel: int | None = None,
-              max_retries: int = 3, progress: bool = True) -> dict[str, Any]:
-    """Run every unfinished job of ``grid`` under ``out``; returns the final states."""
+              max_retries: int = 3, progress: bool = True, ship_results: bool = False) -> dict[str, Any]:
+    """Run every unfinished job of ``grid`` under ``out``; returns the final states. ``ship_results``:
+    jobs run in a scratch folder on their node and send their files home (:class:`Collector`)."""
     out = Path(out)
     check_folder(out, grid.to_dict(), adopt=False)  # before planning: a folder of another grid says so
-    return run_jobs(plan(grid, out), out, grid.to_dict(), address, max_parallel, max_retries, progress)
+    return run_jobs(plan(grid, out), out, grid.to_dict(), address, max_parallel, max_retries, progress,
+                    ship_results=ship_results)
 
 
 def check_folder(out: Path, grid: dict[str, Any], adopt: bool) -> None:
@@ -302,20 +308,43 @@ def check_folder(out: Path, grid: dict[str, Any], adopt: bool) -> None:
 
 def run_jobs(jobs: list[Job], out: Path, grid: dict[str, Any], address: str | None = None,
              max_parallel: int | None = None, max_retries: int = 3, progress: bool = True,
-             adopt: bool = False) -> dict[str, Any]:
+             adopt: bool = False, ship_results: bool = False) -> dict[str, Any]:
     """Run every unfinished job of ``jobs`` under ``out`` with ``grid`` (any JSON dict) as the sweep's
     identity in its manifest; ``adopt``: a folder of runs made before it was a sweep is taken over
-    (its finished runs count as done). Returns the final states."""
+    (its finished runs count as done); ``ship_results``: jobs send their run folders home instead of
+    writing ``out`` themselves. On a cluster without ``ship_results``, every node must see ``out``
+    (:func:`blind_nodes`), else a :class:`ConfigError` before anything is written. Returns the final
+    states."""
+    out = Path(out)
+    if max_parallel is not None and max_parallel < 1:
+        raise ConfigError(f"--max-parallel must be >= 1, got {max_parallel}")
+    check_folder(out, grid, adopt)
+    if any(not job_done(j) for j in jobs):
+        connect(address, max_parallel)
+        if address and not ship_results:
+            blind = blind_nodes(out)
+            if blind:
+                import ray
+
+                ray.shutdown()
+                raise ConfigError(f"{str(out)!r} is not the same folder on every node: {', '.join(blind)} "
+                                  f"cannot see it; mount it on every node at the same path, or pass "
+                                  f"--ship-results (jobs send their run folders home)")
+    try:
+        return _run_locked(jobs, out, grid, max_parallel, max_retries, progress, ship_results)
+    finally:
+        if "ray" in sys.modules and sys.modules["ray"].is_initialized():  # a refusal before the jobs ran
+            sys.modules["ray"].shutdown()
+
+
+def _run_locked(jobs: list[Job], out: Path, grid: dict[str, Any], max_parallel, max_retries, progress,
+                ship_results) -> dict[str, Any]:
     import json
 
     from tqdm import tqdm
 
     from coe_mj.artifacts import folder_lock, provenance
 
-    out = Path(out)
-    if max_parallel is not None and max_parallel < 1:
-        raise ConfigError(f"--max-parallel must be >= 1, got {max_parallel}")
-    check_folder(out, grid, adopt)
     with folder_lock(out, "a coe-mj sweep"):  # one sweep per folder; its workers lock their runs
         manifest = out / MANIFEST
         prov = provenance()
@@ -336,11 +365,13 @@ def run_jobs(jobs: list[Job], out: Path, grid: dict[str, Any], address: str | No
         if todo:
             bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), unit="job", desc="sweep",
                        disable=not progress, dynamic_ncols=True)
-            _execute(todo, states, save, address, max_parallel, max_retries, bar)
+            _execute(todo, states, save, max_parallel, max_retries, bar, ship_results)
         return states
 
 
-def _execute(todo: list[Job], states, save, address, max_parallel, max_retries, bar) -> None:
+def connect(address: str | None, max_parallel: int | None) -> None:
+    """``ray.init``: the cluster at ``address``, or an embedded local Ray of ``max_parallel`` CPUs (one
+    per CPU of this machine by default). Jobs get one torch thread and this folder on their path."""
     if address:
         check_address(address)
         # `ray start --head` (Ray >= 2.60) turns on token authentication and writes the token to
@@ -370,15 +401,25 @@ def _execute(todo: list[Job], states, save, address, max_parallel, max_retries, 
                               f"token authentication, copy its ~/.ray/auth_token here") from None
     else:
         ray.init(num_cpus=max_parallel or os.cpu_count() or 1, **kwargs)
+
+
+def _execute(todo: list[Job], states, save, max_parallel, max_retries, bar, ship_results: bool) -> None:
+    """Run ``todo`` on the connected Ray, at most ``max_parallel`` at once (default: the cluster's
+    CPUs), updating ``states`` and saving the manifest as jobs change; ends Ray's session."""
+    import ray
+
     try:
-        remote = ray.remote(num_cpus=1, max_retries=max_retries)(run_job)
+        collector = start_collector() if ship_results else None
+        job_fn = run_job if collector is None else run_job_shipped
+        remote = ray.remote(num_cpus=1, max_retries=max_retries)(job_fn)
         limit = max_parallel or max(1, int(ray.cluster_resources().get("CPU", 1)))
         pending, inflight = list(todo), {}
         counts = {"done": 0, "failed": 0}
         while pending or inflight:
             while pending and len(inflight) < limit:
                 job = pending.pop(0)
-                inflight[remote.remote(job.config, str(job.run_dir), job.call)] = job
+                args = (job.config, str(job.run_dir), job.call) + ((collector,) if collector else ())
+                inflight[remote.remote(*args)] = job
                 states[job.id] = {"state": "running", "error": None}
             save()
             bar.set_postfix(running=len(inflight), failed=counts["failed"], refresh=True)
@@ -388,6 +429,8 @@ def _execute(todo: list[Job], states, save, address, max_parallel, max_retries, 
                 try:
                     ray.get(ref)
                     states[job.id] = {"state": "done", "error": None}
+                    if collector is not None:  # what the job's folder sent home
+                        states[job.id]["shipped_bytes"] = ray.get(collector.shipped.remote(str(job.run_dir)))
                     counts["done"] += 1
                 except Exception as e:  # the job's own error, after Ray's retries
                     cause = getattr(e, "cause", None) or e
@@ -401,3 +444,155 @@ def _execute(todo: list[Job], states, save, address, max_parallel, max_retries, 
     finally:
         bar.close()
         ray.shutdown()
+
+
+# ---- a cluster without a shared disk -------------------------------------------------------------------
+def blind_nodes(out: Path, timeout: float = 60.0) -> list[str]:
+    """The alive nodes of the connected cluster that do not see ``out`` as this process does: the
+    driver writes a random token to ``OUT/.coe-mj-sweep-token`` and a task pinned to each node reads it
+    back. The token (and ``out``, if this call made it) is gone again when it returns."""
+    import secrets
+
+    import ray
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    made = [p for p in (out, *out.parents) if not p.exists()]
+    out.mkdir(parents=True, exist_ok=True)
+    token, path = secrets.token_hex(16), out / TOKEN
+    path.write_text(token)
+    try:
+        nodes = [n for n in ray.nodes() if n.get("Alive")]
+        probe = ray.remote(num_cpus=0, max_retries=0)(_reads_token)
+        refs = [probe.options(scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False)
+                              ).remote(str(path), token) for n in nodes]
+        seen = ray.get(refs, timeout=timeout)
+    finally:
+        path.unlink(missing_ok=True)
+        for p in made:  # innermost first
+            try:
+                p.rmdir()
+            except OSError:
+                break
+    return [f"node {n['NodeManagerAddress']} ({host})" for n, (host, ok) in zip(nodes, seen, strict=True)
+            if not ok]
+
+
+def _reads_token(path: str, token: str) -> tuple[str, bool]:
+    try:
+        return socket.gethostname(), Path(path).read_text() == token
+    except OSError:
+        return socket.gethostname(), False
+
+
+class Collector:
+    """The driver's end of ``--ship-results``, a Ray actor on the driver's node: jobs fetch their run
+    folder from it when they start (a job retried on another node resumes from what came home) and send
+    every file that changed (:class:`Shipper`), which it writes under the run folder atomically. The
+    driver stays the only writer of ``OUT``."""
+
+    def __init__(self) -> None:
+        self.bytes: dict[str, int] = {}
+
+    def fetch(self, run_dir: str) -> dict[str, bytes]:
+        from coe_mj.artifacts import LOCK
+
+        root = Path(run_dir)
+        if not root.is_dir():
+            return {}
+        return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+                if p.is_file() and p.name != LOCK}
+
+    def store(self, run_dir: str, files: list[tuple[str, bytes]]) -> int:
+        from coe_mj.artifacts import atomic_write_bytes
+
+        for rel, data in files:
+            atomic_write_bytes(Path(run_dir) / rel, data)
+            self.bytes[run_dir] = self.bytes.get(run_dir, 0) + len(data)
+        return len(files)
+
+    def shipped(self, run_dir: str) -> int:
+        return self.bytes.get(run_dir, 0)
+
+
+def start_collector():
+    """A :class:`Collector` actor pinned to this (the driver's) node."""
+    import ray
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    here = ray.get_runtime_context().get_node_id()
+    return ray.remote(num_cpus=0)(Collector).options(
+        scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False)).remote()
+
+
+class Shipper:
+    """Sends the files of a job's scratch folder that changed since the last look (size or mtime) to
+    the :class:`Collector`, oldest first, every ``every`` seconds from a thread and once more at the end.
+    Files are replaced atomically by the job (checkpoints, metrics), so a look sees whole files."""
+
+    def __init__(self, scratch: Path, run_dir: str, collector, every: float = 1.0):
+        self.scratch, self.run_dir, self.collector, self.every = scratch, run_dir, collector, every
+        self.seen: dict[str, tuple[int, int]] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+
+    def sync(self) -> None:
+        import ray
+
+        from coe_mj.artifacts import LOCK
+
+        changed = []
+        for p in self.scratch.rglob("*"):
+            try:
+                st = p.stat()
+            except FileNotFoundError:  # replaced between the listing and the look
+                continue
+            if not p.is_file() or p.name == LOCK or ".tmp" in p.name:
+                continue
+            rel, mark = str(p.relative_to(self.scratch)), (st.st_mtime_ns, st.st_size)
+            if self.seen.get(rel) != mark:
+                changed.append((st.st_mtime_ns, rel, mark, p))
+        files = []
+        for _, rel, mark, p in sorted(changed):
+            try:
+                files.append((rel, p.read_bytes()))
+            except FileNotFoundError:
+                continue
+            self.seen[rel] = mark
+        if files:
+            ray.get(self.collector.store.remote(self.run_dir, files))
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self.every):
+            self.sync()
+
+    def __enter__(self) -> Shipper:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.sync()
+
+
+def run_job_shipped(config: dict[str, Any], run_dir: str, call: dict[str, Any] | None, collector
+                    ) -> dict[str, Any]:
+    """:func:`run_job` in a scratch folder of this node, seeded with what the run folder already holds
+    at the driver (so a retried job resumes from its last epoch there), its files sent home as they
+    change (:class:`Shipper`). The scratch folder is removed at the end."""
+    import shutil
+    import tempfile
+
+    import ray
+
+    scratch = Path(tempfile.mkdtemp(prefix="coe-mj-job-"))
+    try:
+        for rel, data in ray.get(collector.fetch.remote(run_dir)).items():
+            (scratch / rel).parent.mkdir(parents=True, exist_ok=True)
+            (scratch / rel).write_bytes(data)
+        with Shipper(scratch, run_dir, collector) as shipper:
+            result = run_job(config, str(scratch), call)
+        shipper.sync()
+        return result
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)

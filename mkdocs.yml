@@ -35,6 +35,7 @@ nav:
   - Getting started: getting-started.md
   - Environments: environments.md
   - Agents and variants: agents.md
+  - Composition-aware agents: field-agents.md
   - Your own agent: own-agent.md
   - Evaluation protocol: protocol.md
   - Results:
@@ -52,6 +53,7 @@ nav:
   - Findings: findings.md
   - Table 1: tabular.md
   - Sweeps and reports: sweeps.md
+  - Sweeps on a cluster: cluster.md
   - Speed: speed.md
   - Reproducing: reproducing.md
   - CLI reference: reference/cli.md

@@ -204,7 +204,7 @@ def test_a_user_agent_that_declares_in_sample_subgoals_gets_them(tmp_path):
     sys.modules["declares_agent"] = mod
     try:
         cfg = preset_config("smoke", env="PointMaze_UMaze-v3", algo="declares_agent:Declares", epochs=1,
-                            value_diagnostics=False, tensorboard=False, eval_detour_pairs=0)
+                            value_diagnostics=False, tensorboard=False, detour_set_pairs=0)
         Trainer(cfg, tmp_path / "r").run()
     finally:
         del sys.modules["declares_agent"]
@@ -221,7 +221,7 @@ def test_each_agent_trains_resumes_and_reports_values(tmp_path, variant):
 
     algo, overrides = named(variant)
     cfg = apply_overrides(preset_config("smoke", env="PointMaze_UMaze-v3", algo=algo),
-                          [*overrides, "epochs=2", "eval_detour_pairs=8", "tensorboard=false"])
+                          [*overrides, "epochs=2", "detour_set_pairs=8", "tensorboard=false"])
     run = tmp_path / variant
     train(cfg, run)
     train(apply_overrides(cfg, ["epochs=3"]), run, resume=True)

@@ -295,7 +295,7 @@ def last_three(curve: list[tuple[int, float]]) -> float:
 
 
 def detour_set_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
-    """Where every run scored the around-the-wall set (``eval_detour_pairs``): its final and the mean of
+    """Where every run scored the around-the-wall set (``detour_set_pairs``): its final and the mean of
     its last three evaluations, per seed and mean; else {}."""
     if not runs or any("detour_set_curve" not in r for r in runs):
         return {}
@@ -344,7 +344,7 @@ def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None,
     walled = {v: r for v, r in rows.items() if "detour_set_final_mean" in r}
     if walled or any("final_last3_mean" in r for r in rows.values()):
         md += ["", "Finals as the mean of the last three evaluations (OGBench's convention), on the fixed "
-                   "set and on the around-the-wall set (`eval_detour_pairs` pairs that must go around a "
+                   "set and on the around-the-wall set (`detour_set_pairs` pairs that must go around a "
                    "wall):", "",
                "| variant | fixed set, last 3 (mean) | per seed | around-the-wall set, final (mean) "
                "| around-the-wall set, last 3 (mean) | per seed |",
@@ -436,8 +436,8 @@ def oracle_success(args) -> dict[str, float] | None:
     from envs.pair_sets import detour_pairs
 
     oracle = MazeOracle(adapter)
-    walled = run_fixed_set(adapter, adapter.make_batch(cfg.eval_detour_pairs), oracle,
-                           pairs=detour_pairs(adapter, cfg.eval_detour_pairs))[0]
+    walled = run_fixed_set(adapter, adapter.make_batch(cfg.detour_set_pairs), oracle,
+                           pairs=detour_pairs(adapter, cfg.detour_set_pairs))[0]
     return {"fixed_set": evaluate_fixed_set(adapter, adapter.make_batch(cfg.eval_episodes), oracle),
             "detour_set": float(walled.mean())}
 

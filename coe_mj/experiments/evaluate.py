@@ -209,7 +209,7 @@ def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset:
         raise ConfigError(f"--pairs detour is a maze's around-the-wall set; {env_id} has no maze")
     act, kind, own = resolve_policy(spec, adapter, seed, trusted)
     if pairs == "detour":
-        own = cfg.eval_detour_pairs
+        own = cfg.detour_set_pairs
     n = episodes or own or cfg.eval_episodes
     if n < 1:
         raise ConfigError(f"--episodes must be >= 1, got {n}")

@@ -462,6 +462,103 @@ def with_headline(readme: str, block: str) -> str:
     return readme[:start] + block + readme[end + len(HEADLINE[1]):]
 
 
+def with_block(text: str, name: str, block: str, where: str) -> str:
+    """``text`` with what lies between ``<!-- NAME:start -->`` and ``<!-- NAME:end -->`` replaced by
+    ``block`` (a page's generated part: its prose is hand-written, its numbers are not)."""
+    start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
+    i, j = text.find(start), text.find(end)
+    if i < 0 or j < i:
+        raise ConfigError(f"{where} has no {start} … {end} block")
+    return text[:i] + start + "\n" + block + ("\n" if block else "") + text[j:]
+
+
+#: the comparison the composition-aware agents' page reports, and the order of its rows
+FIELD_FOLDER = "her_umaze_field"
+FIELD_ROWS = ("coe-ddpg-insample-twin-junction+her", "coe-ddpg-insample-twin-junction-mrn+her", "ddpg+her",
+              "ddpg-mrn+her", "trl+her", "crl+her", "qrl+her")
+
+
+def field_block(root: Path) -> str:
+    """``docs/field-agents.md``'s results: per agent of the U-maze comparison, its runs, the finals (last
+    evaluation and the mean of the last three) on the fixed and the around-the-wall sets, env steps to
+    90% and minutes per run against DDPG+HER's, and the oracle's ceiling."""
+    path = root / "results" / FIELD_FOLDER / "her.json"
+    if not path.is_file():
+        return f"No comparison is committed yet (`results/{FIELD_FOLDER}`)."
+    d = _load(path)
+    rows, base = d["summary"], d["summary"].get("ddpg+her", {}).get("wall_seconds_mean")
+    out = [f"`PointMaze_UMaze-v3`, {d['steps']:,} env steps, from `results/{FIELD_FOLDER}/her.json` "
+           f"(made by `{modern(d['command'])}` at `{d.get('git_revision') or '—'}`). Finals are means over "
+           f"runs; per-seed values, curves and rliable's intervals are on the "
+           f"[U-maze results page](results/umaze.md).", "",
+           "| agent | runs | final | final, last 3 | around the wall, last 3 | reached 90% | minutes per run "
+           "(× DDPG+HER) |", "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for v in [v for v in FIELD_ROWS if v in rows] + [v for v in rows if v not in FIELD_ROWS]:
+        r = rows[v]
+        reached = sum(x is not None for x in r["steps_to_90"])
+        wall = r.get("wall_seconds_mean")
+        ratio = f" ({wall / base:.1f}×)" if wall and base else ""
+        out.append(f"| {v} | {len(r['final_success_per_seed'])} | {r['final_success_mean']:.2f} | "
+                   f"{_fmt(r.get('final_last3_mean'))} | {_fmt(r.get('detour_set_last3_mean'))} | "
+                   f"{reached}/{len(r['steps_to_90'])} | {_fmt(wall and wall / 60, '{:.1f}')}{ratio} |")
+    oracle = d.get("oracle_success")
+    if oracle:
+        out += ["", f"The oracle (`coe-mj evaluate --policy oracle`) reaches {oracle['fixed_set']:.2f} of "
+                    f"the fixed set and {oracle['detour_set']:.2f} of the around-the-wall set."]
+    if d.get("missing_runs"):
+        missing = d["missing_runs"]
+        out += ["", f"Partial: {len(missing)} run(s) had not finished: {', '.join(missing)}."]
+    return "\n".join(out)
+
+
+def cluster_block(root: Path) -> str:
+    """``docs/cluster.md``'s numbers: what ``--ship-results`` cost (``results/bench_ship.json``) and what
+    two sweeps cost in core-hours, from the committed per-run times and update rates."""
+    res = root / "results"
+    out: list[str] = []
+    ship = res / "bench_ship.json"
+    if ship.is_file():
+        b = _load(ship)
+        out += [f"Shipping, measured by `{b['command']}` at `{b.get('git_revision') or '—'}` on one "
+                f"machine's cluster ({b['epochs']} epochs of DDPG+HER on `{b['env']}`, `fast` preset): a run "
+                f"sent {b['shipped_bytes_per_run'] / 2**20:.1f} MiB home, about "
+                f"{b['shipped_bytes_per_epoch'] / 2**20:.1f} MiB per epoch, most of it the checkpoint "
+                f"({b['checkpoint_bytes'] / 2**20:.1f} MiB: networks, optimisers and the replay buffer, "
+                f"which grows with `replay_capacity`); its best wall time was "
+                f"{b['time_ratio_shipped_over_shared']:.2f}× the same job writing a shared OUT.", ""]
+    agents = res / "bench_agents.json"
+    large = res / "her_large_replay" / "her.json"
+    if agents.is_file() and large.is_file():
+        rate = _load(agents)["updates_per_second"]
+        per_run = {"ddpg": 30 * 3000 / rate["ddpg"], "coe-ddpg": 30 * 3000 / rate["coe_ddpg"]}
+        t2 = 32 * (per_run["ddpg"] + 2 * per_run["coe-ddpg"]) / 3600
+        walls = {v: r["wall_seconds_mean"] for v, r in _load(large)["summary"].items()}
+        big = 5 * sum(walls.values()) / 3600
+        out += ["Sizing, from the committed per-run times (one job per core, one torch thread each; a node "
+                "of 16 cores runs 16 jobs at once):", "",
+                "| sweep | core-hours | 16-core node-hours | from |", "| --- | ---: | ---: | --- |",
+                f"| Table 2 at the paper's preset: 32 seeds of DDPG, COE-DDPG and COE-DDPG-consistent, "
+                f"at most 30 epochs of 3,000 updates | {t2:,.0f} | {t2 / 16:,.1f} | the paper-size update "
+                f"rates of `results/bench_agents.json` (DDPG {rate['ddpg']:.1f}/s, COE-DDPG "
+                f"{rate['coe_ddpg']:.1f}/s) |",
+                f"| PointMaze_Large, 400k env steps, 5 seeds of DDPG+HER and the best COE form | "
+                f"{big:,.1f} | {big / 16:,.2f} | `results/her_large_replay` (per run: "
+                + ", ".join(f"{v} {w / 60:.0f} min" for v, w in walls.items()) + ") |"]
+        field = res / FIELD_FOLDER / "her.json"
+        if field.is_file():
+            rows = _load(field)["summary"]
+            base = rows.get("ddpg+her", {}).get("wall_seconds_mean")
+            extra = {v: r["wall_seconds_mean"] / base for v, r in rows.items()
+                     if v not in walls and base and r.get("wall_seconds_mean")}
+            if extra:
+                more = 5 * walls["ddpg+her"] * sum(extra.values()) / 3600
+                out.append(f"| the same, every other agent of `results/{FIELD_FOLDER}` too | "
+                           f"{big + more:,.1f} | {(big + more) / 16:,.2f} | their U-maze time per run over "
+                           f"DDPG+HER's (" + ", ".join(f"{v} {x:.1f}×" for v, x in extra.items())
+                           + ") times DDPG+HER's Large run |")
+    return "\n".join(out)
+
+
 def outputs(root: Path, build_parser) -> dict[Path, str]:
     """Every file this command writes, with its text (``build_parser``: the CLI's, for its reference)."""
     items = entries(root)
@@ -475,6 +572,11 @@ def outputs(root: Path, build_parser) -> dict[Path, str]:
             out[root / "docs" / "results" / f"{slug}.md"] = results_page(root, title, mine)
     readme = root / "README.md"
     out[readme] = with_headline(readme.read_text(), headline(root))
+    blocks = (("field-agents.md", "field", field_block), ("cluster.md", "cluster", cluster_block))
+    for page, name, make in blocks:  # pages with a generated part (absent from a bare --root: skipped)
+        path = root / "docs" / page
+        if path.is_file():
+            out[path] = with_block(path.read_text(), name, make(root), f"docs/{page}")
     return out
 
 

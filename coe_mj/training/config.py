@@ -235,7 +235,7 @@ class TrainConfig:
     """Planner: run the fixed set through the planner at every this many-th evaluation and at the last
     epoch (1: at every one). A planned evaluation costs ~10x the actor's on PointMaze_Large; an
     evaluation-only planner changes no training, so this only thins the ``eval_planner_*`` rows."""
-    eval_detour_pairs: int = 100
+    detour_set_pairs: int = 100
     """Evaluation only (#39): in the mazes, every evaluation also scores a second fixed set of this many
     start-goal pairs that must go around a wall (:func:`envs.pair_sets.detour_pairs`), logged as
     ``eval_detour_set_*`` (0: off). Draws nothing from the run's generators: training is the same."""
@@ -331,9 +331,9 @@ class TrainConfig:
                 raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.random_action_prob <= 1.0:
             raise ConfigError(f"random_action_prob must be in [0, 1], got {self.random_action_prob}")
-        if not isinstance(self.eval_detour_pairs, int) or self.eval_detour_pairs < 0:
-            raise ConfigError(f"eval_detour_pairs must be an integer >= 0 (pairs; 0: off), got "
-                              f"{self.eval_detour_pairs!r}")
+        if not isinstance(self.detour_set_pairs, int) or self.detour_set_pairs < 0:
+            raise ConfigError(f"detour_set_pairs must be an integer >= 0 (pairs; 0: off), got "
+                              f"{self.detour_set_pairs!r}")
         if not isinstance(self.eval_stall_escape_steps, int) or self.eval_stall_escape_steps < 0:
             raise ConfigError(f"eval_stall_escape_steps must be an integer >= 0 (actions; 0: off), got "
                               f"{self.eval_stall_escape_steps!r}")
@@ -392,6 +392,7 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        d = {RENAMED.get(k, k): v for k, v in d.items()}
         known = {f.name for f in dataclasses.fields(cls)}
         extra = sorted(set(d) - known)
         if extra:
@@ -403,7 +404,7 @@ class TrainConfig:
 #: fields that change what a run logs or how fast, never its critic and policy (``generator_training``:
 #: only an unused Generator's weights; ``eval_stall_escape_steps``: an extra evaluation)
 LOGGING_FIELDS = ("tensorboard", "generator_training", "planner_eval_every", "eval_stall_escape_steps",
-                  "eval_detour_pairs")
+                  "detour_set_pairs")
 
 
 def normalised(config: dict[str, Any]) -> dict[str, Any]:
@@ -419,6 +420,9 @@ def config_differences(a: dict[str, Any], b: dict[str, Any], free: tuple[str, ..
     return sorted(k for k in set(a) | set(b)
                   if k not in (*free, *LOGGING_FIELDS) and a.get(k) != b.get(k))
 
+
+#: fields renamed since a config could hold them: the old name reads as the new one
+RENAMED: dict[str, str] = {"eval_detour_pairs": "detour_set_pairs"}
 
 #: fields whose default changed behaviour when they were added: configs without them ran like this
 LEGACY_DEFAULTS: dict[str, Any] = {"fused_adam": False, "generator_training": "always"}

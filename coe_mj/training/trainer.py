@@ -229,7 +229,7 @@ class Trainer:
         self._tb = None
         self.probe = ValueProbe.for_adapter(a) if cfg.value_diagnostics else None
         self._eval_truth: tuple[np.ndarray, np.ndarray] | None = None
-        self.detour_set = detour_set(a, cfg.eval_detour_pairs)
+        self.detour_set = detour_set(a, cfg.detour_set_pairs)
         self._detour_truth: tuple[np.ndarray, np.ndarray] | None = None
         self.planner = make_planner(cfg, self.agent) if cfg.planner != "none" else None
         #: the epoch of the checkpoint in the run folder (0: exploration done; None: none yet)
@@ -481,7 +481,7 @@ class Trainer:
         return rate, out
 
     def evaluate_detour_set(self, edges: tuple[int, ...] | None) -> dict[str, Any]:
-        """The around-the-wall set (:func:`envs.pair_sets.detour_pairs`, ``eval_detour_pairs`` pairs):
+        """The around-the-wall set (:func:`envs.pair_sets.detour_pairs`, ``detour_set_pairs`` pairs):
         its success rate as ``eval_detour_set_success_rate`` and the rest of :func:`fixed_set_metrics`
         as ``eval_detour_set_*``. Deterministic and drawing no random numbers of the run's."""
         envs, pairs = self.detour_set

@@ -148,3 +148,13 @@ def test_a_node_that_cannot_see_out_is_refused_and_shipping_brings_results_home(
     finally:
         os.killpg(node.pid, signal.SIGTERM)
         node.wait(timeout=60)
+
+
+def test_a_sweep_without_an_address_starts_its_own_ray_beside_a_running_cluster(cluster, reference, tmp_path):
+    """``ray.init()`` alone joins a Ray already running on the machine (and then refuses ``num_cpus``):
+    the embedded sweep asks for a Ray of its own."""
+    from coe_mj.experiments.sweep import run_sweep
+
+    states = run_sweep(grid(), tmp_path / "out", max_parallel=2, progress=False)
+    assert all(s["state"] == "done" for s in states.values())
+    assert all_metrics(tmp_path / "out") == reference

@@ -399,8 +399,8 @@ def connect(address: str | None, max_parallel: int | None) -> None:
         except (ConnectionError, RuntimeError) as e:
             raise ConfigError(f"cannot join the Ray cluster at {address}: {e}; if its head was started with "
                               f"token authentication, copy its ~/.ray/auth_token here") from None
-    else:
-        ray.init(num_cpus=max_parallel or os.cpu_count() or 1, **kwargs)
+    else:  # a Ray of its own, even where another runs on this machine (ray.init alone would join that one)
+        ray.init(address="local", num_cpus=max_parallel or os.cpu_count() or 1, **kwargs)
 
 
 def _execute(todo: list[Job], states, save, max_parallel, max_retries, bar, ship_results: bool) -> None:

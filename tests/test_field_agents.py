@@ -247,3 +247,15 @@ def test_agent_kwargs_are_checked_against_the_agents_config(capsys):
     with pytest.raises(ConfigError, match="critic_arch"):
         preset_config("smoke", env="coe_mj/ContinuousGridDiscrete-v0", algo="dqn",
                       critic_arch="mrn").validate()
+
+
+def test_every_named_continuous_variant_is_a_comparison_variant():
+    """One registry: a variant added to coe_mj/training/variants.py is in `coe-mj compare` with HER."""
+    from agents import BUILTIN, CONTINUOUS_ALGOS
+    from coe_mj.experiments.compare import DEFAULT_VARIANTS, OURS
+    from coe_mj.training.config import ALGOS
+    from coe_mj.training.variants import VARIANTS
+
+    assert set(ALGOS) == set(BUILTIN)
+    assert {f"{v}+her" for v, (algo, _) in VARIANTS.items() if algo in CONTINUOUS_ALGOS} == set(OURS)
+    assert {"qrl+her", "crl+her", "trl+her", "ddpg-mrn+her"} <= set(DEFAULT_VARIANTS)

@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from agents import CONTINUOUS_ALGOS
 from agents.protocol import is_user_algo
 from coe_base.errors import ConfigError
 from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, clear_folder, folder_lock, provenance
@@ -59,19 +60,17 @@ from coe_mj.training.variants import VARIANTS
 from envs.adapter import make_adapter
 from envs.robots import FETCH_IDS
 
-#: our variants (:mod:`coe_mj.training.variants`) with HER: the algorithm and config overrides on top of the
-#: preset (``--set`` applies to all)
-OURS: dict[str, tuple[str, list[str]]] = {
-    f"{v}+her": VARIANTS[v] for v in ("ddpg", "ddpg-twin", "coe-ddpg", "coe-ddpg-consistent",
-                                      "coe-ddpg-insample", "coe-ddpg-insample-expectile",
-                                      "coe-ddpg-insample-twin", "coe-ddpg-insample-junction",
-                                      "coe-ddpg-insample-twin-junction", "coe-ddpg-insample-stored-junction",
-                                      "coe-ddpg-anchored", "ddpg-mrn", "coe-ddpg-insample-twin-junction-mrn",
-                                      "qrl", "crl", "trl")}
+#: our variants (:mod:`coe_mj.training.variants`) with HER: every named variant of a continuous-action
+#: algorithm, with the algorithm and config overrides on top of the preset (``--set`` applies to all)
+OURS: dict[str, tuple[str, list[str]]] = {f"{v}+her": VARIANTS[v] for v in VARIANTS
+                                          if VARIANTS[v][0] in CONTINUOUS_ALGOS}
+#: the field's composition-aware agents (QRL, MRN, CRL, TRL): baselines of every comparison they are in
+FIELD = ("qrl+her", "ddpg-mrn+her", "crl+her", "trl+her")
 #: SB3's agents with its HerReplayBuffer; TQC (Kuznetsov et al. 2020) is sb3-contrib's, RL Baselines3 Zoo's
 #: choice for the Fetch tasks, and is left out of the default ``--variants``
 SB3 = ("sb3-td3+her", "sb3-sac+her", "sb3-tqc+her")
-DEFAULT_VARIANTS = (*OURS, "sb3-td3+her", "sb3-sac+her")
+#: what a comparison runs unless told: DDPG+HER, the best COE form, the field's agents, SB3's TD3 and SAC
+DEFAULT_VARIANTS = ("ddpg+her", "coe-ddpg-insample-twin-junction+her", *FIELD, "sb3-td3+her", "sb3-sac+her")
 
 
 def ours(v: str) -> tuple[str, list[str]] | None:
@@ -493,8 +492,8 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="gradient updates per env step for every agent (default: the preset's ratio)")
     ap.add_argument("--variants", default=",".join(DEFAULT_VARIANTS),
                     help="comma-separated: our variants with HER, SB3's sb3-td3+her and sb3-sac+her, "
-                         "sb3-contrib's sb3-tqc+her, or a user agent package.module:Class+her (default: all "
-                         "of ours and SB3's TD3 and SAC)")
+                         "sb3-contrib's sb3-tqc+her, or a user agent package.module:Class+her (default: "
+                         "DDPG+HER, the best COE form, QRL, MRN, CRL, TRL and SB3's TD3 and SAC)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="config override for our agents")
     ap.add_argument("--sb3-continuing", action="store_true",
@@ -588,8 +587,9 @@ def run(args: argparse.Namespace) -> int:
         from coe_mj.experiments.report import build_report, runs_from_curves
         from coe_mj.experiments.report import markdown as report_markdown
 
-        # DDPG+HER, then its twin-critic form and TQC+HER, the strongest HER baseline compared here
-        base = [v for v in ("ddpg+her", "ddpg-twin+her", "sb3-tqc+her") if v in variants]
+        # DDPG+HER, then its twin-critic form and TQC+HER, the strongest HER baseline compared here, then
+        # the field's composition-aware agents: every variant's probability of improvement over each
+        base = [v for v in ("ddpg+her", "ddpg-twin+her", "sb3-tqc+her", *FIELD) if v in variants]
         report = build_report([], args.out, baseline=base, reps=args.report_reps, stem="her_report",
                               runs=runs_from_curves(args.env, curves, args.eval_every, name=str(args.out)))
         md += ["", "## As the field reports it (rliable)", "", report_markdown(report).split("\nMade by")[0]]

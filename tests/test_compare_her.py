@@ -142,6 +142,6 @@ def test_escape_curves_are_summarised_and_drawn_only_where_every_run_has_one(com
     md = "\n".join(compare_her.summary_markdown({"coe": row}, None))
     assert "act-time stall escapes" in md
     mean = f"{row['escape_final_success_mean']:.2f}"
-    assert f"| coe | {mean} | [0.97, 0.86] | [200, 200] | [0.95, 0.86] |" in md
+    assert f"| coe | {mean} | 0.97, 0.86 | 200, 200 | 0.95, 0.86 |" in md
     compare_her.plot({"coe": plain}, tmp_path / "c.png", "t", 0.5, {"coe": escaped})
     assert (tmp_path / "c.png").stat().st_size > 0

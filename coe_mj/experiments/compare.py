@@ -325,6 +325,11 @@ def escape_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
             "escape_steps_to_90": [steps_to(c, 0.9) for c in curves]}
 
 
+def per_seed(values: list, spec: str = "{:.2f}") -> str:
+    """Per-seed values for a table cell: ``0.98, 1.00``; ``—`` for a seed without one (never reached)."""
+    return ", ".join("—" if x is None else spec.format(x) for x in values)
+
+
 def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None,
                      oracle: dict[str, float] | None = None) -> list[str]:
     """The comparison's table (one row per variant: final success, around the wall, env steps to 50% and
@@ -337,9 +342,10 @@ def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None,
     for v, r in rows.items():
         wall = "—" if r["wall_seconds_mean"] is None else f"{r['wall_seconds_mean'] / 60:.1f}"
         det = "—" if r.get("final_detour_success_mean") is None else f"{r['final_detour_success_mean']:.2f}"
-        md.append(f"| {v} | {r['final_success_mean']:.2f} | {r['final_success_per_seed']} | {det} | "
-                  f"{r['mean_over_evals']:.2f} | {r['steps_to_50']} | {r['steps_to_90']} | "
-                  f"{r.get('min_after_90', '—')} | {wall} |")
+        lowest = per_seed(r["min_after_90"]) if "min_after_90" in r else "—"
+        md.append(f"| {v} | {r['final_success_mean']:.2f} | {per_seed(r['final_success_per_seed'])} | "
+                  f"{det} | {r['mean_over_evals']:.2f} | {per_seed(r['steps_to_50'], '{:,}')} | "
+                  f"{per_seed(r['steps_to_90'], '{:,}')} | {lowest} | {wall} |")
     walled = {v: r for v, r in rows.items() if "detour_set_final_mean" in r}
     if walled or any("final_last3_mean" in r for r in rows.values()):
         md += ["", "Finals as the mean of the last three evaluations (OGBench's convention), on the fixed "
@@ -351,9 +357,9 @@ def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None,
         for v, r in rows.items():
             if "final_last3_mean" not in r:
                 continue
-            per = ", ".join(f"{x:.2f}" for x in r["final_last3_per_seed"])
+            per = per_seed(r["final_last3_per_seed"])
             if v in walled:
-                wper = ", ".join(f"{x:.2f}" for x in r["detour_set_last3_per_seed"])
+                wper = per_seed(r["detour_set_last3_per_seed"])
                 wall_cells = f"{r['detour_set_final_mean']:.2f} | {r['detour_set_last3_mean']:.2f} | {wper}"
             else:
                 wall_cells = "— | — | —"
@@ -363,8 +369,10 @@ def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None,
         md += ["", "The same evaluations with act-time stall escapes (`eval_stall_escape_steps`):", "",
                "| variant | final success (mean) | per seed | env steps to 90% | lowest after 90% |",
                "| --- | ---: | --- | --- | --- |"]
-        md += [f"| {v} | {r['escape_final_success_mean']:.2f} | {r['escape_final_success_per_seed']} | "
-               f"{r['escape_steps_to_90']} | {r['escape_min_after_90']} |" for v, r in escaped.items()]
+        md += [f"| {v} | {r['escape_final_success_mean']:.2f} | "
+               f"{per_seed(r['escape_final_success_per_seed'])} | "
+               f"{per_seed(r['escape_steps_to_90'], '{:,}')} | {per_seed(r['escape_min_after_90'])} |"
+               for v, r in escaped.items()]
     if straight is not None:
         md += ["", f"Reference, no learning: pushing straight at the goal succeeds on {straight:.2f} of the "
                    f"same evaluation set."]

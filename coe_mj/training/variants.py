@@ -23,9 +23,12 @@ place the comparison scripts take them from (``coe-mj table2``, ``coe-mj compare
   the subgoal on read with the action the episode took there, ``Q_t(s'_k, a_{k+1}, g)``, not through
   the policy (Transitive RL), so the composed value holds no maximisation over actions — the
   one-critic test of whether the policy's max in the second factor is what over-estimates;
-* ``ddpg-mrn``: DDPG with a Metric Residual Network critic (Liu et al. 2022, ``critic_arch=mrn``);
-  ``coe-ddpg-insample-twin-junction-mrn``: the best COE form on the same critic, COE on a quasimetric
-  (the triangle inequality holds by construction; the composed target pushes it to equality);
+* ``ddpg-mrn``: DDPG+HER with a Metric Residual Network critic (Liu et al. 2022, ``critic_arch=mrn``)
+  as MRN's code trains it, with HER's action penalty and ε-random actions (:data:`MRN`);
+  ``ddpg-mrn-plain``: the critic swapped into our DDPG+HER and nothing else (the actor then saturates,
+  docs/field-agents.md); ``coe-ddpg-insample-twin-junction-mrn`` (and ``…-plain``): the best COE form on
+  the same critic, COE on a quasimetric (the triangle inequality holds by construction; the composed
+  target pushes it to equality);
 * ``qrl``, ``crl``, ``trl``: Quasimetric RL, Contrastive RL and Transitive RL (:mod:`agents.qrl`,
   :mod:`agents.crl`, :mod:`agents.trl`; ``trl`` with its published pair of critics);
 * ``…-anchored``: the consistent objective with both trivial fixed points of the composition ruled
@@ -44,6 +47,11 @@ ANCHORED = ["generator_objective=consistent", "target_cap=speed", "composition=m
 INSAMPLE = ["subgoals=in-sample", "composition=max", "critic_bound=gamma", "generator_objective=consistent",
             "grounding=none"]
 
+#: MRN as its code trains it (Liu et al. 2022, ``src/args.py``: HER's DDPG with ``action-l2`` 1 and
+#: ``random-eps`` 0.3): the MRN critic, HER's action penalty on this Q ∈ (0, 1) scale (1·(1 − γ) at
+#: PointMaze's γ = 0.99) and HER's ε-random actions
+MRN = ["critic_arch=mrn", "action_l2=0.01", "random_action_prob=0.3"]
+
 VARIANTS: dict[str, tuple[str, list[str]]] = {
     "ddpg": ("ddpg", []),
     "coe-ddpg": ("coe-ddpg", []),
@@ -57,9 +65,11 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "coe-ddpg-insample-stored-junction": ("coe-ddpg", [*INSAMPLE, "junction=radius", "second_factor=stored"]),
     "coe-ddpg-anchored": ("coe-ddpg", ANCHORED),
     "ddpg-twin": ("ddpg", ["critics=2"]),
-    "ddpg-mrn": ("ddpg", ["critic_arch=mrn"]),
-    "coe-ddpg-insample-twin-junction-mrn": ("coe-ddpg", [*INSAMPLE, "critics=2", "junction=radius",
-                                                         "critic_arch=mrn"]),
+    "ddpg-mrn": ("ddpg", [*MRN]),
+    "ddpg-mrn-plain": ("ddpg", ["critic_arch=mrn"]),
+    "coe-ddpg-insample-twin-junction-mrn": ("coe-ddpg", [*INSAMPLE, "critics=2", "junction=radius", *MRN]),
+    "coe-ddpg-insample-twin-junction-mrn-plain": ("coe-ddpg", [*INSAMPLE, "critics=2", "junction=radius",
+                                                               "critic_arch=mrn"]),
     "qrl": ("qrl", []),
     "crl": ("crl", []),
     "trl": ("trl", ["critics=2"]),

@@ -475,7 +475,8 @@ def with_block(text: str, name: str, block: str, where: str) -> str:
 #: the comparison the composition-aware agents' page reports, and the order of its rows
 FIELD_FOLDER = "her_umaze_field"
 FIELD_ROWS = ("coe-ddpg-insample-twin-junction+her", "coe-ddpg-insample-twin-junction-mrn+her", "ddpg+her",
-              "ddpg-mrn+her", "trl+her", "crl+her", "qrl+her")
+              "ddpg-mrn+her", "trl+her", "crl+her", "qrl+her", "ddpg-mrn-plain+her",
+              "coe-ddpg-insample-twin-junction-mrn-plain+her")
 
 
 def field_block(root: Path) -> str:
@@ -501,6 +502,7 @@ def field_block(root: Path) -> str:
         out.append(f"| {v} | {len(r['final_success_per_seed'])} | {r['final_success_mean']:.2f} | "
                    f"{_fmt(r.get('final_last3_mean'))} | {_fmt(r.get('detour_set_last3_mean'))} | "
                    f"{reached}/{len(r['steps_to_90'])} | {_fmt(wall and wall / 60, '{:.1f}')}{ratio} |")
+    out += value_truth(root / "results" / FIELD_FOLDER / "values_umaze_field.json")
     oracle = d.get("oracle_success")
     if oracle:
         out += ["", f"The oracle (`coe-mj evaluate --policy oracle`) reaches {oracle['fixed_set']:.2f} of "
@@ -509,6 +511,38 @@ def field_block(root: Path) -> str:
         missing = d["missing_runs"]
         out += ["", f"Partial: {len(missing)} run(s) had not finished: {', '.join(missing)}."]
     return "\n".join(out)
+
+
+def value_truth(path: Path) -> list[str]:
+    """Each agent's value read as a distance against the true steps at its runs' last evaluation
+    (``coe-mj values --json``): the mean error and mean |error| in steps per true-distance bucket, means
+    over the runs (positive: the agent thinks the goal farther than it is)."""
+    if not path.is_file():
+        return []
+    rows = _load(path)
+    buckets = sorted({(r["distance_low"], r["distance_high"]) for r in rows})
+    groups: dict[str, dict[tuple[int, int], list[dict[str, Any]]]] = {}
+    for r in rows:
+        groups.setdefault(r["group"], {}).setdefault((r["distance_low"], r["distance_high"]), []).append(r)
+    order = [v for v in FIELD_ROWS if v in groups] + sorted(v for v in groups if v not in FIELD_ROWS)
+    out = ["", f"Value truth at the last evaluation (`{path.name}`): each agent's value read as a distance "
+               f"(`log_γ V`) against the true steps, mean error / mean |error| in steps over its runs, by "
+               f"true distance (positive: it thinks the goal farther than it is):", "",
+           "| agent | runs | " + " | ".join(f"{lo}-{hi - 1} steps" for lo, hi in buckets) + " |",
+           "| --- | ---: | " + " | ".join("---:" for _ in buckets) + " |"]
+    for v in order:
+        cells = []
+        for b in buckets:
+            got = [r for r in groups[v].get(b, []) if r.get("mean_error_steps") is not None]
+            if not got:
+                cells.append("—")
+                continue
+            err = sum(r["mean_error_steps"] for r in got) / len(got)
+            abs_err = sum(r["mean_abs_error_steps"] for r in got) / len(got)
+            cells.append(f"{err:+.1f} / {abs_err:.1f}")
+        runs = len({r["run"] for b in groups[v].values() for r in b})
+        out.append(f"| {v} | {runs} | " + " | ".join(cells) + " |")
+    return out
 
 
 def cluster_block(root: Path) -> str:

@@ -40,7 +40,7 @@ nav:
   - Evaluation protocol: protocol.md
   - Results:
       - results/index.md
-      - ContinuousGrid-v0 (Table 2): results/continuous-grid.md
+      - The paper's gridworld (Table 2): results/continuous-grid.md
       - ContinuousGridDiscrete-v0: results/continuous-grid-discrete.md
       - PointMassGrid-v0: results/point-mass-grid.md
       - PointMaze_UMaze-v3: results/umaze.md
@@ -49,9 +49,9 @@ nav:
       - FetchReach-v4: results/fetchreach.md
       - FetchPush-v4: results/fetchpush.md
       - AntMaze_UMaze-v5: results/antmaze.md
-      - Speed (benches): results/speed.md
+      - Benches: results/speed.md
   - Findings: findings.md
-  - Table 1: tabular.md
+  - Tabular value iteration (Table 1): tabular.md
   - Sweeps and reports: sweeps.md
   - Sweeps on a cluster: cluster.md
   - Speed: speed.md
@@ -59,4 +59,5 @@ nav:
   - CLI reference: reference/cli.md
   - Errors and checkpoints: errors.md
   - Contributing: contributing.md
+  - Glossary: glossary.md
   - Status: status.md

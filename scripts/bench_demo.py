@@ -28,7 +28,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from coe_mj.artifacts import atomic_write_json, provenance  # noqa: E402
-from coe_mj.cli import demo_config  # noqa: E402
+from coe_mj.experiments.demo import demo_config  # noqa: E402
 from coe_mj.training.checkpoint import read_metrics  # noqa: E402
 from coe_mj.training.trainer import train  # noqa: E402
 

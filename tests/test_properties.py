@@ -193,6 +193,7 @@ def stubbed(monkeypatch, tmp_path):
     import coe_mj.experiments.audit_policy
     import coe_mj.experiments.cap_gap
     import coe_mj.experiments.compare
+    import coe_mj.experiments.demo
     import coe_mj.experiments.evaluate
     import coe_mj.experiments.planning
     import coe_mj.experiments.site
@@ -206,7 +207,7 @@ def stubbed(monkeypatch, tmp_path):
         raise _Reached
 
     # the demo's runs as a whole: its second run trains in a spawned process, out of a stub's reach
-    for mod, name in ((coe_mj.cli, "_demo_runs"),
+    for mod, name in ((coe_mj.experiments.demo, "_demo_runs"),
                       (coe_mj.training.trainer, "train"), (coe_mj.training.video, "record_video"),
                       (coe_mj.experiments.sweep, "run_sweep"), (coe_mj.tabular.table1, "run_table1"),
                       (coe_mj.experiments.compare, "run_jobs"), (coe_mj.experiments.table2, "run_all"),

@@ -135,7 +135,7 @@ def test_values_command_bad_input(tmp_path, capsys):
 def test_deep_table1_groups_seeds_of_a_variant():
     from pathlib import Path
 
-    from coe_mj.cli import deep_table1, run_group
+    from coe_mj.experiments.values_report import deep_table1, run_group
 
     assert run_group(Path("runs/coe-ddpg-bounded-seed12")) == "coe-ddpg-bounded"
     rows = [{"group": g, "distance_low": 1, "distance_high": 5, "first_epoch_under": f}

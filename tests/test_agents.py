@@ -305,6 +305,26 @@ def test_no_tensorboard_writes_no_event_files(tmp_path):
     assert (tmp_path / "r" / "metrics.jsonl").is_file()
 
 
+def test_the_plain_step_fallback_agrees_with_the_direct_step(monkeypatch):
+    """Where torch lacks the fused kernel the direct step calls (agents/optim.py's FUSED_KERNEL), Adam
+    takes torch's own step(): the same parameters after 20 steps, bit for bit."""
+    import agents.optim
+    from agents.base import Adam, step
+
+    def trained(fused_kernel: bool):
+        monkeypatch.setattr(agents.optim, "FUSED_KERNEL", fused_kernel)
+        torch.manual_seed(0)
+        net = torch.nn.Sequential(torch.nn.Linear(3, 16), torch.nn.ReLU(), torch.nn.Linear(16, 1))
+        opt = Adam(net.parameters(), lr=1e-2)
+        g = torch.Generator().manual_seed(1)
+        for _ in range(20):
+            step(opt, net(torch.randn(32, 3, generator=g)).pow(2).mean())
+        return [p.detach().clone() for p in net.parameters()]
+
+    for p, q in zip(trained(True), trained(False), strict=True):
+        assert torch.equal(p, q)
+
+
 def test_direct_adam_step_is_torchs_fused_adam_bit_for_bit():
     """agents.base.Adam.direct_step (what step/step_only call) against torch.optim.Adam(fused=True).step:
     the same parameters and states after 30 steps, through a checkpoint round trip and a step where one

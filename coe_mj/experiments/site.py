@@ -447,7 +447,14 @@ def headline(root: Path) -> str:
     lines = [HEADLINE[0], "", "Goal-conditioned PointMaze and Fetch with HER (final success on the fixed "
              "evaluation set; env steps to 90% success, a run that never gets there counting as its budget "
              "plus one evaluation; IQM [95% CI] over runs; `reached` counts the runs that got to 90%):", ""]
-    lines += _tables(res, HEADLINE_ROWS, ["final success", "env steps to 90%", "reached"], her)
+    families = list(HEADLINE_ROWS)
+    report = res / FIELD_FOLDER / "her_report.json"
+    if report.is_file():  # the field's agents beside COE and DDPG+HER, right after the U-maze
+        shown = [v for v in FIELD_ROWS if v in _load(report)["envs"]["PointMaze_UMaze-v3"]["variants"]
+                 and not v.endswith("-plain+her")]
+        families.insert(1, ("PointMaze_UMaze-v3, 120k env steps, beside the field's composition-aware agents",
+                            [(FIELD_FOLDER, "her_report.json", shown)]))
+    lines += _tables(res, families, ["final success", "env steps to 90%", "reached"], her)
     lines += ["Table 2's gridworlds (epochs until every episode of an epoch succeeds, unsolved runs counting "
               "as the cap plus one; IQM [95% CI]):", ""]
     lines += _tables(res, HEADLINE_TABLE2, ["epochs to solve", "solved", "final success"], table2)

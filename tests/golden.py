@@ -20,7 +20,8 @@ from pathlib import Path
 
 GOLDEN = Path(__file__).with_name("golden.json")
 TIMING = ("wall_seconds", "steps_per_second", "updates_per_second")
-SETTINGS = ["epochs=1", "updates_per_epoch=60", "tensorboard=false", "generator_init_steps=20", "detour_set_pairs=0"]
+SETTINGS = ["epochs=1", "updates_per_epoch=60", "tensorboard=false", "generator_init_steps=20",
+            "detour_set_pairs=0"]
 
 
 def cases() -> list[tuple[str, str]]:

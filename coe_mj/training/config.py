@@ -43,9 +43,10 @@ class TrainConfig:
     """Task overrides for the coe-mj grids (``half_size``, ``noise_std``, ``goal_radius``,
     ``max_episode_steps``), e.g. a small square for quick checks."""
     algo: str = "coe-ddpg"
-    """``ddpg``, ``coe-ddpg`` (continuous actions) or ``dqn``, ``coe-dqn`` (the ``…Discrete-v0`` envs);
-    or a user's agent class ``package.module:Class`` following :mod:`agents.protocol` (continuous
-    actions unless the class sets ``discrete = True``)."""
+    """A built-in algorithm (``agents.BUILTIN``): ``ddpg``, ``coe-ddpg``, ``qrl``, ``crl``, ``trl``
+    (continuous actions) or ``dqn``, ``coe-dqn`` (the ``…Discrete-v0`` envs); or a user's agent class
+    ``package.module:Class`` following :mod:`agents.protocol` (continuous actions unless the class sets
+    ``discrete = True``)."""
     agent_kwargs: dict[str, Any] = field(default_factory=dict)
     """The agent's own hyperparameters, for agents that keep them in a config of their own (``qrl``,
     ``crl``, ``trl``: the ``Config`` dataclass in each agent's file, with every default and where it

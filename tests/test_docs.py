@@ -463,3 +463,49 @@ def test_the_large_escape_at_every_evaluation_and_ways_findings_quote_the_commit
     assert 1.5 <= min(per["random"]) and max(per["random"]) <= 1.6
     assert 1.15 <= min(per["across"]) and max(per["across"]) <= 1.3
     assert 1.55 <= min(per["one"] + per["graph"]) and max(per["one"] + per["graph"]) <= 2.5
+
+
+def test_the_field_agents_findings_quote_the_committed_comparison():
+    """Findings' section on the field's agents in the U-maze, claim by claim, against
+    results/her_umaze_field (her.json, its rliable report, the value truth) and the update bench."""
+    res = ROOT / "results"
+    d = json.loads((res / "her_umaze_field" / "her.json").read_text())
+    s = d["summary"]
+    text = (ROOT / "docs" / "findings.md").read_text()
+    assert "## The field's composition-aware agents in the U-maze" in text
+    assert s["ddpg+her"]["final_success_per_seed"] == [1.0, 1.0, 1.0]
+    assert round(s["coe-ddpg-insample-twin-junction+her"]["final_success_mean"], 2) == 0.97
+    assert round(s["trl+her"]["final_success_mean"], 2) == 0.96
+    assert s["crl+her"]["final_success_per_seed"] == [0.84, 0.84, 0.84]
+    assert d["straight_line_success"] == 0.86
+    assert s["crl+her"]["detour_set_last3_mean"] < 0.05
+    assert len(s["qrl+her"]["final_success_per_seed"]) == 1 and d["curves"]["qrl+her"][0][0][1] == 0.92
+    assert s["ddpg-mrn-plain+her"]["final_success_mean"] < 0.3
+    mrn, coe_mrn = s["ddpg-mrn+her"], s["coe-ddpg-insample-twin-junction-mrn+her"]
+    assert 0.4 < mrn["detour_set_last3_mean"] < 0.6 < mrn["final_success_mean"]
+    coe = s["coe-ddpg-insample-twin-junction+her"]
+    assert coe_mrn["final_success_mean"] < min(coe["final_success_mean"], mrn["final_success_mean"])
+    assert coe_mrn["detour_set_last3_mean"] < min(coe["detour_set_last3_mean"], mrn["detour_set_last3_mean"])
+    env = json.loads((res / "her_umaze_field" / "her_report.json").read_text())["envs"]["PointMaze_UMaze-v3"]
+    coe_name = "coe-ddpg-insample-twin-junction+her"
+    p_over = {b: p[coe_name] for b, p in env["more_baselines"].items()}
+    p_over[env["baseline"]] = env["probability_of_improvement"][coe_name]
+    assert p_over["ddpg+her"]["env_steps_to_90"]["p"] == 1.0
+    lo, hi = p_over["trl+her"]["final_success"]["ci"]
+    assert lo < 0.5 < hi
+    lo, hi = p_over["ddpg-mrn+her"]["final_success"]["ci"]
+    assert lo < 0.5 < hi
+    assert p_over["crl+her"]["final_success"]["p"] == 1.0
+    assert p_over["trl+her"]["env_steps_to_90"]["ci"][0] > 0.5
+    values = json.loads((res / "her_umaze_field" / "values_umaze_field.json").read_text())
+    far = {}
+    for r in values:
+        if r["distance_low"] == 45:
+            far.setdefault(r["group"], []).append(r["mean_abs_error_steps"])
+    far = {g: sum(v) / len(v) for g, v in far.items()}
+    order = sorted(["ddpg+her", "qrl+her", "coe-ddpg-insample-twin-junction+her", "trl+her"], key=far.get)
+    assert order == ["ddpg+her", "qrl+her", "coe-ddpg-insample-twin-junction+her", "trl+her"]
+    assert all(r["mean_error_steps"] < 0 for r in values if r["group"] == "crl+her")
+    ratios = json.loads((res / "bench_field_agents.json").read_text())["ratios"]
+    assert round(ratios["qrl_vs_ddpg"]) == 10
+    assert round(ratios["coe-ddpg-insample-twin-junction-mrn_vs_ddpg"]) == 5

@@ -498,9 +498,14 @@ def field_block(root: Path) -> str:
     out = [f"`PointMaze_UMaze-v3`, {d['steps']:,} env steps, from `results/{FIELD_FOLDER}/her.json` "
            f"(made by `{modern(d['command'])}` at `{d.get('git_revision') or '—'}`). Finals are means over "
            f"runs; per-seed values, curves and rliable's intervals are on the "
-           f"[U-maze results page](results/umaze.md).", "",
+           f"[U-maze results page](results/umaze.md). The runs shared two cores two to five at a time, so "
+           f"their minutes say little; the cost per update is `results/bench_field_agents.json`'s, one "
+           f"process at a time.", "",
            "| agent | runs | final | final, last 3 | around the wall, last 3 | reached 90% | minutes per run "
-           "(× DDPG+HER) |", "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+           "on a shared machine (× DDPG+HER) | cost per update (× DDPG+HER) |",
+           "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    bench = root / "results" / "bench_field_agents.json"
+    cost = _load(bench)["ratios"] if bench.is_file() else {}
     for v in [v for v in FIELD_ROWS if v in rows] + [v for v in rows if v not in FIELD_ROWS]:
         r = rows[v]
         reached = sum(x is not None for x in r["steps_to_90"])
@@ -508,7 +513,8 @@ def field_block(root: Path) -> str:
         ratio = f" ({wall / base:.1f}×)" if wall and base else ""
         out.append(f"| {v} | {len(r['final_success_per_seed'])} | {r['final_success_mean']:.2f} | "
                    f"{_fmt(r.get('final_last3_mean'))} | {_fmt(r.get('detour_set_last3_mean'))} | "
-                   f"{reached}/{len(r['steps_to_90'])} | {_fmt(wall and wall / 60, '{:.1f}')}{ratio} |")
+                   f"{reached}/{len(r['steps_to_90'])} | {_fmt(wall and wall / 60, '{:.1f}')}{ratio} | "
+                   f"{_cost(cost, v)} |")
     out += value_truth(root / "results" / FIELD_FOLDER / "values_umaze_field.json")
     oracle = d.get("oracle_success")
     if oracle:
@@ -518,6 +524,14 @@ def field_block(root: Path) -> str:
         missing = d["missing_runs"]
         out += ["", f"Partial: {len(missing)} run(s) had not finished: {', '.join(missing)}."]
     return "\n".join(out)
+
+
+def _cost(ratios: dict[str, float], v: str) -> str:
+    """``v``'s time per update over DDPG+HER's from ``bench_field_agents.json`` (``—`` if not benched)."""
+    name = v.removesuffix("+her")
+    if name == "ddpg":
+        return "1.0×" if ratios else "—"
+    return f"{ratios[name + '_vs_ddpg']:.1f}×" if name + "_vs_ddpg" in ratios else "—"
 
 
 def value_truth(path: Path) -> list[str]:

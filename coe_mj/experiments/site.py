@@ -599,18 +599,17 @@ def cluster_block(root: Path) -> str:
                 f"| PointMaze_Large, 400k env steps, 5 seeds of DDPG+HER and the best COE form | "
                 f"{big:,.1f} | {big / 16:,.2f} | `results/her_large_replay` (per run: "
                 + ", ".join(f"{v} {w / 60:.0f} min" for v, w in walls.items()) + ") |"]
-        field = res / FIELD_FOLDER / "her.json"
-        if field.is_file():
-            rows = _load(field)["summary"]
-            base = rows.get("ddpg+her", {}).get("wall_seconds_mean")
-            extra = {v: r["wall_seconds_mean"] / base for v, r in rows.items()
-                     if v not in walls and base and r.get("wall_seconds_mean")}
-            if extra:
-                more = 5 * walls["ddpg+her"] * sum(extra.values()) / 3600
-                out.append(f"| the same, every other agent of `results/{FIELD_FOLDER}` too | "
-                           f"{big + more:,.1f} | {(big + more) / 16:,.2f} | their U-maze time per run over "
-                           f"DDPG+HER's (" + ", ".join(f"{v} {x:.1f}×" for v, x in extra.items())
-                           + ") times DDPG+HER's Large run |")
+        bench = res / "bench_field_agents.json"
+        if bench.is_file():  # the field's agents: DDPG+HER's Large run times their cost per update
+            ratios = _load(bench)["ratios"]
+            extra = {k.removesuffix("_vs_ddpg"): x for k, x in ratios.items()
+                     if f"{k.removesuffix('_vs_ddpg')}+her" not in walls}
+            more = 5 * walls["ddpg+her"] * sum(extra.values()) / 3600
+            out.append(f"| the same with QRL, MRN, CRL, TRL and COE on MRN too | {big + more:,.1f} | "
+                       f"{(big + more) / 16:,.2f} | DDPG+HER's Large run times each agent's cost per update "
+                       f"(`results/bench_field_agents.json`: "
+                       + ", ".join(f"{v} {x:.1f}×" for v, x in extra.items())
+                       + "), an upper bound: env steps and evaluations cost the same for all |")
     return "\n".join(out)
 
 

@@ -91,7 +91,13 @@ def test_a_node_lost_mid_sweep_and_the_sweep_still_ends_as_uninterrupted(cluster
             break
         time.sleep(0.2)
     assert rows, "no job reached its first epoch"
-    c.remove_node(workers.pop(), allow_graceful=False)
+    import ray
+
+    # the driver may be attached to any node of this one-machine cluster: remove a worker that it is not on
+    driver = ray.get_runtime_context().get_node_id()
+    lost = next(w for w in workers if w.node_id != driver)
+    workers.remove(lost)
+    c.remove_node(lost, allow_graceful=False)
     thread.join(timeout=180)
     assert not thread.is_alive()
     assert all(s["state"] == "done" for s in result.values())
@@ -99,9 +105,12 @@ def test_a_node_lost_mid_sweep_and_the_sweep_still_ends_as_uninterrupted(cluster
 
 
 def private_out_node(address: str, out: Path, empty: Path) -> subprocess.Popen:
-    """A worker node (``ray start --block``) in a private mount namespace where ``out`` is ``empty``."""
+    """A worker node (``ray start --block``) in a private mount namespace where ``out`` is ``empty``. It
+    registers as 127.0.0.1, another address than the others', as another machine would: a driver
+    attaches to a node of its own address, so the driver (and its Collector) are never this node's."""
     ray_bin = Path(sys.executable).with_name("ray")
-    cmd = f"mount --bind {empty} {out} && exec {ray_bin} start --address={address} --num-cpus=1 --block"
+    cmd = (f"mount --bind {empty} {out} && exec {ray_bin} start --address={address} --num-cpus=1 "
+           f"--node-ip-address=127.0.0.1 --block")
     return subprocess.Popen(["unshare", "-m", "sh", "-c", cmd], start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 

@@ -465,7 +465,12 @@ def blind_nodes(out: Path, timeout: float = 60.0) -> list[str]:
         probe = ray.remote(num_cpus=0, max_retries=0)(_reads_token)
         refs = [probe.options(scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False)
                               ).remote(str(path), token) for n in nodes]
-        seen = ray.get(refs, timeout=timeout)
+        seen = []
+        for ref in refs:  # a node that cannot take even this task (gone, draining) can run no job either
+            try:
+                seen.append(ray.get(ref, timeout=timeout))
+            except ray.exceptions.TaskUnschedulableError:
+                seen.append(None)
     finally:
         path.unlink(missing_ok=True)
         for p in made:  # innermost first
@@ -473,8 +478,8 @@ def blind_nodes(out: Path, timeout: float = 60.0) -> list[str]:
                 p.rmdir()
             except OSError:
                 break
-    return [f"node {n['NodeManagerAddress']} ({host})" for n, (host, ok) in zip(nodes, seen, strict=True)
-            if not ok]
+    return [f"node {n['NodeManagerAddress']} ({s[0]})" for n, s in zip(nodes, seen, strict=True)
+            if s is not None and not s[1]]
 
 
 def _reads_token(path: str, token: str) -> tuple[str, bool]:

@@ -6,7 +6,7 @@ runs too).
     .venv/bin/coe-mj compare --env PointMaze_UMaze-v3 --seeds 5 --steps 120000 \\
         --eval-every 6000 --out results/her_umaze
     .venv/bin/coe-mj compare --env coe_mj/ContinuousGrid-v0 --seeds 1 --steps 2000 \\
-        --eval-every 1000 --preset smoke --out /tmp/her
+        --eval-every 1000 --preset smoke --out runs/her_smoke
 
 Every run is scored every ``--eval-every`` env steps on the same fixed evaluation set of start-goal
 pairs (``coe_mj.training.trainer.evaluate_fixed_set``: slot i reset with seed EVAL_SEED + i), with the

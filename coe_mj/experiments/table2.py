@@ -2,7 +2,7 @@
 DDPG and COE-DDPG over N seeds.
 
     .venv/bin/coe-mj table2 --seeds 8 --preset fast --out results/table2_fast
-    .venv/bin/coe-mj table2 --seeds 2 --preset smoke --max-epochs 3 --out /tmp/t2
+    .venv/bin/coe-mj table2 --seeds 2 --preset smoke --max-epochs 3 --out runs/t2_smoke
 
 Each run stops at its first solved epoch (``stop_when_solved``) or after ``--max-epochs``; an unsolved
 run counts as ``max_epochs + 1`` in the statistics (censored) and is reported as unsolved. The runs

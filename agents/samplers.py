@@ -29,10 +29,10 @@ import torch
 
 from agents.her import apply_relabel, following, in_sample_subgoals, relabel
 from agents.replay import to_tensors
+from coe_base.errors import ConfigError
 
+#: every part reads the buffer's per-episode index (:func:`needs_episodes`)
 PARTS = ("subgoals", "subgoal_action", "offsets", "future")
-#: parts that need the buffer's per-episode index
-EPISODE_PARTS = ("subgoals", "subgoal_action", "offsets", "future")
 
 
 def parts_of(agent) -> tuple[str, ...]:
@@ -40,16 +40,17 @@ def parts_of(agent) -> tuple[str, ...]:
     parts = tuple(getattr(agent, "batch_parts", ()) or ())
     unknown = [p for p in parts if p not in PARTS]
     if unknown:
-        raise ValueError(f"{type(agent).__name__}.batch_parts has unknown part(s) {unknown}; "
+        raise ConfigError(f"{type(agent).__name__}.batch_parts has unknown part(s) {unknown}; "
                          f"parts: {', '.join(PARTS)}")
     if ("subgoal_action" in parts or "offsets" in parts) and "subgoals" not in parts:
-        raise ValueError(f"{type(agent).__name__}.batch_parts: subgoal_action and offsets come with subgoals")
+        raise ConfigError(f"{type(agent).__name__}.batch_parts: subgoal_action and offsets come with "
+                          f"subgoals")
     return parts
 
 
 def needs_episodes(parts: tuple[str, ...], her: str) -> bool:
     """Whether the buffer must keep its per-episode index (:class:`agents.her.EpisodeTable`)."""
-    return her != "none" or any(p in EPISODE_PARTS for p in parts)
+    return her != "none" or bool(parts)
 
 
 def future_rows_geometric(indices: np.ndarray, buffer, table, gamma: float,

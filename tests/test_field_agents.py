@@ -259,3 +259,19 @@ def test_every_named_continuous_variant_is_a_comparison_variant():
     assert set(ALGOS) == set(BUILTIN)
     assert {f"{v}+her" for v, (algo, _) in VARIANTS.items() if algo in CONTINUOUS_ALGOS} == set(OURS)
     assert {"qrl+her", "crl+her", "trl+her", "ddpg-mrn+her"} <= set(DEFAULT_VARIANTS)
+
+
+def test_an_unknown_batch_part_is_a_one_line_config_error():
+    from agents.samplers import parts_of
+    from coe_base.errors import ConfigError
+
+    class Odd:
+        batch_parts = ("subgoals", "tomorrow")
+
+    class Orphan:
+        batch_parts = ("offsets",)
+
+    with pytest.raises(ConfigError, match="unknown part.*tomorrow"):
+        parts_of(Odd())
+    with pytest.raises(ConfigError, match="come with subgoals"):
+        parts_of(Orphan())

@@ -595,9 +595,7 @@ def run_job_shipped(config: dict[str, Any], run_dir: str, call: dict[str, Any] |
         for rel, data in ray.get(collector.fetch.remote(run_dir)).items():
             (scratch / rel).parent.mkdir(parents=True, exist_ok=True)
             (scratch / rel).write_bytes(data)
-        with Shipper(scratch, run_dir, collector) as shipper:
-            result = run_job(config, str(scratch), call)
-        shipper.sync()
-        return result
+        with Shipper(scratch, run_dir, collector):  # its exit sends what changed last
+            return run_job(config, str(scratch), call)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)

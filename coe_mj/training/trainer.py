@@ -134,7 +134,8 @@ def detour_set(adapter, n: int):
     from envs.pair_sets import detour_pairs
 
     envs = adapter.make_batch(n)
-    if not hasattr(envs, "place"):
+    if not hasattr(envs, "place"):  # a serial batch of gymnasium envs (other PointMaze kwargs)
+        envs.close()
         return None
     return envs, detour_pairs(adapter, n)
 

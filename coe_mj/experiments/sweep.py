@@ -319,18 +319,14 @@ def run_jobs(jobs: list[Job], out: Path, grid: dict[str, Any], address: str | No
     if max_parallel is not None and max_parallel < 1:
         raise ConfigError(f"--max-parallel must be >= 1, got {max_parallel}")
     check_folder(out, grid, adopt)
-    if any(not job_done(j) for j in jobs):
-        connect(address, max_parallel)
-        if address and not ship_results:
-            blind = blind_nodes(out)
+    try:
+        if any(not job_done(j) for j in jobs):
+            connect(address, max_parallel)
+            blind = blind_nodes(out) if address and not ship_results else []
             if blind:
-                import ray
-
-                ray.shutdown()
                 raise ConfigError(f"{str(out)!r} is not the same folder on every node: {', '.join(blind)} "
                                   f"cannot see it; mount it on every node at the same path, or pass "
                                   f"--ship-results (jobs send their run folders home)")
-    try:
         return _run_locked(jobs, out, grid, max_parallel, max_retries, progress, ship_results)
     finally:
         if "ray" in sys.modules and sys.modules["ray"].is_initialized():  # a refusal before the jobs ran

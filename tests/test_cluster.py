@@ -106,13 +106,21 @@ def test_a_node_lost_mid_sweep_and_the_sweep_still_ends_as_uninterrupted(cluster
 
 def private_out_node(address: str, out: Path, empty: Path) -> subprocess.Popen:
     """A worker node (``ray start --block``) in a private mount namespace where ``out`` is ``empty``. It
-    registers as 127.0.0.1, another address than the others', as another machine would: a driver
-    attaches to a node of its own address, so the driver (and its Collector) are never this node's."""
+    registers as 127.0.0.2, another address than the others', as another machine would: a driver
+    attaches to a node of its own address, so the driver (and its Collector) are never this node's.
+    (Not 127.0.0.1: Ray turns a localhost address into the machine's own, so that node would register
+    as the others do.)"""
     ray_bin = Path(sys.executable).with_name("ray")
     cmd = (f"mount --bind {empty} {out} && exec {ray_bin} start --address={address} --num-cpus=1 "
-           f"--node-ip-address=127.0.0.1 --block")
+           f"--node-ip-address=127.0.0.2 --block")
     return subprocess.Popen(["unshare", "-m", "sh", "-c", cmd], start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def private_node_alive() -> bool:
+    import ray
+
+    return any(n["Alive"] and n["NodeManagerAddress"] == "127.0.0.2" for n in ray.nodes())
 
 
 def can_unshare() -> bool:
@@ -123,7 +131,6 @@ def can_unshare() -> bool:
     return r.returncode == 0
 
 
-@pytest.mark.slow  # passed alone on a fresh clone, failed once in the full suite: out of CI until known
 @pytest.mark.skipif(not can_unshare(), reason="needs root and unshare -m (a private mount namespace)")
 def test_a_node_that_cannot_see_out_is_refused_and_shipping_brings_results_home(cluster, reference, tmp_path):
     import ray
@@ -131,7 +138,7 @@ def test_a_node_that_cannot_see_out_is_refused_and_shipping_brings_results_home(
     from coe_base.errors import ConfigError
     from coe_mj.experiments.sweep import run_sweep
 
-    c, workers = cluster
+    c, _ = cluster
     out, empty = tmp_path / "out", tmp_path / "empty"
     out.mkdir()
     empty.mkdir()
@@ -139,10 +146,13 @@ def test_a_node_that_cannot_see_out_is_refused_and_shipping_brings_results_home(
     try:
         ray.init(address=c.address, log_to_driver=False)
         try:
-            deadline, want = time.monotonic() + 60, 2 + len(workers)  # the head, the workers, the new node
-            while len([n for n in ray.nodes() if n["Alive"]]) < want and time.monotonic() < deadline:
+            # Wait for the private node itself (it registers as 127.0.0.2), not for a count of alive
+            # nodes: a worker removed by the test before may still count as alive until its heartbeats
+            # time out, and a check that ran before the private node joined would have nothing to refuse.
+            deadline = time.monotonic() + 60
+            while not private_node_alive() and time.monotonic() < deadline:
                 time.sleep(0.3)
-            assert len([n for n in ray.nodes() if n["Alive"]]) == want
+            assert private_node_alive(), "the private-OUT node did not join the cluster within 60 s"
         finally:
             ray.shutdown()
         with pytest.raises(ConfigError, match="cannot see it.*--ship-results") as e:

@@ -13,6 +13,7 @@ import fcntl
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 import tempfile
@@ -138,14 +139,13 @@ def clear_folder(folder: str | os.PathLike) -> None:
 
 def git_revision() -> str | None:
     """The current git commit of this checkout (with ``-dirty`` if it has uncommitted changes)."""
-    root = Path(__file__).resolve().parent.parent
     try:
         rev = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
+            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
         ).stdout.strip()
         dirty = subprocess.run(
             ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=root, capture_output=True, text=True, check=True,
+            cwd=ROOT, capture_output=True, text=True, check=True,
         ).stdout.strip()
         return rev + ("-dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
@@ -182,13 +182,66 @@ def machine_info() -> dict[str, Any]:
     return info
 
 
-def provenance() -> dict[str, Any]:
-    """What made an artifact: the command line, git revision and machine."""
+#: the repository this package is checked out in (paths under it are recorded relative to it)
+ROOT = Path(__file__).resolve().parent.parent
+#: set by a sweep's driver for its Ray workers: the command that made their runs (a worker's own argv is
+#: Ray's ``default_worker.py``)
+COMMAND_ENV = "COE_MJ_COMMAND"
+#: an absolute path in a text: a slash that starts a word (not inside a URL, a relative path or a ratio)
+_ABSOLUTE = re.compile(r"(?<![\w:/.~$<>-])/[\w.+@=-]+(?:/[\w.+@=-]*)*")
+#: system folders a recorded path may name as they are (the same on every machine)
+_SYSTEM = ("/usr/", "/bin/", "/etc/", "/dev/", "/proc/", "/opt/", "/lib/", "/sys/")
+
+
+def command_line() -> str:
+    """This process's command line as a user would type it (``coe-mj …`` for ``python -m coe_mj.cli``),
+    paths under the repository relative to it; in a sweep's worker, the sweep's command."""
+    if os.environ.get(COMMAND_ENV):
+        return os.environ[COMMAND_ENV]
     name = Path(sys.argv[0]).name
     if name == "cli.py" and Path(sys.argv[0]).parent.name == "coe_mj":  # python -m coe_mj.cli
         name = "coe-mj"
+    return relative_to_repository(" ".join([name, *sys.argv[1:]]))
+
+
+def relative_to_repository(text: str, root: Path = ROOT) -> str:
+    """``text`` with every absolute path under ``root`` written relative to it: the git revision then
+    says everything the path did. Other paths are left as they are."""
+    base = str(root).rstrip("/")
+    if not base:
+        return text
+    return re.sub(re.escape(base) + r"(?![\w.+@=-])/?", lambda m: "" if m.group(0).endswith("/") else ".",
+                  text)
+
+
+def portable(text: str, root: Path = ROOT) -> str:
+    """``text`` (a recorded command, a page) with no absolute path of the machine that made it, for the
+    committed results and the docs: paths under the repository are made relative to it, a results or
+    runs folder of another checkout becomes ``results/…``, the temporary folder ``$TMPDIR`` and the home
+    folder ``~``; any other path keeps its last two parts after ``.../``. System folders stay."""
+    text = relative_to_repository(text, root)
+    tmp, home = tempfile.gettempdir().rstrip("/"), str(Path.home()).rstrip("/")
+
+    def one(m: re.Match) -> str:
+        path = m.group(0)
+        if path.startswith(_SYSTEM) or path == "/":
+            return path
+        for folder in ("/results/", "/runs/"):
+            if folder in path:
+                return path[path.index(folder) + 1:]
+        for base, name in ((tmp, "$TMPDIR"), ("/tmp", "$TMPDIR"), (home, "~")):
+            if base not in ("", "/") and (path == base or path.startswith(base + "/")):
+                return name + path[len(base):]
+        parts = [q for q in path.split("/") if q]
+        return ".../" + "/".join(parts[-2:]) if len(parts) > 1 else path
+
+    return _ABSOLUTE.sub(one, text)
+
+
+def provenance() -> dict[str, Any]:
+    """What made an artifact: the command line (:func:`command_line`), git revision and machine."""
     return {
-        "command": " ".join([name, *sys.argv[1:]]),
+        "command": command_line(),
         "git_revision": git_revision(),
         "machine": machine_info(),
     }

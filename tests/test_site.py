@@ -111,3 +111,23 @@ def test_a_partial_comparison_says_which_runs_it_lacks():
     assert entry.seeds == "2" and entry.headline.startswith("final success: ddpg+her 0.50")
     text = "\n".join(entry.sections)
     assert "before 1 run(s) had finished (sb3-tqc+her-seed1)" in text and "| sb3-tqc+her | 0.30 |" in text
+
+
+#: an absolute path of a machine: its checkout, temporary, home or scratch folders (an example path in a
+#: hand-written page, like ``/shared/sweep``, is not one)
+MACHINE_PATH = r"(?<![\w:/.~$-])/(?:work|tmp|home|root|Users|private|var/folders|mnt|scratch)/"
+
+
+def test_no_page_or_result_names_a_path_of_the_machine_that_made_it():
+    import re
+
+    tracked = subprocess.run(["git", "ls-files", "docs", "results", "README.md"], cwd=ROOT,
+                             capture_output=True, text=True).stdout.split()
+    files = [ROOT / f for f in tracked] or [*ROOT.glob("docs/**/*.md"), *ROOT.glob("results/**/*.json")]
+    pattern = re.compile(MACHINE_PATH + "|" + re.escape(str(ROOT)))
+    found = []
+    for f in files:
+        if f.suffix in {".md", ".json", ".toml", ".txt", ".csv", ".jsonl"} and f.is_file():
+            found += [f"{f.relative_to(ROOT)}:{n}: {m.group(0)}" for n, line in
+                      enumerate(f.read_text().splitlines(), 1) for m in [pattern.search(line)] if m]
+    assert not found, "\n".join(found[:20])

@@ -87,6 +87,10 @@ def test_sweep_runs_skips_finished_jobs_and_refuses_another_grid(tmp_path):
     assert {v["state"] for v in states.values()} == {"done"}
     manifest = json.loads((out / "sweep.json").read_text())
     assert [j["state"] for j in manifest["jobs"]] == ["done", "done"] and manifest["git_revision"]
+    from coe_mj.artifacts import command_line
+
+    for config in out.glob("runs/*/*/config.json"):  # a run records the sweep's command, not Ray's worker's
+        assert json.loads(config.read_text())["command"] == command_line() == manifest["command"]
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/metrics.jsonl")}
     assert len(stamps) == 2
     run_sweep(_grid("ddpg,coe-ddpg"), out, progress=False)  # nothing left to run: no Ray, no training

@@ -181,8 +181,11 @@ def markdown(env: str, runs: list[dict[str, Any]], table: dict[str, Any], comman
                         f"{_f(x['eval_planner_success_rate'])}" for x in _planned(r["rows"]))
         lines.append(f"- {r['run']}: {seq}")
     lines += ["", "The runs were trained by:", ""]
-    lines += [f"- {r['run']}: {_trained_by(r.get('command'))} at {(r.get('git_revision') or '—')[:7]}"
-              for r in runs]
+    by: dict[tuple[str, str], list[str]] = {}  # one line per command and revision, naming its runs
+    for r in runs:
+        key = (_trained_by(r.get("command")), (r.get("git_revision") or "—")[:7])
+        by.setdefault(key, []).append(r["run"])
+    lines += [f"- {', '.join(names)}: {cmd} at {rev}" for (cmd, rev), names in by.items()]
     lines += ["", f"Made by `{command}`.", ""]
     return "\n".join(lines)
 

@@ -380,7 +380,10 @@ def connect(address: str | None, max_parallel: int | None) -> None:
     except ImportError:
         raise ConfigError("the sweep runs on Ray, which is not installed: "
                           "pip install 'coe-mj[sweep]'") from None
+    from coe_mj.artifacts import COMMAND_ENV, command_line
+
     env_vars = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                COMMAND_ENV: command_line(),  # the runs' provenance: this command, not Ray's worker's argv
                 # the current folder first, as for the driver: a user's agent module (--algo module:Class)
                 "PYTHONPATH": os.pathsep.join(p for p in (os.getcwd(), os.environ.get("PYTHONPATH")) if p)}
     # Ray starts workers at niceness 15; beside any other busy process on the machine they then get

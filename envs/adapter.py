@@ -424,9 +424,9 @@ def _grid_adapter(env_id: str, task: dict[str, Any]) -> StateGoalAdapter:
 
 
 def _pointmaze_adapter(env_id: str) -> StateGoalAdapter:
-    import gymnasium_robotics
+    from envs.robots import import_gymnasium_robotics
 
-    gym.register_envs(gymnasium_robotics)
+    import_gymnasium_robotics()
     kwargs = {"continuing_task": False}
     env = gym.make(env_id, **kwargs)
     try:

@@ -70,10 +70,24 @@ class TerminateOnSuccess(gym.Wrapper):
         return obs, reward, terminated or success, truncated, info
 
 
-def _register() -> None:
+def import_gymnasium_robotics():
+    """``gymnasium_robotics``, registered with Gymnasium, without the notice it prints to stderr when
+    imported (through ``farama_notifications``: AdroitHand reward functions changed in 1.2.1). A PointMaze
+    or Fetch user would read that notice as being about their run, even on a one-line error."""
+    try:
+        import farama_notifications
+
+        farama_notifications.notifications.pop("gymnasium_robotics", None)
+    except ImportError:  # pragma: no cover - a dependency of gymnasium itself
+        pass
     import gymnasium_robotics
 
     gym.register_envs(gymnasium_robotics)
+    return gymnasium_robotics
+
+
+def _register() -> None:
+    import_gymnasium_robotics()
 
 
 def make_raw(env_id: str, render_mode: str | None = None, **kwargs: Any) -> gym.Env:

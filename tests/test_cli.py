@@ -98,3 +98,26 @@ def test_hostile_paths_are_one_line(tmp_path, capsys, make, args, words):
     err = capsys.readouterr().err
     assert words.format(d=tmp_path) in err and len(err.strip().splitlines()) == 1, err
     assert sorted(tmp_path.rglob("*")) == before
+
+
+def test_a_pointmaze_command_prints_only_what_concerns_its_run():
+    """gymnasium-robotics prints a notice about AdroitHand reward functions when imported; a PointMaze
+    user sees only their command's output."""
+    out = run_cli("evaluate", "--env", "PointMaze_UMaze-v3", "--policy", "straight", "--episodes", "1")
+    assert out.returncode == 0, out.stderr
+    assert "AdroitHand" not in out.stderr + out.stdout
+    assert out.stdout.startswith("straight (straight) on PointMaze_UMaze-v3")
+
+
+def test_the_demo_summary_says_what_solved_means():
+    from pathlib import Path
+
+    from coe_mj.experiments.demo import summary_line
+
+    near = summary_line("coe-ddpg", {"solved_epoch": None, "final_success_rate": 0.99,
+                                     "final_eval_success_rate": 0.86}, Path("runs/demo/coe-ddpg/c.png"))
+    assert near == ("coe-ddpg: success 0.99 in the last epoch, 0.86 on the fixed evaluation set; no epoch "
+                    "yet with every episode a success (the paper's 'solved') -> runs/demo/coe-ddpg/c.png")
+    done = summary_line("ddpg", {"solved_epoch": 7, "final_success_rate": 1.0,
+                                 "final_eval_success_rate": 1.0}, Path("c.png"))
+    assert "every episode succeeded from epoch 7" in done and done.startswith("    ddpg: success 1.00")

@@ -66,6 +66,15 @@ def _demo_runs(args: argparse.Namespace, algos: tuple[str, str], tty: bool) -> d
     return summaries
 
 
+def summary_line(algo: str, s: dict, curve: Path) -> str:
+    """One run's line of the demo's summary. "Solved" is the paper's Table 2 criterion (every episode of
+    an epoch succeeds), so a last epoch at 0.99 is said as the success it is, not as a failure."""
+    solved = (f"every episode succeeded from epoch {s['solved_epoch']} (the paper's 'solved')"
+              if s["solved_epoch"] else "no epoch yet with every episode a success (the paper's 'solved')")
+    return (f"{algo:>8}: success {s['final_success_rate']:.2f} in the last epoch, "
+            f"{s['final_eval_success_rate']:.2f} on the fixed evaluation set; {solved} -> {curve}")
+
+
 def run(args: argparse.Namespace) -> int:
     """COE-DDPG and DDPG (:func:`_demo_runs`), their curves and a video of COE-DDPG. Both configs are
     checked before any run starts, so bad input is one line and no process is spawned."""
@@ -78,11 +87,7 @@ def run(args: argparse.Namespace) -> int:
     for algo in algos:
         demo_config(args.env, algo, args.seed, args.epochs)
     summaries = _demo_runs(args, algos, tty)
-    lines = []
-    for algo, s in summaries.items():
-        solved = f"solved at epoch {s['solved_epoch']}" if s["solved_epoch"] else "not solved yet"
-        lines.append(f"{algo:>8}: {solved}; last epoch success {s['final_success_rate']:.2f}, fixed eval "
-                     f"{s['final_eval_success_rate']:.2f} -> {args.out / algo / 'learning_curve.png'}")
+    lines = [summary_line(algo, s, args.out / algo / "learning_curve.png") for algo, s in summaries.items()]
     video = record_video(args.env, str(args.out / "coe-ddpg"), 3, args.out / "coe-ddpg.mp4", seed=args.seed,
                          progress=tty)
     print("\n".join(lines))

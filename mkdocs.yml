@@ -5,6 +5,7 @@ site_dir: build/site
 strict: true
 theme:
   name: material
+  font: false  # the system fonts: no request to Google Fonts (offline readers, privacy)
   features:
     - navigation.sections
     - navigation.top

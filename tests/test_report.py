@@ -198,3 +198,29 @@ def test_a_variant_interval_is_its_own_runs_alone(tmp_path):
     shuffled = build_report([], tmp_path / "o3", reps=300, plots=False, runs=runs[::-1])
     assert shuffled["envs"][ENV]["variants"]["a"]["metrics"]["final_success"]["ci"] == ci[0]
     assert shuffled["envs"][ENV]["variants"]["a"]["metrics"]["final_success"]["per_run"] == finals
+
+
+def test_cells_say_what_the_numbers_cannot(tmp_path):
+    """A level no run reached reads "not reached" (its scores are budgets), a comparison where neither
+    side reached it "neither reached", a single run has no interval, and identical runs read "tied"."""
+    from coe_mj.experiments.report import markdown
+
+    for i in range(3):
+        make_run(tmp_path / "runs", f"base-seed{i}", 0.2 + 0.01 * i)  # never reaches 50%
+        make_run(tmp_path / "runs", f"twin-seed{i}", 0.2 + 0.01 * i)
+        make_run(tmp_path / "runs", f"good-seed{i}", 0.95)  # 50% at epoch 3, 90% at epoch 5
+    make_run(tmp_path / "runs", "lone-seed0", 0.95)
+    r = report(tmp_path, baseline="base")
+    v = r["envs"][ENV]["variants"]
+    assert v["base"]["metrics"]["env_steps_to_50"]["reached"] == 0
+    assert v["good"]["metrics"]["env_steps_to_90"]["reached"] == 3
+    assert v["base"]["metrics"]["final_success"]["reached"] is None
+    table, poi = markdown(r).split("Probability of improvement")
+    assert table.count("| base |") == 1 and "| base | 3 | 0.21 [" in table
+    assert next(x for x in table.splitlines() if x.startswith("| base |")).endswith(
+        "| not reached | not reached |")
+    assert "[" not in next(x for x in table.splitlines() if x.startswith("| lone |"))  # its scores alone
+    assert next(x for x in poi.splitlines() if x.startswith("| twin |")).endswith(
+        "| neither reached | neither reached |")
+    assert next(x for x in poi.splitlines() if x.startswith("| lone |")) == \
+        "| lone | " + " | ".join(["1.00 (one run: no interval)"] * 3) + " |"

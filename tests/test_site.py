@@ -131,3 +131,21 @@ def test_no_page_or_result_names_a_path_of_the_machine_that_made_it():
             found += [f"{f.relative_to(ROOT)}:{n}: {m.group(0)}" for n, line in
                       enumerate(f.read_text().splitlines(), 1) for m in [pattern.search(line)] if m]
     assert not found, "\n".join(found[:20])
+
+
+def test_results_pages_hold_no_python_literal_in_a_table_cell():
+    """Cells are written for people: no ``None``/``nan``/``True``, no list (``[0.98, 1.0]``), no dict; an
+    interval ``0.72 [0.71, 0.72]`` is a number with its interval, not a list."""
+    import re
+
+    literal = re.compile(r"^\s*\[.*\]\s*$|\bNone\b|\bnan\b|\bTrue\b|\bFalse\b|\{'")
+    found = []
+    for page in sorted((ROOT / "docs" / "results").glob("*.md")):
+        fenced = False
+        for n, line in enumerate(page.read_text().splitlines(), 1):
+            fenced ^= line.startswith("```")
+            if fenced or not line.startswith("|"):
+                continue
+            cells = [re.sub(r"`[^`]*`", "", c) for c in line.strip().strip("|").split("|")]
+            found += [f"{page.name}:{n}: {c.strip()}" for c in cells if literal.search(c)]
+    assert not found, "\n".join(found[:20])

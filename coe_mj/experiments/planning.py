@@ -142,7 +142,9 @@ def _trained_by(command: str | None) -> str:
 
 
 def _seeds(xs: list[float | None]) -> str:
-    return "[" + ", ".join(_f(x) for x in xs) + "]"
+    """Per-seed numbers for a table cell: ``0.74, 0.58, —`` (no brackets: they would read as a list, or
+    beside a mean as an interval)."""
+    return ", ".join(_f(x) for x in xs)
 
 
 def markdown(env: str, runs: list[dict[str, Any]], table: dict[str, Any], command: str,
@@ -162,12 +164,12 @@ def markdown(env: str, runs: list[dict[str, Any]], table: dict[str, Any], comman
                      f"| {t['eval_seconds_actor']:.1f} / {t['eval_seconds_planner']:.1f} "
                      f"| {1e3 * t['planner_seconds_per_step']:.3f} |")
     if variants and any(v["runs"] > 1 for v in variants["variants"].values()):
-        lines += ["", "Per variant, final evaluation (per seed, mean):", "",
+        lines += ["", "Per variant, final evaluation (the mean, then each seed):", "",
                   "| variant | runs | actor, final | planner, final | actor around the wall | planner around "
                   "the wall |", "| --- | ---: | --- | --- | ---: | ---: |"]
         for name, v in variants["variants"].items():
-            lines.append(f"| {name} | {v['runs']} | {_f(v['mean_final_actor'])} {_seeds(v['final_actor'])} "
-                         f"| {_f(v['mean_final_planner'])} {_seeds(v['final_planner'])} "
+            lines.append(f"| {name} | {v['runs']} | {_f(v['mean_final_actor'])} ({_seeds(v['final_actor'])}) "
+                         f"| {_f(v['mean_final_planner'])} ({_seeds(v['final_planner'])}) "
                          f"| {_f(v['mean_final_actor_detour'])} | {_f(v['mean_final_planner_detour'])} |")
         if variants["probability_of_improvement"]:
             lines += ["", "Probability of improvement in final success (rliable, 95% stratified bootstrap "

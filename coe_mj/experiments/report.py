@@ -146,6 +146,18 @@ def steps_to(run: Run, level: float) -> float:
     return float(run.rows[-1]["env_steps"] + int(run.config.get("steps_per_epoch", 0)))
 
 
+def reached(runs: list[Run], name: str) -> int | None:
+    """How many of ``runs`` got to the level of a metric that counts to a level (``None`` for final
+    success): a run that never did scores its budget plus one evaluation, so two variants of which no
+    run reached it tie by construction, and their tie says nothing."""
+    level = {"env_steps_to_50": 0.5, "env_steps_to_90": 0.9}.get(name)
+    if name == "epochs_to_solve":
+        return sum(any(r.get("solved") for r in run.rows) for run in runs)
+    if level is None:
+        return None
+    return sum(any(r["eval_success_rate"] >= level for r in run.rows) for run in runs)
+
+
 def metrics_of(runs: list[Run]) -> dict[str, tuple[np.ndarray, bool]]:
     """Per metric name: the runs' scores and whether higher is better."""
     out = {"final_success": (np.array([r.final_success for r in runs]), True)}
@@ -253,7 +265,7 @@ def summarise_env(env: str, groups: dict[str, list[Run]], baselines: list[str], 
             per_variant[v]["metrics"][name] = {
                 "iqm": float(point[v][0]), "ci": [float(ci[v][0, 0]), float(ci[v][1, 0])],
                 "mean": float(scores[v][name].mean()), "per_run": scores[v][name].tolist(),
-                "higher_is_better": better[name]}
+                "higher_is_better": better[name], "reached": reached(groups[v], name)}
     by_base = {b: improvement_over(b, scores, better, metric_names, reps, seed) for b in baselines}
     first = baselines[0] if baselines else None
     return {"env": env, "baseline": first, "variants": per_variant,
@@ -332,6 +344,30 @@ def _fmt(name: str, x: float) -> str:
     return f"{x:.1f}" if name == "epochs_to_solve" else f"{x:,.0f}"
 
 
+def iqm_cell(name: str, m: dict[str, Any], runs: int) -> str:
+    """A metric's IQM with its interval; a single run's score alone (its interval would be a point);
+    "not reached" for a level that no run got to (the scores are each run's budget, not a measurement)."""
+    if m.get("reached") == 0:
+        return "not reached"
+    if runs == 1:
+        return _fmt(name, m["iqm"])
+    return f"{_fmt(name, m['iqm'])} [{_fmt(name, m['ci'][0])}, {_fmt(name, m['ci'][1])}]"
+
+
+def improvement_cell(name: str, d: dict[str, Any], ours: dict[str, Any], base: dict[str, Any],
+                     runs: tuple[int, int]) -> str:
+    """A probability of improvement with its interval, or why it has none: "neither reached" when no
+    run of either got to the metric's level (both score their budgets: the tie is by construction), no
+    interval where a side has one run, "tied" where every run of both scored alike."""
+    if ours.get("reached") == 0 and base.get("reached") == 0:
+        return "neither reached"
+    if min(runs) == 1:
+        return f"{d['p']:.2f} (one run: no interval)"
+    if d["ci"][0] == d["ci"][1] == 0.5:
+        return "tied (every run alike)"
+    return f"{d['p']:.2f} [{d['ci'][0]:.2f}, {d['ci'][1]:.2f}]"
+
+
 def markdown(report: dict[str, Any]) -> str:
     lines = []
     for env, s in report["envs"].items():
@@ -340,8 +376,7 @@ def markdown(report: dict[str, Any]) -> str:
         lines += [f"### {env}", "", f"| variant | runs | {head} |",
                   "| --- | ---: | " + " | ".join("---:" for _ in names) + " |"]
         for v, d in s["variants"].items():
-            cells = [f"{_fmt(n, d['metrics'][n]['iqm'])} [{_fmt(n, d['metrics'][n]['ci'][0])}, "
-                     f"{_fmt(n, d['metrics'][n]['ci'][1])}]" for n in names]
+            cells = [iqm_cell(n, d["metrics"][n], d["runs"]) for n in names]
             lines.append(f"| {v} | {d['runs']} | " + " | ".join(cells) + " |")
         tables = {s["baseline"]: s["probability_of_improvement"], **s.get("more_baselines", {})}
         for base, table in tables.items():
@@ -352,12 +387,15 @@ def markdown(report: dict[str, Any]) -> str:
                       "| variant | " + " | ".join(LABELS[n] for n in names) + " |",
                       "| --- | " + " | ".join("---:" for _ in names) + " |"]
             for v, d in table.items():
-                cells = [f"{d[n]['p']:.2f} [{d[n]['ci'][0]:.2f}, {d[n]['ci'][1]:.2f}]" for n in names]
+                ours, theirs = s["variants"][v], s["variants"][base]
+                cells = [improvement_cell(n, d[n], ours["metrics"][n], theirs["metrics"][n],
+                                          (ours["runs"], theirs["runs"])) for n in names]
                 lines.append(f"| {v} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += [f"IQM: interquartile mean over runs; intervals: 95% stratified bootstrap ({report['reps']} "
               f"draws, rliable). Unsolved Table 2 runs count as epochs + 1; a run that never reaches a "
-              f"level counts as its last env step plus one epoch.", "", f"Made by `{report['command']}`."]
+              f"level counts as its last env step plus one epoch. A single run has no interval.", "",
+              f"Made by `{report['command']}`."]
     return "\n".join(lines) + "\n"
 
 

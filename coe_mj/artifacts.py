@@ -166,6 +166,38 @@ def cpu_model() -> str | None:
     return None
 
 
+def short_revision(rev: str | None) -> str:
+    """A recorded git revision for a page: its first 7 characters, keeping ``-dirty`` where the tree had
+    uncommitted changes (that commit alone does not reproduce it); ``—`` where none was recorded."""
+    if not rev:
+        return "—"
+    return rev[:7] + ("-dirty" if rev.endswith("-dirty") else "")
+
+
+def dirty_new_results(root: Path | None = None) -> list[str]:
+    """The result files under ``root/results`` (default: this repository's) that git sees as new or
+    changed and that record a dirty revision: results are made on a clean tree, so that their commit
+    reproduces them."""
+    root = root or ROOT
+    try:
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all", "results"],
+                                cwd=root, capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):  # not a git checkout: nothing is new
+        return []
+    found = []
+    for line in status.splitlines():
+        path = line[3:].split(" -> ")[-1].strip('"')
+        if line[:2].strip() == "D" or not path.endswith(".json"):
+            continue
+        try:
+            rev = json.loads((root / path).read_text()).get("git_revision")
+        except (OSError, ValueError, AttributeError):
+            continue
+        if isinstance(rev, str) and rev.endswith("-dirty"):
+            found.append(path)
+    return found
+
+
 def machine_info() -> dict[str, Any]:
     import torch
 

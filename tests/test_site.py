@@ -149,3 +149,22 @@ def test_results_pages_hold_no_python_literal_in_a_table_cell():
             cells = [re.sub(r"`[^`]*`", "", c) for c in line.strip().strip("|").split("|")]
             found += [f"{page.name}:{n}: {c.strip()}" for c in cells if literal.search(c)]
     assert not found, "\n".join(found[:20])
+
+
+def test_a_new_result_made_on_a_dirty_tree_is_refused_and_old_ones_say_dirty(tmp_path):
+    from coe_mj.artifacts import dirty_new_results, short_revision
+
+    assert short_revision("0123456789abcdef-dirty") == "0123456-dirty"
+    assert short_revision("0123456789abcdef") == "0123456" and short_revision(None) == "—"
+    repo = tmp_path / "repo"
+    (repo / "results" / "a").mkdir(parents=True)
+    (repo / "results" / "a" / "old.json").write_text('{"git_revision": "abc-dirty"}')
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-c", "commit.gpgsign=false"]
+    subprocess.run(["git", "init", "-q", str(repo)], check=True)
+    subprocess.run([*git, "-C", str(repo), "add", "-A"], check=True)
+    subprocess.run([*git, "-C", str(repo), "commit", "-qm", "x"], check=True)
+    assert dirty_new_results(repo) == []  # committed: shown as dirty, not refused
+    (repo / "results" / "a" / "new.json").write_text('{"git_revision": "def-dirty"}')
+    (repo / "results" / "a" / "clean.json").write_text('{"git_revision": "def"}')
+    assert dirty_new_results(repo) == ["results/a/new.json"]
+    assert dirty_new_results(tmp_path / "not-a-repo") == []

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from coe_base.errors import ConfigError
-from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, folder_lock, provenance
+from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, folder_lock, provenance, short_revision
 from coe_mj.experiments.sweep import variant_of
 from coe_mj.training.variants import variant
 
@@ -185,7 +185,7 @@ def markdown(env: str, runs: list[dict[str, Any]], table: dict[str, Any], comman
     lines += ["", "The runs were trained by:", ""]
     by: dict[tuple[str, str], list[str]] = {}  # one line per command and revision, naming its runs
     for r in runs:
-        key = (_trained_by(r.get("command")), (r.get("git_revision") or "—")[:7])
+        key = (_trained_by(r.get("command")), short_revision(r.get("git_revision")))
         by.setdefault(key, []).append(r["run"])
     lines += [f"- {', '.join(names)}: {cmd} at {rev}" for (cmd, rev), names in by.items()]
     lines += ["", f"Made by `{command}`.", ""]

@@ -40,6 +40,18 @@ def write_error(path: str | os.PathLike, e: OSError) -> WriteError:
 PATH_ERRNOS = frozenset({errno.ENOTDIR, errno.EISDIR, errno.EEXIST, errno.ENAMETOOLONG, errno.ELOOP})
 
 
+def path_error_status(e: OSError) -> int | None:
+    """The exit status of an ``OSError`` that a bad path or a refusing disk raised where no writer or
+    reader turned it into a one-line error first: 2 for a path that is the wrong kind of thing (missing,
+    a file where a folder goes, a loop, a name too long), 3 for a disk that refuses (full, read-only,
+    permission); None for anything else (a bug: its traceback is shown)."""
+    if e.errno in PATH_ERRNOS or e.errno in (errno.ENOENT, errno.ENODEV, errno.ENXIO):
+        return 2
+    if e.errno in WRITE_ERRNOS:
+        return 3
+    return None
+
+
 @contextmanager
 def writing(path: str | os.PathLike) -> Iterator[None]:
     """Turn the disk's refusals (:data:`WRITE_ERRNOS`) while writing ``path`` into a :class:`WriteError`,

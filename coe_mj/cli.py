@@ -8,7 +8,6 @@ jobs of a sweep or comparison with exit status 1.
 from __future__ import annotations
 
 import argparse
-import errno
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -19,120 +18,6 @@ from coe_base.errors import ConfigError, WriteError
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, status 2, no usage dump
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
-
-
-def _add_tabular(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "tabular", help="Table 1: COE value iteration vs Bellman VI on a gridworld (paper §4.2, §6.1)",
-        description="Run Bellman VI and COE-VI to convergence on a gridworld board, check both against "
-                    "BFS distances, and print the paper's Table 1 for start-goal pairs grouped by distance.",
-    )
-    board = p.add_argument_group("board (a random board unless --board or --layout serpentine)")
-    board.add_argument("--size", type=int, default=50, help="board side n for an n×n board (default 50)")
-    board.add_argument("--wall-prob", type=float, default=0.3,
-                       help="probability that a cell is a wall on a random board, in [0, 1) (default 0.3)")
-    board.add_argument("--seed", type=int, default=0, help="seed of the random board and pair sample")
-    board.add_argument("--layout", choices=("random", "serpentine"), default="random",
-                       help="'serpentine': one long snaking corridor of side --size (distances ≈ size²/2)")
-    board.add_argument("--board", type=Path, help="read the board from a text file ('#' wall, '.' floor)")
-    p.add_argument("--gamma", type=float, default=0.99,
-                   help="discount γ in (0, 1); values are γ^distance (default 0.99)")
-    p.add_argument("--distances", type=str, default=None,
-                   help="comma-separated distances for the rows (default: 2,10,25,50 and the longer "
-                        "ones among 100,250,500,1000,2500,5000,10000 that the board has)")
-    p.add_argument("--pairs-per-distance", type=int, default=200,
-                   help="start-goal pairs sampled per distance row (default 200)")
-    p.add_argument("--vi-init", choices=("zero", "grounded"), default="zero",
-                   help="Bellman VI start: 'zero' (textbook, V=0 but V(g,g)=1: d sweeps, as Table 1) or "
-                        "'grounded' (Algorithm 1's init: d-1 sweeps). COE-VI always starts grounded.")
-    p.add_argument("--device", default="auto", help="torch device: auto (CUDA if present), cpu, cuda")
-    p.add_argument("--json", type=Path, help="write the results as JSON here")
-    p.add_argument("--frames", type=Path,
-                   help="write V(·,g) after each sweep as PNGs and an animated GIF into this folder")
-    p.add_argument("--frame-goal", type=str, default=None,
-                   help="goal cell 'row,col' for --frames (default: an end of the longest shortest path)")
-    p.set_defaults(func=cmd_tabular)
-
-
-def _board_from_args(args: argparse.Namespace):
-    from coe_mj.tabular import boards
-
-    if args.board is not None:
-        return boards.load_board(args.board)
-    if args.layout == "serpentine":
-        return boards.serpentine_board(args.size)
-    return boards.random_board(args.size, args.wall_prob, args.seed)
-
-
-def _frame_goal(board, text: str | None, dist) -> int:
-    import numpy as np
-
-    if text is None:
-        return int(np.unravel_index(np.argmax(dist), dist.shape)[1])
-    try:
-        r, c = (int(x) for x in text.split(","))
-    except ValueError:
-        raise ConfigError(f"--frame-goal must be 'row,col', got {text!r}") from None
-    h, w = board.shape
-    if not (0 <= r < h and 0 <= c < w) or board.walls[r, c]:
-        raise ConfigError(f"--frame-goal {text!r} is not a floor cell of the {h}x{w} board")
-    return int(board.state_index()[r, c])
-
-
-def cmd_tabular(args: argparse.Namespace) -> int:
-    from coe_mj.artifacts import atomic_write_json, provenance
-    from coe_mj.tabular.boards import bfs_distances
-    from coe_mj.tabular.table1 import format_table, parse_distances, run_table1
-
-    if not (0.0 < args.gamma < 1.0):
-        raise ConfigError(f"--gamma must be in (0, 1), got {args.gamma}")
-    if args.board is None and args.size >= 2:  # before the board itself is drawn: it is size² cells
-        from coe_mj.tabular.table1 import check_table_budget, estimated_floor_cells
-
-        check_table_budget(estimated_floor_cells(args.size, args.layout, args.wall_prob),
-                           f"a {args.size}x{args.size} {args.layout} board")
-    board = _board_from_args(args)
-    distances = parse_distances(args.distances) if args.distances else None
-    goal = _frame_goal(board, args.frame_goal, bfs_distances(board)) if args.frames else None
-    result = run_table1(board, distances=distances, pairs_per_distance=args.pairs_per_distance,
-                        seed=args.seed, device=args.device, vi_init=args.vi_init, frame_goal=goal,
-                        progress=sys.stderr.isatty())
-    columns = result.pop("_columns", None)
-    result["gamma"] = args.gamma
-    print(format_table(result))
-    if args.json:
-        atomic_write_json(args.json, {**result, **provenance()})
-        print(f"wrote {args.json}")
-    if args.frames and columns is not None:
-        from coe_mj.tabular.frames import write_propagation_frames
-
-        paths = write_propagation_frames(board, columns, goal, args.gamma, args.frames)
-        print(f"wrote {len(paths)} frames and {args.frames / 'propagation.gif'}")
-    return 0
-
-
-def _add_video(sub: argparse._SubParsersAction) -> None:
-    from envs.adapter import SUPPORTED_IDS
-
-    p = sub.add_parser("video", help="render rollouts offscreen to an mp4 (goal and subgoal drawn)",
-                       description="Roll out a policy on an env and write an mp4 (MUJOCO_GL=egl unless set).")
-    p.add_argument("--env", required=True, help=f"env id: {', '.join(SUPPORTED_IDS)}")
-    p.add_argument("--policy", default="random", help="'random' or a training run folder / checkpoint file")
-    p.add_argument("--episodes", type=int, default=3, help="episodes to record (default 3)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (then +1 each)")
-    p.add_argument("--fps", type=int, default=10)
-    p.add_argument("--out", type=Path, required=True, help="the .mp4 file to write")
-    p.set_defaults(func=cmd_video)
-
-
-def cmd_video(args: argparse.Namespace) -> int:
-    from coe_mj.training.video import record_video
-
-    s = record_video(args.env, args.policy, args.episodes, args.out, seed=args.seed, fps=args.fps,
-                     progress=sys.stderr.isatty())
-    print(f"wrote {s['out']}: {s['frames']} frames, "
-          f"{s['successes']}/{s['episodes']} episodes reached the goal")
-    return 0
 
 
 def _add_train(sub: argparse._SubParsersAction) -> None:
@@ -290,29 +175,6 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_upgrade(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("upgrade-checkpoint", help="convert a checkpoint made before format 2 (data only)",
-                       description="Rewrite a checkpoint.pt written before checkpoint format 2 (which "
-                                   "pickled numpy arrays) as format 2, which holds data only and loads "
-                                   "without unpickling code. Reading the old file unpickles it, which runs "
-                                   "any code a crafted file carries: do it only for checkpoints you made "
-                                   "yourself.")
-    p.add_argument("path", type=Path, help="a run folder or its checkpoint.pt")
-    p.add_argument("--trusted", action="store_true",
-                   help="required: you made this file yourself (reading it can run code it carries)")
-    p.set_defaults(func=cmd_upgrade)
-
-
-def cmd_upgrade(args: argparse.Namespace) -> int:
-    from coe_mj.training.checkpoint import upgrade_checkpoint
-
-    if not args.trusted:
-        raise ConfigError("upgrade-checkpoint unpickles the old file, which runs any code it carries; add "
-                          "--trusted if you made it yourself")
-    print(f"upgraded {upgrade_checkpoint(args.path)} to checkpoint format 2")
-    return 0
-
-
 #: the experiment layer's commands: name, module (with ``add_arguments`` and ``run``), one-line help
 EXPERIMENTS = (
     ("demo", "coe_mj.experiments.demo", "the main job: brief COE-DDPG and DDPG runs, curves and a video"),
@@ -373,16 +235,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"coe-mj {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser, required=True)
-    _add_tabular(sub)
+    _module_command(sub, "tabular", "coe_mj.tabular.command",
+                    "Table 1: COE value iteration vs Bellman VI on a gridworld (paper §4.2, §6.1)")
     _add_train(sub)
-    _add_video(sub)
+    _module_command(sub, "video", "coe_mj.training.video",
+                    "render rollouts offscreen to an mp4 (goal and subgoal drawn)")
     _add_sweep(sub)
     _add_report(sub)
     for name, module, help_ in EXPERIMENTS:
         _module_command(sub, name, module, help_)
     _add_audit(sub)
     _add_site(sub)
-    _add_upgrade(sub)
+    _module_command(sub, "upgrade-checkpoint", "coe_mj.training.upgrade_command",
+                    "convert a checkpoint made before format 2 (data only)")
     return parser
 
 
@@ -401,26 +266,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("coe-mj: interrupted", file=sys.stderr)
         return 130
     except OSError as e:  # a path no check above foresaw: still one line, with the status of its kind
+        from coe_mj.artifacts import path_error_status
+
         code = path_error_status(e)
         if code is None:
             raise
         where = f" ({e.filename})" if e.filename else ""
         print(f"coe-mj: error: {e.strerror or e}{where}", file=sys.stderr)
         return code
-
-
-def path_error_status(e: OSError) -> int | None:
-    """The exit status of an ``OSError`` that a bad path or a refusing disk raised where no writer or
-    reader turned it into a one-line error first: 2 for a path that is the wrong kind of thing (missing,
-    a file where a folder goes, a loop, a name too long), 3 for a disk that refuses (full, read-only,
-    permission); None for anything else (a bug: its traceback is shown)."""
-    from coe_mj.artifacts import PATH_ERRNOS, WRITE_ERRNOS
-
-    if e.errno in PATH_ERRNOS or e.errno in (errno.ENOENT, errno.ENODEV, errno.ENXIO):
-        return 2
-    if e.errno in WRITE_ERRNOS:
-        return 3
-    return None
 
 
 if __name__ == "__main__":

@@ -1,4 +1,6 @@
-"""Offscreen rollout videos for every env family (``coe-mj video``).
+"""Roll out a policy on an env and write an mp4 offscreen (``coe-mj video``; MUJOCO_GL=egl unless set).
+
+    .venv/bin/coe-mj video --env PointMaze_UMaze-v3 --policy runs/my-run --out runs/my-run.mp4
 
 A policy here is a callable ``policy(obs) -> (action, subgoal_or_None)``; the subgoal, when given, is
 drawn in the frame (COE agents return the Generator's subgoal ``G(s, a, g)``).
@@ -131,3 +133,26 @@ def load_policy(spec: str, adapter, env, seed: int, device: str = "cpu") -> Poli
     from coe_mj.training.checkpoint import policy_from_checkpoint
 
     return policy_from_checkpoint(path, adapter, device)
+
+
+def add_arguments(p) -> None:
+    """The flags of ``coe-mj video``."""
+    from envs.adapter import SUPPORTED_IDS
+
+    p.add_argument("--env", required=True, help=f"env id: {', '.join(SUPPORTED_IDS)}")
+    p.add_argument("--policy", default="random", help="'random' or a training run folder / checkpoint file")
+    p.add_argument("--episodes", type=int, default=3, help="episodes to record (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (then +1 each)")
+    p.add_argument("--fps", type=int, default=10)
+    p.add_argument("--out", type=Path, required=True, help="the .mp4 file to write")
+
+
+def run(args) -> int:
+    """``coe-mj video``: the rollouts, and one line saying how many reached the goal."""
+    import sys
+
+    s = record_video(args.env, args.policy, args.episodes, args.out, seed=args.seed, fps=args.fps,
+                     progress=sys.stderr.isatty())
+    print(f"wrote {s['out']}: {s['frames']} frames, "
+          f"{s['successes']}/{s['episodes']} episodes reached the goal")
+    return 0

@@ -481,34 +481,56 @@ def with_block(text: str, name: str, block: str, where: str) -> str:
     return text[:i] + start + "\n" + block + ("\n" if block else "") + text[j:]
 
 
-#: the comparison the composition-aware agents' page reports, and the order of its rows
+#: the comparison the composition-aware agents' page reports first, and the order of its rows
 FIELD_FOLDER = "her_umaze_field"
+#: every comparison of the field's agents: folder -> (its env's results page, its value-truth JSON, a
+#: committed comparison of the same env and budget whose DDPG+HER and COE runs stand beside it)
+FIELD_FOLDERS = {
+    FIELD_FOLDER: ("results/umaze.md", "values_umaze_field.json", None),
+    "her_large_field": ("results/large.md", "values_large_field.json", "her_large_replay"),
+    "her_fetchreach_field": ("results/fetchreach.md", None, None),
+}
 FIELD_ROWS = ("coe-ddpg-insample-twin-junction+her", "coe-ddpg-insample-twin-junction-mrn+her", "ddpg+her",
               "ddpg-mrn+her", "trl+her", "crl+her", "qrl+her", "ddpg-mrn-plain+her",
               "coe-ddpg-insample-twin-junction-mrn-plain+her")
 
 
 def field_block(root: Path) -> str:
-    """``docs/field-agents.md``'s results: per agent of the U-maze comparison, its runs, the finals (last
-    evaluation and the mean of the last three) on the fixed and the around-the-wall sets, env steps to
-    90% and minutes per run against DDPG+HER's, and the oracle's ceiling."""
-    path = root / "results" / FIELD_FOLDER / "her.json"
-    if not path.is_file():
-        return f"No comparison is committed yet (`results/{FIELD_FOLDER}`)."
-    d = _load(path)
-    rows, base = d["summary"], d["summary"].get("ddpg+her", {}).get("wall_seconds_mean")
-    out = [f"`PointMaze_UMaze-v3`, {d['steps']:,} env steps, from `results/{FIELD_FOLDER}/her.json` "
-           f"(made by `{modern(d['command'])}` at `{d.get('git_revision') or '—'}`). Finals are means over "
-           f"runs; per-seed values, curves and rliable's intervals are on the "
-           f"[U-maze results page](results/umaze.md). The runs shared two cores two to five at a time, so "
-           f"their minutes say little; the cost per update is `results/bench_field_agents.json`'s, one "
-           f"process at a time.", "",
+    """``docs/field-agents.md``'s results: a section per committed comparison of :data:`FIELD_FOLDERS`
+    (:func:`field_section`)."""
+    parts = [field_section(root, folder, *spec) for folder, spec in FIELD_FOLDERS.items()
+             if (root / "results" / folder / "her.json").is_file()]
+    return "\n\n".join(parts) or f"No comparison is committed yet (`results/{FIELD_FOLDER}`)."
+
+
+def field_section(root: Path, folder: str, page: str, values: str | None, beside: str | None) -> str:
+    """One comparison of the field's agents: per agent, its runs, the finals (last evaluation and the
+    mean of the last three) on the fixed and the around-the-wall sets, the runs that reached 90%, minutes
+    per run against DDPG+HER's and the cost per update; ``beside``: a committed comparison of the same
+    env and budget whose DDPG+HER and COE rows are shown as references (not rerun here); then the value
+    truth (``values``) and the oracle's ceiling."""
+    d = _load(root / "results" / folder / "her.json")
+    rows = dict(d["summary"])
+    ref = _load(root / "results" / beside / "her.json") if beside else None
+    if ref:  # the references, where this comparison did not run them itself
+        rows.update({f"{v} (from {beside})": r for v, r in ref["summary"].items() if v in FIELD_ROWS
+                     and v not in rows})
+    base = next((r.get("wall_seconds_mean") for v, r in rows.items() if v.startswith("ddpg+her")), None)
+    refs = (f"; the rows marked *from {beside}* are that folder's committed runs, made at "
+            f"`{short_revision(ref.get('git_revision'))}` with the same budget and settings") if ref else ""
+    out = [f"### {d['env']}, {d['steps']:,} env steps", "",
+           f"From `results/{folder}/her.json` (made by `{modern(d['command'])}` at "
+           f"`{short_revision(d.get('git_revision'))}`){refs}. Finals are means over runs; per-seed "
+           f"values, curves and rliable's intervals are on the "
+           f"[{d['env']} results page]({page}). The runs shared the machine's cores, so their minutes say "
+           f"little; the cost per update is `results/bench_field_agents.json`'s, one process at a time.", "",
            "| agent | runs | final | final, last 3 | around the wall, last 3 | reached 90% | minutes per run "
            "on a shared machine (× DDPG+HER) | cost per update (× DDPG+HER) |",
            "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     bench = root / "results" / "bench_field_agents.json"
     cost = _load(bench)["ratios"] if bench.is_file() else {}
-    for v in [v for v in FIELD_ROWS if v in rows] + [v for v in rows if v not in FIELD_ROWS]:
+    key = {v: v.split(" (from ")[0] for v in rows}
+    for v in sorted(rows, key=lambda v: (FIELD_ROWS.index(key[v]) if key[v] in FIELD_ROWS else 99, v)):
         r = rows[v]
         reached = sum(x is not None for x in r["steps_to_90"])
         wall = r.get("wall_seconds_mean")
@@ -516,8 +538,9 @@ def field_block(root: Path) -> str:
         out.append(f"| {v} | {len(r['final_success_per_seed'])} | {r['final_success_mean']:.2f} | "
                    f"{_fmt(r.get('final_last3_mean'))} | {_fmt(r.get('detour_set_last3_mean'))} | "
                    f"{reached}/{len(r['steps_to_90'])} | {_fmt(wall and wall / 60, '{:.1f}')}{ratio} | "
-                   f"{_cost(cost, v)} |")
-    out += value_truth(root / "results" / FIELD_FOLDER / "values_umaze_field.json")
+                   f"{_cost(cost, key[v])} |")
+    if values:
+        out += value_truth(root / "results" / folder / values)
     oracle = d.get("oracle_success")
     if oracle:
         out += ["", f"The oracle (`coe-mj evaluate --policy oracle`) reaches {oracle['fixed_set']:.2f} of "

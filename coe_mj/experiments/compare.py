@@ -456,7 +456,7 @@ def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: st
     """Mean and min-max over seeds of each variant's evaluation success, with the straight push; a
     variant in ``escapes`` (its runs' ``escape_curve``) also has its mean with act-time stall escapes,
     dashed in its colour."""
-    from coe_mj.training.plots import pyplot, save_png
+    from coe_mj.training.plots import colour, pyplot, save_png
 
     def mean_of(runs):
         n = min(len(r) for r in runs)
@@ -468,8 +468,8 @@ def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: st
         if not runs:
             continue
         x, y = mean_of(runs)
-        (line,) = ax.plot(x, y.mean(0), label=f"{name} (n={len(runs)})")
-        ax.fill_between(x, y.min(0), y.max(0), alpha=0.2)
+        (line,) = ax.plot(x, y.mean(0), label=f"{name} (n={len(runs)})", color=colour(name))
+        ax.fill_between(x, y.min(0), y.max(0), alpha=0.2, color=line.get_color())
         if (escaped := (escapes or {}).get(name)):
             x, y = mean_of(escaped)
             ax.plot(x, y.mean(0), ls="--", color=line.get_color(), label=f"{name}, with stall escapes")

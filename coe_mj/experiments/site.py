@@ -96,6 +96,49 @@ HEADLINE_TABLE2 = [
 ]
 
 
+COE_BEST = "coe-ddpg-insample-twin-junction+her"
+FIELD_BARS = [("QRL", "qrl+her"), ("TRL", "trl+her"), ("MRN", "ddpg-mrn+her"), ("CRL", "crl+her")]
+#: the headline figure (``docs/img/headline.png``): per group, its title, env and bars (label, folder,
+#: variant: that comparison's final success); the straight push is the first folder's, the oracle's
+#: ``results/oracle/ENV_fixed.json``. A folder or variant not committed is left out.
+HEADLINE_FIGURE: list[tuple[str, str, list[tuple[str, str, str]]]] = [
+    ("PointMaze U-maze, 120k steps", "PointMaze_UMaze-v3",
+     [("DDPG+HER", "her_umaze_field", "ddpg+her"), ("COE (best form)", "her_umaze_field", COE_BEST)]
+     + [(label, "her_umaze_field", v) for label, v in FIELD_BARS]),
+    ("PointMaze Medium, 300k steps", "PointMaze_Medium-v3",
+     [("DDPG+HER", "her_medium_replay", "ddpg+her"), ("COE (best form)", "her_medium_replay", COE_BEST)]),
+    ("PointMaze Large, 400k steps", "PointMaze_Large-v3",
+     [("DDPG+HER", "her_large_replay", "ddpg+her"), ("COE (best form)", "her_large_replay", COE_BEST),
+      ("TQC+HER", "her_large_planner", "sb3-tqc+her")]
+     + [(label, "her_large_field", v) for label, v in FIELD_BARS]),
+]
+FIGURE = Path("docs") / "img" / "headline.png"
+
+
+def headline_bars(root: Path) -> list[tuple[str, list[tuple[str, float]]]]:
+    """:data:`HEADLINE_FIGURE`'s numbers from the committed results: per group, (label, final success)
+    for the straight push, each committed agent and the oracle."""
+    res, groups = root / "results", []
+    for title, env, rows in HEADLINE_FIGURE:
+        bars, straight = [], None
+        for label, folder, v in rows:
+            her = res / folder / "her.json"
+            if not her.is_file():
+                continue
+            d = _load(her)
+            straight = d.get("straight_line_success") if straight is None else straight
+            if v in d["summary"]:
+                bars.append((label, float(d["summary"][v]["final_success_mean"])))
+        oracle = res / "oracle" / f"{env}_fixed.json"
+        if straight is not None:
+            bars.insert(0, ("straight push", float(straight)))
+        if oracle.is_file():
+            bars.append(("oracle", float(_load(oracle)["eval_success_rate"])))
+        if len(bars) > 2:  # an agent beside the references
+            groups.append((title, bars))
+    return groups
+
+
 @dataclass
 class Entry:
     """One results folder or bench file, as the index and the pages show it."""
@@ -679,6 +722,10 @@ def run(args: argparse.Namespace, build_parser) -> int:
         if not args.check:
             atomic_write_bytes(path, text.encode())
     dirty = dirty_new_results(args.root)
+    if not args.check and headline_bars(args.root):  # a picture of the numbers the check covers
+        from coe_mj.experiments.plots import plot_headline
+
+        plot_headline(headline_bars(args.root), args.root / FIGURE)
     if args.check:
         if dirty:
             print("made on a tree with uncommitted changes (commit, then rerun their commands on the clean "

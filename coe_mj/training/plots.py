@@ -22,6 +22,19 @@ def pyplot():
     return plt
 
 
+#: one colour per agent across the project's plots, keyed by variant name without "+her" (the rest
+#: take matplotlib's cycle); references that learn nothing are grey and black
+PALETTE = {"ddpg": "#1f77b4", "coe-ddpg-insample-twin-junction": "#d62728", "coe-ddpg": "#ff7f0e",
+           "qrl": "#2ca02c", "trl": "#9467bd", "crl": "#8c564b", "ddpg-mrn": "#e377c2",
+           "coe-ddpg-insample-twin-junction-mrn": "#bcbd22", "sb3-tqc": "#17becf", "sb3-td3": "#7f7f7f",
+           "sb3-sac": "#aec7e8", "straight push": "#c7c7c7", "oracle": "#222222"}
+
+
+def colour(variant: str) -> str | None:
+    """``variant``'s colour in every plot (:data:`PALETTE`), or None for matplotlib's next."""
+    return PALETTE.get(variant.split(" (")[0].removesuffix("+her").split("@")[0])
+
+
 def save_png(fig, path: Path) -> None:
     """``fig`` as a PNG at ``path``, written atomically."""
     buf = io.BytesIO()
@@ -84,12 +97,13 @@ def plot_value_error(groups: dict[str, list[list[dict[str, Any]]]], path: Path) 
     for i, (lo, hi) in enumerate(buckets):
         ax = axes[0, i]
         for c, (label, runs) in enumerate(groups.items()):
+            hue = colour(label) or f"C{c}"
             curves = {}
             for metrics in runs:
                 pts = [(m["epoch"], m["values"][i]["mean_abs_error_steps"]) for m in metrics
                        if m.get("values") and m["values"][i]["mean_abs_error_steps"] is not None]
                 if pts:
-                    ax.plot(*zip(*pts, strict=True), color=f"C{c}", lw=0.6, alpha=0.35)
+                    ax.plot(*zip(*pts, strict=True), color=hue, lw=0.6, alpha=0.35)
                 for e, y in pts:
                     curves.setdefault(e, []).append(y)
             # the median over the runs still training, while at least half of them are (runs that
@@ -97,7 +111,7 @@ def plot_value_error(groups: dict[str, list[list[dict[str, Any]]]], path: Path) 
             curves = {e: ys for e, ys in curves.items() if 2 * len(ys) >= len(runs)}
             if curves:
                 es = sorted(curves)
-                ax.plot(es, [float(np.median(curves[e])) for e in es], color=f"C{c}", lw=2,
+                ax.plot(es, [float(np.median(curves[e])) for e in es], color=hue, lw=2,
                         label=f"{label} (n={len(runs)})")
         ax.axhline(1.0, color="gray", lw=0.8, ls=":")
         ax.set(title=f"true d {lo}-{hi - 1}", xlabel="epoch", yscale="log")

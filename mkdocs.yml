@@ -11,6 +11,8 @@ theme:
     - navigation.top
     - content.code.copy
     - toc.follow
+extra_css:
+  - stylesheets/extra.css
 markdown_extensions:
   - tables
   - attr_list
@@ -50,6 +52,7 @@ nav:
       - FetchReach-v4: results/fetchreach.md
       - FetchPush-v4: results/fetchpush.md
       - AntMaze_UMaze-v5: results/antmaze.md
+      - "References: the oracle": results/references.md
       - Benches: results/speed.md
   - Findings: findings.md
   - Tabular value iteration (Table 1): tabular.md

@@ -1,6 +1,7 @@
 """The built docs site in a real browser (headless Chromium through Selenium): every page at 1280 px and
 390 px loads every image, logs no console error, and has no horizontal overflow outside the deliberate
-scroll containers (tables, code blocks); the search finds "junction" on the glossary page.
+scroll containers (tables, code blocks); the home page's first screen (1280 × 800) shows the demo command
+and the headline figure; the search finds "junction" on the glossary page.
 
 Under CI (``COE_MJ_CI=1``, set by ``.ci/run``, which installs Debian's ``chromium`` and
 ``chromium-driver`` where they are missing) a missing browser fails the test; elsewhere it skips with
@@ -36,6 +37,18 @@ for (const el of main.querySelectorAll('*')) {
 }
 return {broken: broken, out: out.slice(0, 3),
         page: document.documentElement.scrollWidth - document.documentElement.clientWidth};
+"""
+
+
+#: on the home page: the demo command and at least half of the headline figure within the first screen
+FIRST_SCREEN = """
+const h = window.innerHeight;
+const pre = [...document.querySelectorAll('pre')].find(p => p.textContent.includes('coe-mj demo'));
+const img = document.querySelector('img[src*="headline"]');
+const r = img ? img.getBoundingClientRect() : null;
+return {height: h, demo: !!pre && pre.getBoundingClientRect().bottom <= h,
+        figure: !!r && img.complete && img.naturalWidth > 0
+                && (Math.min(r.bottom, h) - r.top) >= r.height / 2};
 """
 
 
@@ -102,6 +115,13 @@ def test_every_page_reads_in_a_real_browser_at_both_widths(site):
                 if r["page"] > 0:
                     problems.append(f"{where}: the page scrolls sideways by {r['page']} px")
                 problems += [f"{where}: sticks out of the main column: {o}" for o in r["out"]]
+        driver.set_window_size(1280, 800)
+        driver.get(base)
+        first = driver.execute_script(FIRST_SCREEN)
+        if not first["demo"]:
+            problems.append(f"the home page's first screen does not show the demo command: {first}")
+        if not first["figure"]:
+            problems.append(f"the home page's first screen does not show the headline figure: {first}")
         driver.get(base + "?q=junction")
         deadline, links = time.monotonic() + 20, []
         while not any("/glossary/" in a for a in links) and time.monotonic() < deadline:

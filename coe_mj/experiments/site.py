@@ -51,6 +51,7 @@ PAGES = {
     "FetchPush-v4": ("fetchpush", "FetchPush-v4"),
     "AntMaze_UMaze-v5": ("antmaze", "AntMaze_UMaze-v5"),
     None: ("speed", "Speed: the benches"),
+    "references": ("references", "References: the oracle, the ceiling of every maze"),
 }
 #: figures shown on a results page (the other files are listed and linked)
 FIGURES = re.compile(r"(her_curves|planner_curves|figure1|report_.*|value_error)\.png$")
@@ -154,10 +155,12 @@ class Entry:
     revision: str = "—"
     sections: list[str] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
+    #: a page of :data:`PAGES` other than its env's (a folder of several envs)
+    where: str | None = None
 
     @property
     def page(self) -> str:
-        return PAGES.get(self.env, PAGES[None])[0]
+        return PAGES.get(self.where or self.env, PAGES[None])[0]
 
 
 def modern(command: str) -> str:
@@ -331,7 +334,44 @@ def folder_entry(path: Path, question: str) -> Entry:
             _planner_settings(e, d, rel)
         elif p.name.endswith("_summary.json"):
             _run_summary(e, d, p)
+    evaluations = [(p, d) for p, d in loaded if isinstance(d, dict) and "policy" in d and "pairs" in d
+                   and "eval_success_rate" in d]
+    if evaluations:
+        _evaluations(e, evaluations)
     return e
+
+
+def _evaluations(entry: Entry, runs: list[tuple[Path, dict[str, Any]]]) -> None:
+    """``coe-mj evaluate --json`` files: one table, a row per env and pair set, the policy beside the
+    straight push on the same pairs."""
+    entry.where = "references" if len({d["env"] for _, d in runs}) > 1 else None
+    entry.env = runs[0][1]["env"] if entry.where is None else None
+    entry.seeds = "—"
+    _provenance(entry, runs[0][1])
+    first = runs[0][1]
+    if len(runs) > 1:  # one command per env and pair set: say it once, with placeholders
+        entry.command = entry.command.replace(first["env"], "ENV").replace(f"_{first['pairs']}", "_PAIRS") \
+            .replace(f"--pairs {first['pairs']}", "--pairs PAIRS")
+    policies = sorted({d["policy"] for _, d in runs})
+    by_env: dict[str, dict[str, str]] = {}
+    for _, d in runs:
+        by_env.setdefault(d["env"], {})[d["pairs"]] = _fmt(d["eval_success_rate"])
+    entry.headline = "; ".join(f"{env}: " + ", ".join(f"{k} {v}" for k, v in sorted(sets.items(),
+                                                                                     reverse=True))
+                               for env, sets in by_env.items())
+    lines = [f"**Evaluations** ({', '.join(policies)}; `coe-mj evaluate --json`, one file per env and pair "
+             f"set):", "",
+             "| env | pairs | episodes | success | mean steps of successes | straight push: success | "
+             "straight push: mean steps | file |",
+             "| --- | --- | ---: | ---: | ---: | ---: | ---: | --- |"]
+    for p, d in sorted(runs, key=lambda pd: (list(PAGES).index(pd[1]["env"]) if pd[1]["env"] in PAGES
+                                             else 99, pd[1]["pairs"] != "fixed")):
+        push = d.get("straight_push") or {}
+        lines.append(f"| {d['env']} | {d['pairs']} | {d['episodes']} | {_fmt(d['eval_success_rate'])} | "
+                     f"{_fmt(d.get('eval_mean_steps_success'), '{:.1f}')} | "
+                     f"{_fmt(push.get('eval_success_rate'))} | "
+                     f"{_fmt(push.get('eval_mean_steps_success'), '{:.1f}')} | `{p.name}` |")
+    entry.sections += lines + [""]
 
 
 def entries(root: Path) -> list[Entry]:
@@ -400,7 +440,7 @@ def results_home(items: list[Entry]) -> str:
              "| folder | page | question | seeds | budget | headline |",
              "| --- | --- | --- | ---: | --- | --- |"]
     for e in items:
-        slug, title = PAGES.get(e.env, PAGES[None])
+        slug, title = PAGES.get(e.where or e.env, PAGES[None])
         lines.append(f"| [{e.name}]({slug}.md#{e.name}) | {title.split(':')[0]} | {e.question} "
                      f"| {e.seeds} | {e.budget} | {e.headline} |")
     return "\n".join(lines) + "\n"

@@ -20,6 +20,7 @@ markdown_extensions:
   - toc:
       permalink: true
   - pymdownx.superfences
+  - pymdownx.details
 hooks:
   - docs/hooks/results_files.py
 exclude_docs: |

@@ -415,19 +415,50 @@ def _data_link(root: Path, p: Path) -> str:
     return "../results-data/" + str(p.relative_to(root / "results"))
 
 
-def results_page(root: Path, title: str, items: list[Entry]) -> str:
-    lines = [f"# {title}", "", GENERATED, ""]
-    for e in items:
+def _family_env(res: Path, rows) -> str:
+    return next(iter(_load(res / rows[0][0] / rows[0][1])["envs"]))
+
+
+def answer(root: Path, env: str | None) -> list[str]:
+    """A results page's opening: the headline tables of its env (the README's), linking the sections
+    below, and the main learning curve (the last of them)."""
+    res = root / "results"
+    her = [f for f in her_families(res) if _family_env(res, f[1]) == env]
+    t2 = [f for f in HEADLINE_TABLE2 if _family_env(res, f[1]) == env]
+    if not her and not t2:
+        return []
+    out = ["The answer first: the headline comparisons on this task, from each folder's rliable report "
+           "(IQM [95% CI] over runs; a single run has no interval); the folders' own sections follow, "
+           "newest first, their tables and audits folded.", ""]
+    if her:
+        out += _tables(res, her, HER_HEAD, _her_cells(res), link=lambda f: f"#{f}")
+    if t2:
+        out += _tables(res, t2, TABLE2_HEAD, _table2_cells(res), link=lambda f: f"#{f}")
+    main = (her or t2)[-1][1][0][0]
+    curve = next((p for p in sorted((res / main).glob("*.png")) if re.search(r"her_curves|figure1", p.name)),
+                 None)
+    if curve is not None:
+        out += [f"![The main learning curves: {main}]({_data_link(root, curve)})", ""]
+    return out
+
+
+def results_page(root: Path, title: str, items: list[Entry], env: str | None = None) -> str:
+    """A task's page: :func:`answer`, then each folder newest first (the index's order reversed): what it
+    answers, its command and headline, and its tables, audits, figures and files in a folded block."""
+    lines = [f"# {title}", "", GENERATED, "", *answer(root, env)]
+    for e in reversed(items):
         lines += [f"## {e.name}", "", f"*{e.question}*", "",
                   f"Env `{e.env or '—'}`, {e.seeds} seed(s), {e.budget}. Made by `{e.command}` at "
-                  f"{e.revision}.",
-                  "", f"Headline: {e.headline}.", "", *e.sections]
+                  f"{e.revision}.", "", f"Headline: {e.headline}.", ""]
+        body = list(e.sections)
         for p in e.files:
             if FIGURES.search(p.name):
-                lines += [f"![{p.name}]({_data_link(root, p)})", ""]
+                body += [f"![{p.name}]({_data_link(root, p)})", ""]
         base = e.path.parent if e.path.is_file() else e.path
         links = (f"[{p.relative_to(base)}]({_data_link(root, p)})" for p in e.files)
-        lines += ["Files: " + ", ".join(links), ""]
+        body += ["Files: " + ", ".join(links), ""]
+        lines += [f'??? info "{e.name}: tables, audits, figures and files"', ""]
+        lines += [("    " + x) if x.strip() else "" for x in "\n".join(body).splitlines()] + [""]
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -491,15 +522,22 @@ def cli_reference(build_parser) -> str:
 
 
 def _cell(m: dict[str, Any], name: str, spec: str) -> str:
+    """A report's metric as the report writes it: IQM [95% CI], the score alone for one run, "not
+    reached" for a level no run got to (:func:`coe_mj.experiments.report.iqm_cell`'s rules)."""
     x = m.get(name)
     if x is None:
         return "—"
+    if x.get("reached") == 0:
+        return "not reached"
+    if len(x.get("per_run") or [0, 0]) == 1:
+        return spec.format(x["iqm"])
     return f"{spec.format(x['iqm'])} [{spec.format(x['ci'][0])}, {spec.format(x['ci'][1])}]"
 
 
-def _tables(res: Path, families, head: list[str], cells) -> list[str]:
+def _tables(res: Path, families, head: list[str], cells,
+            link=lambda folder: f"results/{folder}/") -> list[str]:
     """One table per family: agent, runs, the ``head`` columns (``cells(folder, variant, metrics)``, from
-    the folder's rliable report) and the folder."""
+    the folder's rliable report) and the folder (``link(folder)``: where it points)."""
     out = []
     for family, rows in families:
         out += [f"**{family}**", "", "| agent | runs | " + " | ".join(head) + " | results |",
@@ -509,40 +547,54 @@ def _tables(res: Path, families, head: list[str], cells) -> list[str]:
             for v in variants:
                 d = env["variants"][v]
                 out.append(f"| {v} | {d['runs']} | " + " | ".join(cells(folder, v, d["metrics"])) +
-                           f" | [{folder}](results/{folder}/) |")
+                           f" | [{folder}]({link(folder)}) |")
         out.append("")
     return out
+
+
+def _her_cells(res: Path):
+    def her(folder: str, v: str, m: dict[str, Any]) -> list[str]:
+        to_90 = _load(res / folder / "her.json")["summary"][v]["steps_to_90"]
+        return [_cell(m, "final_success", "{:.2f}"), _cell(m, "env_steps_to_90", "{:,.0f}"),
+                f"{sum(s is not None for s in to_90)}/{len(to_90)}"]
+    return her
+
+
+def _table2_cells(res: Path):
+    def table2(folder: str, v: str, m: dict[str, Any]) -> list[str]:
+        t = next(d for d in map(_load, sorted((res / folder).glob("*.json"))) if _is_table2(d))["table"][v]
+        return [_cell(m, "epochs_to_solve", "{:.1f}"), f"{t['solved_runs']}/{t['runs']}",
+                _cell(m, "final_success", "{:.2f}")]
+    return table2
+
+
+HER_HEAD = ["final success", "env steps to 90%", "reached"]
+TABLE2_HEAD = ["epochs to solve", "solved", "final success"]
+
+
+def her_families(res: Path) -> list[tuple[str, list[tuple[str, str, list[str]]]]]:
+    """:data:`HEADLINE_ROWS`, with the field's agents beside COE and DDPG+HER after the U-maze."""
+    families = list(HEADLINE_ROWS)
+    report = res / FIELD_FOLDER / "her_report.json"
+    if report.is_file():
+        shown = [v for v in FIELD_ROWS if v in _load(report)["envs"]["PointMaze_UMaze-v3"]["variants"]
+                 and not v.endswith("-plain+her")]
+        families.insert(1, ("PointMaze_UMaze-v3, 120k env steps, beside the field's composition-aware agents",
+                            [(FIELD_FOLDER, "her_report.json", shown)]))
+    return families
 
 
 def headline(root: Path) -> str:
     """The README's results: per task family, the best COE form, DDPG+HER and SB3's baselines, each row
     from its folder's rliable report (IQM over runs, 95% bootstrap interval)."""
     res = root / "results"
-
-    def her(folder: str, v: str, m: dict[str, Any]) -> list[str]:
-        to_90 = _load(res / folder / "her.json")["summary"][v]["steps_to_90"]
-        return [_cell(m, "final_success", "{:.2f}"), _cell(m, "env_steps_to_90", "{:,.0f}"),
-                f"{sum(s is not None for s in to_90)}/{len(to_90)}"]
-
-    def table2(folder: str, v: str, m: dict[str, Any]) -> list[str]:
-        t = next(d for d in map(_load, sorted((res / folder).glob("*.json"))) if _is_table2(d))["table"][v]
-        return [_cell(m, "epochs_to_solve", "{:.1f}"), f"{t['solved_runs']}/{t['runs']}",
-                _cell(m, "final_success", "{:.2f}")]
-
     lines = [HEADLINE[0], "", "Goal-conditioned PointMaze and Fetch with HER (final success on the fixed "
              "evaluation set; env steps to 90% success, a run that never gets there counting as its budget "
              "plus one evaluation; IQM [95% CI] over runs; `reached` counts the runs that got to 90%):", ""]
-    families = list(HEADLINE_ROWS)
-    report = res / FIELD_FOLDER / "her_report.json"
-    if report.is_file():  # the field's agents beside COE and DDPG+HER, right after the U-maze
-        shown = [v for v in FIELD_ROWS if v in _load(report)["envs"]["PointMaze_UMaze-v3"]["variants"]
-                 and not v.endswith("-plain+her")]
-        families.insert(1, ("PointMaze_UMaze-v3, 120k env steps, beside the field's composition-aware agents",
-                            [(FIELD_FOLDER, "her_report.json", shown)]))
-    lines += _tables(res, families, ["final success", "env steps to 90%", "reached"], her)
+    lines += _tables(res, her_families(res), HER_HEAD, _her_cells(res))
     lines += ["Table 2's gridworlds (epochs until every episode of an epoch succeeds, unsolved runs counting "
               "as the cap plus one; IQM [95% CI]):", ""]
-    lines += _tables(res, HEADLINE_TABLE2, ["epochs to solve", "solved", "final success"], table2)
+    lines += _tables(res, HEADLINE_TABLE2, TABLE2_HEAD, _table2_cells(res))
     lines.append(HEADLINE[1])
     return "\n".join(lines)
 
@@ -728,10 +780,10 @@ def outputs(root: Path, build_parser) -> dict[Path, str]:
            root / "docs" / "results" / "index.md": results_home(items),
            root / "docs" / "reproducing.md": reproducing(items),
            root / "docs" / "reference" / "cli.md": cli_reference(build_parser)}
-    for slug, title in PAGES.values():
+    for env, (slug, title) in PAGES.items():
         mine = [e for e in items if e.page == slug]
         if mine:
-            out[root / "docs" / "results" / f"{slug}.md"] = results_page(root, title, mine)
+            out[root / "docs" / "results" / f"{slug}.md"] = results_page(root, title, mine, env)
     readme = root / "README.md"
     out[readme] = with_headline(readme.read_text(), headline(root))
     blocks = (("field-agents.md", "field", field_block), ("cluster.md", "cluster", cluster_block))

@@ -54,12 +54,12 @@ nav:
       - FetchPush-v4: results/fetchpush.md
       - AntMaze_UMaze-v5: results/antmaze.md
       - "References: the oracle": results/references.md
-      - Benches: results/speed.md
+      - "Benches: every bench JSON": results/speed.md
   - Findings: findings.md
   - Tabular value iteration (Table 1): tabular.md
   - Sweeps and reports: sweeps.md
   - Sweeps on a cluster: cluster.md
-  - Speed: speed.md
+  - "Speed: what each part costs": speed.md
   - Reproducing: reproducing.md
   - CLI reference: reference/cli.md
   - Errors and checkpoints: errors.md

@@ -50,7 +50,7 @@ PAGES = {
     "FetchReach-v4": ("fetchreach", "FetchReach-v4"),
     "FetchPush-v4": ("fetchpush", "FetchPush-v4"),
     "AntMaze_UMaze-v5": ("antmaze", "AntMaze_UMaze-v5"),
-    None: ("speed", "Speed: the benches"),
+    None: ("speed", "Benches: every bench JSON"),
     "references": ("references", "References: the oracle, the ceiling of every maze"),
 }
 #: figures shown on a results page (the other files are listed and linked)

@@ -509,3 +509,17 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     ratios = json.loads((res / "bench_field_agents.json").read_text())["ratios"]
     assert round(ratios["qrl_vs_ddpg"]) == 10
     assert round(ratios["coe-ddpg-insample-twin-junction-mrn_vs_ddpg"]) == 5
+
+
+def test_the_contributing_map_names_every_module():
+    """docs/contributing.md's map of the code names every module of the packages (by its name in
+    backticks, alone or in a path), so a new module is placed on the map when it is added."""
+    import re
+
+    root = Path(__file__).resolve().parent.parent
+    named = set()
+    for name in re.findall(r"`([\w./:]+)`", (root / "docs" / "contributing.md").read_text()):
+        named |= set(re.split(r"[./:]", name))
+    missing = [str(p.relative_to(root)) for d in ("coe_mj", "agents", "envs", "coe_base")
+               for p in sorted((root / d).rglob("*.py")) if p.name != "__init__.py" and p.stem not in named]
+    assert not missing, f"docs/contributing.md does not name: {missing}"

@@ -52,6 +52,21 @@ return {height: h, demo: !!pre && pre.getBoundingClientRect().bottom <= h,
 """
 
 
+#: Material wraps each table in its scroll container from JavaScript, after the page's load event: on a
+#: busy machine a check right after the load can run before it
+WRAPPED = """
+return document.querySelectorAll('.md-content table').length ===
+       document.querySelectorAll('.md-content .md-typeset__scrollwrap table').length;
+"""
+
+
+def wait_for_material(driver, timeout: float = 15.0) -> None:
+    """Until Material has wrapped every table of the page (or ``timeout`` seconds)."""
+    deadline = time.monotonic() + timeout
+    while not driver.execute_script(WRAPPED) and time.monotonic() < deadline:
+        time.sleep(0.1)
+
+
 def browser():
     """A headless Chromium driver, or the one-line reason there is none."""
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -107,6 +122,7 @@ def test_every_page_reads_in_a_real_browser_at_both_widths(site):
             driver.set_window_size(width, height)
             for page in pages:
                 driver.get(base + ("" if page == "." else page + "/"))
+                wait_for_material(driver)
                 r = driver.execute_script(CHECK)
                 errors = [e["message"] for e in driver.get_log("browser") if e["level"] == "SEVERE"]
                 where = f"{page} at {width} px"
@@ -117,6 +133,7 @@ def test_every_page_reads_in_a_real_browser_at_both_widths(site):
                 problems += [f"{where}: sticks out of the main column: {o}" for o in r["out"]]
         driver.set_window_size(1280, 800)
         driver.get(base)
+        wait_for_material(driver)
         first = driver.execute_script(FIRST_SCREEN)
         if not first["demo"]:
             problems.append(f"the home page's first screen does not show the demo command: {first}")

@@ -85,10 +85,12 @@ def cmd_train(args: argparse.Namespace) -> int:
         name = cfg.algo.replace(":", ".")  # a user's package.module:Class
         run_dir = args.out or Path("runs") / f"{name}-{cfg.env.split('/')[-1]}-seed{cfg.seed}"
     s = train(cfg, run_dir, resume=args.resume is not None, progress_bar=sys.stderr.isatty())
-    solved = f"solved at epoch {s['solved_epoch']}" if s["solved_epoch"] else "not solved"
-    print(f"{cfg.algo} on {cfg.env}, seed {cfg.seed}: {solved}; last epoch success "
-          f"{s['final_success_rate']:.2f}, eval {s['final_eval_success_rate']:.2f}; "
-          f"{s['env_steps']} env steps, {s['updates']} updates, {s['wall_seconds']:.0f} s -> {run_dir}")
+    from coe_mj.experiments.demo import solved_words
+
+    print(f"{cfg.algo} on {cfg.env}, seed {cfg.seed}: success {s['final_success_rate']:.2f} in the last "
+          f"epoch, {s['final_eval_success_rate']:.2f} on the fixed evaluation set; "
+          f"{solved_words(s['solved_epoch'])}; {s['env_steps']} env steps, {s['updates']} updates, "
+          f"{s['wall_seconds']:.0f} s -> {run_dir}")
     return 0
 
 

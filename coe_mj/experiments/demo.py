@@ -69,10 +69,16 @@ def _demo_runs(args: argparse.Namespace, algos: tuple[str, str], tty: bool) -> d
 def summary_line(algo: str, s: dict, curve: Path) -> str:
     """One run's line of the demo's summary. "Solved" is the paper's Table 2 criterion (every episode of
     an epoch succeeds), so a last epoch at 0.99 is said as the success it is, not as a failure."""
-    solved = (f"every episode succeeded from epoch {s['solved_epoch']} (the paper's 'solved')"
-              if s["solved_epoch"] else "no epoch yet with every episode a success (the paper's 'solved')")
     return (f"{algo:>8}: success {s['final_success_rate']:.2f} in the last epoch, "
-            f"{s['final_eval_success_rate']:.2f} on the fixed evaluation set; {solved} -> {curve}")
+            f"{s['final_eval_success_rate']:.2f} on the fixed evaluation set; "
+            f"{solved_words(s['solved_epoch'])} -> {curve}")
+
+
+def solved_words(epoch: int | None) -> str:
+    """The paper's Table 2 criterion said in words: the first epoch in which every episode succeeded."""
+    if epoch:
+        return f"every episode succeeded from epoch {epoch} (the paper's 'solved')"
+    return "no epoch yet with every episode a success (the paper's 'solved')"
 
 
 def run(args: argparse.Namespace) -> int:

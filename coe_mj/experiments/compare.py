@@ -190,6 +190,11 @@ def run_sb3(variant: str, args, seed: int, run_dir: Path, settings: dict[str, An
                 learning_starts=cfg.exploration_steps, seed=seed, device="cpu",
                 train_freq=opts["train_freq"], gradient_steps=opts["gradient_steps"],
                 buffer_size=opts["buffer_size"], policy_kwargs={"net_arch": opts["net_arch"]}, **extra)
+    # SB3 otherwise makes a logger of its own at every learn(), and with it an empty folder in the
+    # temporary folder (tempdir/SB3-<date>) that nothing removes; the curve is this run's record
+    from stable_baselines3.common.logger import Logger
+
+    model.set_logger(Logger(folder=None, output_formats=[]))
     eval_batch = adapter.make_batch(cfg.eval_episodes)
 
     act = sb3_act(model, adapter)

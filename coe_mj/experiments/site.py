@@ -83,6 +83,9 @@ HEADLINE_ROWS: list[tuple[str, list[tuple[str, str, list[str]]]]] = [
         ("her_large_planner", "her_report.json", ["sb3-tqc+her"])]),
     ("PointMaze_Large-v3, 400k env steps, a buffer that holds the whole run (`replay_capacity=400000`)", [
         ("her_large_replay", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her"])]),
+    ("PointMaze_Large-v3, 400k env steps, whole-run buffer: the field's composition-aware agents (one seed "
+     "each; DDPG+HER and COE are the rows above)", [
+        ("her_large_field", "her_report.json", ["qrl+her", "trl+her", "ddpg-mrn+her", "crl+her"])]),
     ("FetchReach-v4, 15k env steps", [
         ("her_fetchreach", "her_report.json", ["coe-ddpg-insample+her", "ddpg+her", "sb3-td3+her",
                                                "sb3-sac+her"])]),
@@ -544,7 +547,7 @@ def _tables(res: Path, families, head: list[str], cells,
                 "| --- | ---: | " + " | ".join("---:" for _ in head) + " | --- |"]
         for folder, report, variants in rows:
             (env,) = _load(res / folder / report)["envs"].values()
-            for v in variants:
+            for v in [v for v in variants if v in env["variants"]]:  # a partial comparison lacks some
                 d = env["variants"][v]
                 out.append(f"| {v} | {d['runs']} | " + " | ".join(cells(folder, v, d["metrics"])) +
                            f" | [{folder}]({link(folder)}) |")

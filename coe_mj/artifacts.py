@@ -150,13 +150,15 @@ def clear_folder(folder: str | os.PathLike) -> None:
 
 
 def git_revision() -> str | None:
-    """The current git commit of this checkout (with ``-dirty`` if it has uncommitted changes)."""
+    """The current git commit of this checkout, with ``-dirty`` if it has uncommitted changes to what
+    makes results: anything but ``results/`` and ``docs/`` (a summary written into a committed results
+    folder, or a regenerated page, changes no code)."""
     try:
         rev = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!results", ":!docs"],
             cwd=ROOT, capture_output=True, text=True, check=True,
         ).stdout.strip()
         return rev + ("-dirty" if dirty else "")

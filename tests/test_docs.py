@@ -523,3 +523,28 @@ def test_the_contributing_map_names_every_module():
     missing = [str(p.relative_to(root)) for d in ("coe_mj", "agents", "envs", "coe_base")
                for p in sorted((root / d).rglob("*.py")) if p.name != "__init__.py" and p.stem not in named]
     assert not missing, f"docs/contributing.md does not name: {missing}"
+
+
+def test_the_large_field_findings_quote_the_committed_comparison():
+    """Findings' section on the field's agents in the large maze against results/her_large_field, the
+    committed her_large_replay runs beside it, the oracle and FetchReach's field comparison."""
+    res = ROOT / "results"
+    s = json.loads((res / "her_large_field" / "her.json").read_text())["summary"]
+    text = (ROOT / "docs" / "findings.md").read_text()
+    assert "## The field's composition-aware agents in the large maze" in text
+    q = s["qrl+her"]
+    assert q["final_success_per_seed"] == [0.8] and round(q["final_last3_mean"], 2) == 0.81
+    assert round(q["detour_set_last3_mean"], 2) == 0.67
+    assert [round(s[v]["detour_set_last3_mean"], 2) for v in ("trl+her", "ddpg-mrn+her", "crl+her")] == \
+        [0.35, 0.2, 0.06]
+    assert [s[v]["final_success_per_seed"] for v in ("trl+her", "ddpg-mrn+her", "crl+her")] == \
+        [[0.56], [0.6], [0.52]]
+    assert all(x is None for r in s.values() for x in r["steps_to_90"])
+    replay = json.loads((res / "her_large_replay" / "her.json").read_text())["summary"]
+    coe = replay["coe-ddpg-insample-twin-junction+her"]["final_success_per_seed"]
+    assert min(coe) == 0.7 and max(coe) == 0.72 < 0.8
+    assert round(replay["ddpg+her"]["final_success_mean"], 2) == 0.62
+    oracle = json.loads((res / "oracle" / "PointMaze_Large-v3_fixed.json").read_text())
+    assert oracle["eval_success_rate"] == 1.0 and oracle["straight_push"]["eval_success_rate"] == 0.52
+    fetch = json.loads((res / "her_fetchreach_field" / "her.json").read_text())["summary"]
+    assert all(r["final_success_per_seed"] == [1.0] * 5 for r in fetch.values()) and len(fetch) == 4

@@ -817,10 +817,11 @@ def run(args: argparse.Namespace, build_parser) -> int:
         if not args.check:
             atomic_write_bytes(path, text.encode())
     dirty = dirty_new_results(args.root)
-    if not args.check and headline_bars(args.root):  # a picture of the numbers the check covers
+    bars = [] if args.check else headline_bars(args.root)
+    if bars:  # a picture of the numbers the check covers
         from coe_mj.experiments.plots import plot_headline
 
-        plot_headline(headline_bars(args.root), args.root / FIGURE)
+        plot_headline(bars, args.root / FIGURE)
     if args.check:
         if dirty:
             print("made on a tree with uncommitted changes (commit, then rerun their commands on the clean "

@@ -17,7 +17,7 @@ from torch import nn
 
 from agents.optim import Adam, adam  # noqa: F401  (the optimiser every agent builds; re-exported)
 from agents.protocol import AgentBase
-from agents.targets import bellman_target
+from agents.targets import bellman_target, speed_cap
 
 
 def target_copy(net: nn.Module) -> nn.Module:
@@ -107,15 +107,13 @@ class GoalAgent(AgentBase):
         return {}
 
     def capped(self, y: torch.Tensor, b: dict[str, torch.Tensor]) -> torch.Tensor:
-        """``target_cap=speed``: ``min(y, γ^(1 + max(0, L(s', g) − slack)))`` with ``L`` the adapter's
-        :meth:`~envs.adapter.StateGoalAdapter.reach_steps` from the achieved goal of ``s'`` (a speed
-        limit: a lower bound on the true steps, so ``Q*`` is never cut); ``y`` as it is otherwise."""
+        """``target_cap=speed``: :func:`agents.targets.speed_cap` with the adapter's
+        :meth:`~envs.adapter.StateGoalAdapter.reach_steps` from the achieved goal of ``s'``; ``y`` as it
+        is otherwise."""
         if self.cfg.target_cap == "none":
             return y
         lb = self.adapter.reach_steps(b["next_achieved"].cpu().numpy(), b["goal"].cpu().numpy())
-        lb = np.maximum(lb - self.cfg.target_cap_slack, 0)
-        cap = torch.as_tensor(self.gamma ** (1.0 + lb), dtype=y.dtype, device=y.device)
-        return torch.minimum(y, cap)
+        return speed_cap(y, lb, self.cfg.target_cap_slack, self.gamma)
 
     def update(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
         losses = self.critic_step(b, self.capped(self.critic_target(b), b))

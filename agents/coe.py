@@ -37,7 +37,7 @@ from agents.base import adam, polyak, squared_error, step, target_copy
 from agents.ddpg import DDPG
 from agents.dqn import DQN
 from agents.networks import Generator, InputScales
-from agents.targets import bellman_target, combine_targets, expectile_weights
+from agents.targets import bellman_target, coe_target, combine_targets, composed_rows, expectile_weights
 
 
 class COEMixin:
@@ -65,69 +65,81 @@ class COEMixin:
         #: ``γ^c`` for ``junction=radius`` (c: :attr:`envs.adapter.StateGoalAdapter.junction_steps`), else 1
         self.join = self.gamma ** adapter.junction_steps if cfg.junction == "radius" else 1.0
 
-    # ---- the composition ---------------------------------------------------------------------------
-    def compose(self, first_state: torch.Tensor, a: torch.Tensor, m: torch.Tensor, g: torch.Tensor,
+    # ---- the target ----------------------------------------------------------------------------------
+    def factors(self, first_state: torch.Tensor, a: torch.Tensor, m: torch.Tensor, g: torch.Tensor,
                 m_state: torch.Tensor | None = None, m_action: torch.Tensor | None = None,
-                ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The two factors ``(Q_t(first_state, a, m), V_t(m_state, g))``; ``m_state`` defaults to the
-        subgoal as a state at rest (the adapter's ``goal_to_state``). With ``m_action`` the second
-        factor is ``Q_t(m_state, m_action, g)`` instead (``second_factor=stored``)."""
+                next_state: torch.Tensor | None = None,
+                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """The composition's two factors ``Q_t(first_state, a, m)`` and ``V_t(m_state, g)``, and with
+        ``next_state`` the Bellman value ``V_t(s', g)`` (else None). ``m_state`` defaults to the subgoal as
+        a state at rest (the adapter's ``goal_to_state``); with ``m_action`` (``second_factor=stored``) the
+        second factor is ``Q_t(m_state, m_action, g)``. COE-DDPG evaluates all of it in one pass."""
         ms = self.adapter.goal_to_state(m, toward=g) if m_state is None else m_state
         from_m = self.v_t(ms, g) if m_action is None else self.q_t(ms, m_action, g)
-        return self.q_t(first_state, a, m), from_m
-
-    def composed(self, first_state: torch.Tensor, a: torch.Tensor, m: torch.Tensor, g: torch.Tensor,
-                 m_state: torch.Tensor | None = None, m_action: torch.Tensor | None = None,
-                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Both factors of :meth:`compose` and the composed value ``γ^c·Q_t(s, a, m)·V_t(m, g)`` that the
-        critic's target uses (``γ^c`` = :attr:`join`, 1 unless ``junction=radius``)."""
-        to_m, from_m = self.compose(first_state, a, m, g, m_state, m_action)
-        return to_m, from_m, self.joined(to_m, from_m)
-
-    def joined(self, to_m: torch.Tensor, from_m: torch.Tensor) -> torch.Tensor:
-        """``γ^c·Q_t(s, a, m)·V_t(m, g)``, the composed value from its two factors."""
-        return self.join * to_m * from_m
-
-    def in_sample_target_values(self, b: dict[str, torch.Tensor], bellman: bool
-                                ) -> tuple[torch.Tensor | None, torch.Tensor]:
-        """For in-sample subgoals: ``V_t(s', g)`` of the Bellman target (if ``bellman``, else None) and
-        the composed value through the batch's subgoal ``m``, its state ``s'_k`` and, with
-        ``second_factor=stored``, the action taken from it."""
-        value = self.composed(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"],
-                              b.get("subgoal_action"))[2]
-        return (self.v_t(b["next_state"], b["goal"]) if bellman else None), value
+        nxt = None if next_state is None else self.v_t(next_state, g)
+        return self.q_t(first_state, a, m), from_m, nxt
 
     def critic_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
-        """The paper's target through the target Generator; with ``subgoals``/``composition`` set, the
-        stabilised forms of :func:`agents.targets.combine_targets` (in-sample subgoals from the
-        batch's ``subgoal``/``subgoal_state``, ``max`` with the Bellman target, expectile rows)."""
-        cfg = self.cfg
+        """The paper's target (:meth:`paper_target`) unless the config names a stabilised form
+        (:meth:`stabilised_target`)."""
         with torch.no_grad():
-            composed = []
-            if cfg.subgoals in ("generator", "mixed"):
-                m = self.generator_t(b["state"], self.features(b["action"]), b["goal"])
-                composed.append((self.composed(b["state"], b["action"], m, b["goal"])[2], None))
-            needs_bellman = cfg.composition == "max" or cfg.subgoals == "in-sample"
-            next_value = None
-            if cfg.subgoals in ("in-sample", "mixed"):
-                next_value, value = self.in_sample_target_values(b, needs_bellman)
-                composed.append((value, b["has_subgoal"]))
-            bellman = None
-            if needs_bellman:
-                if next_value is None:
-                    next_value = self.v_t(b["next_state"], b["goal"])
-                bellman = bellman_target(b["terminal"], next_value, self.gamma)
-            y, composed_rows = combine_targets(b["terminal"], bellman, composed, cfg.composition, self.gamma)
-            if cfg.composition == "expectile":
-                b["expectile_rows"] = composed_rows  # read by critic_loss
-            return y
+            if self.cfg.subgoals == "generator" and self.cfg.composition != "max":
+                return self.paper_target(b)
+            return self.stabilised_target(b)
+
+    def paper_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        """COE-DDPG's target as Algorithm 3 writes it (COE-DQN's, Algorithm 2, with ``V_t = max_a' Q_t``)::
+
+            m = G_t(s, a, g)                                    # line 15: the target Generator's subgoal
+            y = Q_t(s, a, m) · Q_t(m, μ_t(m, g), g)             # line 16: the two factors, composed
+            y = γ  where s' reaches g                           # the episode ends there (§3)
+
+        ``m`` enters the second factor as a state at rest; ``junction=radius`` multiplies by ``γ^c``
+        (:attr:`join`, 1 by default)."""
+        s, a, g = b["state"], b["action"], b["goal"]
+        m = self.generator_t(s, self.features(a), g)
+        to_m, from_m, _ = self.factors(s, a, m, g)
+        return coe_target(b["terminal"], self.join * to_m, from_m, self.gamma)
+
+    def stabilised_target(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The stabilised forms (not the paper's; docs/findings.md): a composed value per subgoal source —
+        the Generator's (:meth:`through_generator`) and the batch's in-sample subgoal
+        (:meth:`through_batch_subgoal`), as ``subgoals`` says — combined with the Bellman target by
+        ``composition`` (:func:`agents.targets.combine_targets`)."""
+        cfg, g = self.cfg, b["goal"]
+        reads_bellman = cfg.composition == "max" or cfg.subgoals == "in-sample"
+        candidates, next_value = [], None
+        if cfg.subgoals in ("generator", "mixed"):
+            candidates.append((self.through_generator(b), None))
+        if cfg.subgoals in ("in-sample", "mixed"):
+            value, next_value = self.through_batch_subgoal(b, reads_bellman)
+            candidates.append((value, b["has_subgoal"]))
+        if reads_bellman and next_value is None:
+            next_value = self.v_t(b["next_state"], g)
+        bellman = bellman_target(b["terminal"], next_value, self.gamma) if reads_bellman else None
+        return combine_targets(b["terminal"], bellman, candidates, cfg.composition, self.gamma)
+
+    def through_generator(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        """``γ^c·Q_t(s, a, m)·V_t(m, g)`` through the target Generator's subgoal ``m = G_t(s, a, g)``."""
+        s, a, g = b["state"], b["action"], b["goal"]
+        to_m, from_m, _ = self.factors(s, a, self.generator_t(s, self.features(a), g), g)
+        return self.join * to_m * from_m
+
+    def through_batch_subgoal(self, b: dict[str, torch.Tensor], with_next: bool
+                              ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """In-sample subgoals (``subgoals=in-sample``): ``γ^c·Q_t(s, a, m)·V_t(s'_k, g)`` through the batch's
+        subgoal ``m`` (the achieved goal of ``s'_k``, the state itself as the second factor's start) —
+        ``Q_t(s'_k, a_{k+1}, g)`` with ``second_factor=stored`` — and ``V_t(s', g)`` if ``with_next``."""
+        to_m, from_m, nxt = self.factors(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"],
+                                         b.get("subgoal_action"), b["next_state"] if with_next else None)
+        return self.join * to_m * from_m, nxt
 
     def critic_loss(self, q: torch.Tensor, y: torch.Tensor, b: dict[str, torch.Tensor]) -> torch.Tensor:
-        """MSE; under ``composition=expectile`` the rows whose target is composed (the batch's
-        ``expectile_rows``, set by :meth:`critic_target`) are weighted by the expectile loss."""
-        rows = b.get("expectile_rows")
-        if rows is None:
+        """MSE; under ``composition=expectile`` the rows whose target is composed
+        (:func:`agents.targets.composed_rows`) are weighted by the expectile loss."""
+        if self.cfg.composition != "expectile":
             return squared_error(q, y)
+        rows = composed_rows(b["terminal"], None if self.cfg.subgoals != "in-sample" else b["has_subgoal"])
         w = torch.where(rows, expectile_weights(q.detach(), y, self.cfg.expectile), torch.ones_like(q))
         return squared_error(q, y, w)
 
@@ -174,7 +186,7 @@ class COEMixin:
     def trains_generator(self) -> bool:
         """``generator_training``: ``always``, or (``auto``) when the critic's target reads the Generator."""
         cfg = self.cfg
-        return getattr(cfg, "generator_training", "always") == "always" or cfg.subgoals != "in-sample"
+        return cfg.generator_training == "always" or cfg.subgoals != "in-sample"
 
     def extra_steps(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
         """The Generator's ascent on (1 − d)·Q_t(x, a, m)·V_t(m, g), m = G(s, a, g); none where
@@ -183,7 +195,7 @@ class COEMixin:
             return {}
         first = b["next_state"] if self.cfg.generator_objective == "paper" else b["state"]
         m = self.generator(b["state"], self.features(b["action"]), b["goal"])
-        to_m, from_m = self.compose(first, b["action"], m, b["goal"])  # target nets: no parameter grads
+        to_m, from_m, _ = self.factors(first, b["action"], m, b["goal"])  # target nets: no parameter grads
         value = (~b["terminal"]).float() * to_m * from_m
         loss = -value.mean()
         step(self.generator_opt, loss)
@@ -222,29 +234,20 @@ class COEDDPG(COEMixin, DDPG):
         super().__init__(cfg, adapter)
         self._init_generator(cfg, adapter)
 
-    def in_sample_target_values(self, b, bellman):
-        """As :meth:`COEMixin.in_sample_target_values`, in one pass of the target actor (over ``s'``
-        and ``s'_k``) and one of the target critic (over ``(s', μ_t(s', g), g)``, ``(s, a, m)`` and
-        ``(s'_k, a_k, g)``): the same values, bit for bit, ~16% faster (tests/test_stable_coe.py)."""
-        if not bellman:
-            return super().in_sample_target_values(b, bellman)
-        n, g = len(b["state"]), b["goal"]
-        stored = b.get("subgoal_action")
-        if stored is None:
-            acts = self.actor_t(torch.cat([b["next_state"], b["subgoal_state"]]), torch.cat([g, g]))
-            next_action, m_action = acts[:n], acts[n:]
-        else:
-            next_action, m_action = self.actor_t(b["next_state"], g), stored
-        q = self.critic_t(torch.cat([b["next_state"], b["state"], b["subgoal_state"]]),
-                          torch.cat([next_action, b["action"], m_action]), torch.cat([g, b["subgoal"], g]))
-        return q[:n], self.joined(q[n:2 * n], q[2 * n:])
-
-    def compose(self, first_state, a, m, g, m_state=None, m_action=None):
-        """Both factors in one pass of the target critic over the stacked inputs."""
-        ms = self.adapter.goal_to_state(m, toward=g) if m_state is None else m_state
-        am = self.actor_t(ms, g) if m_action is None else m_action
-        q = self.critic_t(torch.cat([first_state, ms]), torch.cat([a, am]), torch.cat([m, g]))
-        return q[: len(m)], q[len(m):]
+    def factors(self, first_state, a, m, g, m_state=None, m_action=None, next_state=None):
+        """:meth:`COEMixin.factors` in one pass of the target actor (over ``s'`` and the subgoal's state,
+        where each needs an action) and one of the target critic (over ``(s', μ_t(s', g), g)``,
+        ``(s, a, m)`` and ``(m, μ_t(m, g), g)``): the same values bit for bit, ~16% faster
+        (tests/test_stable_coe.py)."""
+        n, ms = len(m), self.adapter.goal_to_state(m, toward=g) if m_state is None else m_state
+        acting = ([] if next_state is None else [next_state]) + ([ms] if m_action is None else [])
+        acts = list(self.actor_t(torch.cat(acting), torch.cat([g] * len(acting))).split(n)) if acting else []
+        m_action = acts.pop() if m_action is None else m_action
+        states, actions, goals = [first_state, ms], [a, m_action], [m, g]
+        if next_state is not None:
+            states, actions, goals = [next_state, *states], [acts.pop(), *actions], [g, *goals]
+        q = self.critic_t(torch.cat(states), torch.cat(actions), torch.cat(goals)).split(n, dim=-1)
+        return (q[0], q[1], None) if next_state is None else (q[1], q[2], q[0])
 
 
 class COEDQN(COEMixin, DQN):

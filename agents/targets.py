@@ -7,6 +7,7 @@ the time limit is not termination: ``terminal`` is set only by success.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 
@@ -25,17 +26,17 @@ def coe_target(terminal: torch.Tensor, to_subgoal: torch.Tensor, from_subgoal: t
 
 def combine_targets(terminal: torch.Tensor, bellman: torch.Tensor | None,
                     composed: list[tuple[torch.Tensor, torch.Tensor | None]], mode: str,
-                    gamma: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """The COE target from several composed values (the stabilised forms of the issue "value truth").
+                    gamma: float) -> torch.Tensor:
+    """The COE target from several composed values (the stabilised forms; docs/findings.md).
 
     ``composed`` holds ``(value, rows)`` pairs, ``value = Q_t(s, a, m)·V_t(m, g)`` for one subgoal
-    source and ``rows`` the mask of rows that have it (None: every row). Returns the target and the
-    mask of rows whose target is composed:
+    source and ``rows`` the mask of rows that have it (None: every row):
 
     * ``replace`` (the paper's form): the largest composed value where a row has one, the Bellman
       target elsewhere (with the Generator alone, ``y = Q_t(s, a, m)·V_t(m, g)`` on every row);
     * ``max``: ``max(Bellman target, composed values)``;
-    * ``expectile``: as ``replace``; the critic then fits composed rows with the expectile loss.
+    * ``expectile``: as ``replace``; the critic then fits the composed rows (:func:`composed_rows`) with
+      the expectile loss.
 
     A transition that reaches ``g`` keeps ``γ`` in every form (:func:`coe_target`).
     """
@@ -51,7 +52,20 @@ def combine_targets(terminal: torch.Tensor, bellman: torch.Tensor | None,
         y = best
     else:
         y = torch.where(has, best, bellman)
-    return coe_target(terminal, y, torch.ones_like(y), gamma), has & ~terminal
+    return coe_target(terminal, y, torch.ones_like(y), gamma)
+
+
+def composed_rows(terminal: torch.Tensor, has_subgoal: torch.Tensor | None) -> torch.Tensor:
+    """The rows whose target :func:`combine_targets` composes (``replace``/``expectile``): every row that
+    does not reach its goal, or with in-sample subgoals alone, those of them that have one."""
+    return ~terminal if has_subgoal is None else has_subgoal & ~terminal
+
+
+def speed_cap(y: torch.Tensor, lower_bound_steps: np.ndarray, slack: float, gamma: float) -> torch.Tensor:
+    """``target_cap=speed`` (not the paper's): ``min(y, γ^(1 + max(0, L − slack)))`` with ``L`` a lower bound
+    on the steps from ``s'`` to ``g`` (a speed limit, so ``Q*`` is never cut)."""
+    lb = np.maximum(lower_bound_steps - slack, 0)
+    return torch.minimum(y, torch.as_tensor(gamma ** (1.0 + lb), dtype=y.dtype, device=y.device))
 
 
 def expectile_weights(q: torch.Tensor, y: torch.Tensor, tau: float) -> torch.Tensor:

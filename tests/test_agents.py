@@ -86,7 +86,7 @@ def test_generator_objective_switch_changes_the_first_state():
         first = b["next_state"] if objective == "paper" else b["state"]
         with torch.no_grad():
             m = coe.generator(b["state"], b["action"], b["goal"])
-            to_m, from_m = coe.compose(first, b["action"], m, b["goal"])
+            to_m, from_m, _ = coe.factors(first, b["action"], m, b["goal"])
         values[objective] = (to_m * from_m).mean().item()
         state = {k: v.clone() for k, v in coe.generator.state_dict().items()}
         value = coe.extra_steps(b)["subgoal_value"]

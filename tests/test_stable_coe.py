@@ -7,7 +7,7 @@ import torch
 from tqdm import tqdm
 
 from agents.her import in_sample_subgoals, relabel
-from agents.targets import combine_targets, expectile_weights
+from agents.targets import combine_targets, composed_rows, expectile_weights
 from coe_base.errors import ConfigError
 from coe_mj.training.config import apply_overrides, preset_config
 from coe_mj.training.trainer import Trainer
@@ -26,13 +26,15 @@ def test_combine_targets_by_hand():
     gen = t(0.4, 0.7, 0.2, 0.1)
     ins, rows = t(0.6, 0.0, 0.3, 0.8), torch.tensor([True, False, True, True])
     # the paper's form: the Generator's composed value on every row
-    y, c = combine_targets(term, None, [(gen, None)], "replace", G)
-    assert torch.allclose(y, t(0.4, 0.7, 0.2, G)) and c.tolist() == [True, True, True, False]
+    y = combine_targets(term, None, [(gen, None)], "replace", G)
+    assert torch.allclose(y, t(0.4, 0.7, 0.2, G))
+    assert composed_rows(term, None).tolist() == [True, True, True, False]
     # in-sample rows compose, the others keep the Bellman target
-    y, c = combine_targets(term, bell, [(ins, rows)], "replace", G)
-    assert torch.allclose(y, t(0.6, 0.5, 0.3, G)) and c.tolist() == [True, False, True, False]
+    y = combine_targets(term, bell, [(ins, rows)], "replace", G)
+    assert torch.allclose(y, t(0.6, 0.5, 0.3, G))
+    assert composed_rows(term, rows).tolist() == [True, False, True, False]
     # max: never below Bellman
-    y, _ = combine_targets(term, bell, [(gen, None), (ins, rows)], "max", G)
+    y = combine_targets(term, bell, [(gen, None), (ins, rows)], "max", G)
     assert torch.allclose(y, t(0.6, 0.7, 0.5, G))
 
 
@@ -99,13 +101,21 @@ def test_defaults_are_the_paper_form():
         ("generator", "replace", "one", "none")
 
 
-def test_expectile_marks_the_composed_rows(tmp_path):
+def test_expectile_weights_the_composed_rows_and_writes_nothing_into_the_batch(tmp_path):
     tr = _filled(tmp_path, subgoals="in-sample", composition="expectile")
     tr.agent.prepare(tr.sample)
-    b = tr.sample()
-    tr.agent.critic_target(b)
-    assert torch.equal(b["expectile_rows"], b["has_subgoal"])
-    tr.agent.update(b)  # the weighted loss runs
+    ag, b = tr.agent, tr.sample()
+    keys = set(b)
+    y = ag.critic_target(b)
+    assert set(b) == keys
+    with torch.no_grad():
+        q = ag.q_fit(b["state"], b["action"], b["goal"])
+        rows = b["has_subgoal"] & ~b["terminal"]
+        assert rows.any() and not rows.all()
+        w = torch.where(rows, expectile_weights(q, y, tr.cfg.expectile), torch.ones_like(q))
+        assert torch.allclose(ag.critic_loss(q, y, b), (w * (q - y) ** 2).mean())
+        assert not torch.allclose(ag.critic_loss(q, y, b), ((q - y) ** 2).mean())
+    ag.update(b)  # the weighted loss runs
 
 
 def test_a_tiny_insample_run_learns_with_k4(tmp_path):
@@ -205,7 +215,7 @@ def test_twin_critic_reads_the_smaller_estimate_everywhere(tmp_path):
     with torch.no_grad():
         a_next = ag.actor_t(b["next_state"], g)
         v_next = ag.critic_t.each(b["next_state"], a_next, g).min(dim=0).values
-        to_m, from_m = ag.compose(s, a, b["subgoal"], g, b["subgoal_state"])
+        to_m, from_m, _ = ag.factors(s, a, b["subgoal"], g, b["subgoal_state"])
         torch.testing.assert_close(to_m, ag.critic_t.each(s, a, b["subgoal"]).min(dim=0).values)
         am = ag.actor_t(b["subgoal_state"], g)
         torch.testing.assert_close(from_m, ag.critic_t.each(b["subgoal_state"], am, g).min(dim=0).values)
@@ -298,7 +308,7 @@ def test_junction_radius_discounts_every_composed_value(tmp_path):
     ag, b = tr.agent, tr.sample()
     assert ag.join == pytest.approx(tr.cfg.gamma ** tr.adapter.junction_steps) and ag.join < 1
     with torch.no_grad():
-        to_m, from_m = ag.compose(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"])
+        to_m, from_m, _ = ag.factors(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"])
         bell = bellman_target(b["terminal"], ag.v_t(b["next_state"], b["goal"]), tr.cfg.gamma)
         rows = b["has_subgoal"] & ~b["terminal"]
         want = torch.where(rows, torch.maximum(bell, ag.join * to_m * from_m), bell)
@@ -396,9 +406,10 @@ def test_generator_training_is_free_for_reuse_and_old_configs_train_it():
 
 
 @pytest.mark.parametrize("extra", [[], ["second_factor=stored"], ["critics=1", "composition=replace"]])
-def test_the_one_pass_in_sample_target_is_the_plain_one_bit_for_bit(tmp_path, extra):
-    """COE-DDPG's fused target (one target-actor and one target-critic pass) against the mixin's
-    separate calls, on the recommended variant and its kin."""
+def test_the_one_pass_composition_is_the_plain_one_bit_for_bit(tmp_path, extra):
+    """COE-DDPG's batched factors (one target-actor and one target-critic pass) against the mixin's
+    separate calls, on the recommended variant and its kin: in-sample with and without the Bellman value,
+    and through the Generator's subgoal (a state at rest)."""
     from agents.coe import COEMixin
 
     algo, sets = VARIANTS["coe-ddpg-insample-twin-junction"]
@@ -406,11 +417,18 @@ def test_the_one_pass_in_sample_target_is_the_plain_one_bit_for_bit(tmp_path, ex
     tr = Trainer(cfg, tmp_path)
     tr._bar = tqdm(disable=True)
     tr.collect(2000, epoch=0, learn=False)
+    ag = tr.agent
     for _ in range(5):
         b = tr.sample()
+        s, a, g = b["state"], b["action"], b["goal"]
+        m = ag.generator_t(s, ag.features(a), g)
+        calls = [(s, a, b["subgoal"], g, b["subgoal_state"], b.get("subgoal_action"), b["next_state"]),
+                 (s, a, b["subgoal"], g, b["subgoal_state"], b.get("subgoal_action"), None),
+                 (s, a, m, g, None, None, None), (b["next_state"], a, m, g, None, None, b["next_state"])]
         with torch.no_grad():
-            fused = tr.agent.in_sample_target_values(b, True)
-            plain = COEMixin.in_sample_target_values(tr.agent, b, True)
-        assert torch.equal(fused[0], plain[0]) and torch.equal(fused[1], plain[1])
-        y = tr.agent.critic_target(b)
+            for args in calls:
+                fused, plain = ag.factors(*args), COEMixin.factors(ag, *args)
+                for x, y in zip(fused, plain, strict=True):
+                    assert (x is None and y is None) or torch.equal(x, y)
+            y = ag.critic_target(b)
         assert y.shape == (cfg.batch_size,) and torch.all((y > 0) & (y <= cfg.gamma))

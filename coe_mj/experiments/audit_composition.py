@@ -77,8 +77,9 @@ def audit(run_dir: Path, batches: int, seed: int) -> dict[str, Any]:
         if "subgoal" not in b:
             continue
         with torch.no_grad():
-            to_m, from_m, composed = agent.composed(b["state"], b["action"], b["subgoal"], b["goal"],
-                                                    b["subgoal_state"], b.get("subgoal_action"))
+            to_m, from_m, _ = agent.factors(b["state"], b["action"], b["subgoal"], b["goal"],
+                                            b["subgoal_state"], b.get("subgoal_action"))
+            composed = agent.join * to_m * from_m
         keep = (b["has_subgoal"] & ~b["terminal"]).numpy()
         # "composed": the agent's own composed target value (junction cost included)
         np_ = {k: v.numpy()[keep] for k, v in {"bell": bell, "to_m": to_m, "from_m": from_m,

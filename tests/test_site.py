@@ -3,6 +3,7 @@ results folder, the docs build with ``mkdocs build --strict``, and the README st
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -37,7 +38,8 @@ def test_a_page_that_drifts_from_its_json_is_named(tmp_path, capsys):
 
 
 def test_the_index_lists_every_results_folder():
-    index = tomllib.loads((ROOT / "results" / "index.toml").read_text())
+    index = {k: v for k, v in tomllib.loads((ROOT / "results" / "index.toml").read_text()).items()
+             if k not in site.LAYOUT}
     folders = {p.name for p in (ROOT / "results").iterdir() if p.is_dir()}
     benches = {p.stem for p in (ROOT / "results").glob("*.json")}
     assert set(index) == folders | benches
@@ -168,3 +170,21 @@ def test_a_new_result_made_on_a_dirty_tree_is_refused_and_old_ones_say_dirty(tmp
     (repo / "results" / "a" / "clean.json").write_text('{"git_revision": "def"}')
     assert dirty_new_results(repo) == ["results/a/new.json"]
     assert dirty_new_results(tmp_path / "not-a-repo") == []
+
+
+def test_the_index_s_layout_names_committed_folders_and_their_variants():
+    """What the pages show first lives in results/index.toml (no folder or variant name in the code): every
+    folder it names is committed, and every variant it names is in that folder's report or comparison."""
+    res = ROOT / "results"
+    for key in ("headline", "headline_table2"):
+        for _, rows in site.families(res, key):
+            for folder, report, variants in rows:
+                (env,) = json.loads((res / folder / report).read_text())["envs"].values()
+                assert set(variants) <= set(env["variants"]), (folder, set(variants) - set(env["variants"]))
+    for group in tomllib.loads((res / "index.toml").read_text())["headline_figure"]:
+        for bar in group["bars"]:
+            summary = json.loads((res / bar["folder"] / "her.json").read_text())["summary"]
+            assert bar["variant"] in summary, bar
+    for c in site.field_comparisons(res):
+        assert (res / c["folder"]).is_dir() and (ROOT / "docs" / c["page"]).is_file(), c
+        assert c.get("beside") is None or (res / c["beside"] / "her.json").is_file(), c

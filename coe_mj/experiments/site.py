@@ -3,7 +3,8 @@
     .venv/bin/coe-mj site            # rewrite what changed
     .venv/bin/coe-mj site --check    # exit 1, naming the files, if any would change (the tests run this)
 
-From ``results/index.toml`` (one line per folder: the question it answers) and each folder's own JSON
+From ``results/index.toml`` (one line per folder: the question it answers; then what the pages show
+first: the headline tables and figure and the comparisons of the field's agents) and each folder's own JSON
 (``her.json`` of a comparison, the Table 2 summaries, rliable reports, audits, run summaries, benches)
 it writes:
 
@@ -62,70 +63,40 @@ COMMANDS = (("compare_her.py", "coe-mj compare"), ("reproduce_table2.py", "coe-m
             ("audit_policy.py", "coe-mj audit policy"), ("audit_composition.py", "coe-mj audit composition"),
             ("cap_gap.py", "coe-mj audit cap-gap"), ("cli.py ", "coe-mj "))  # cli.py: python -m coe_mj.cli
 
-#: the README's headline tables: (family, budget, [(folder, report file, variants)])
-HEADLINE_ROWS: list[tuple[str, list[tuple[str, str, list[str]]]]] = [
-    ("PointMaze_UMaze-v3, 120k env steps", [
-        ("her_umaze_twin", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her"]),
-        ("her_umaze_sb3_continuing", "her_report.json", ["sb3-td3+her"]),
-        ("her_umaze", "report.json", ["sb3-sac+her"])]),
-    ("PointMaze_Medium-v3, 150k env steps", [
-        ("her_medium_twin", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her",
-                                                "sb3-td3+her", "sb3-sac+her"])]),
-    ("PointMaze_Medium-v3, 300k env steps", [
-        ("her_medium_long", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her"])]),
-    ("PointMaze_Medium-v3, 300k env steps, a buffer that holds the whole run (`replay_capacity=300000`)", [
-        ("her_medium_replay", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her"])]),
-    ("PointMaze_Large-v3, 200k env steps", [
-        ("her_large_twin", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her",
-                                               "sb3-td3+her", "sb3-sac+her"])]),
-    ("PointMaze_Large-v3, 400k env steps", [
-        ("her_large_long", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her"]),
-        ("her_large_planner", "her_report.json", ["sb3-tqc+her"])]),
-    ("PointMaze_Large-v3, 400k env steps, a buffer that holds the whole run (`replay_capacity=400000`)", [
-        ("her_large_replay", "her_report.json", ["coe-ddpg-insample-twin-junction+her", "ddpg+her"])]),
-    ("PointMaze_Large-v3, 400k env steps, whole-run buffer: the field's composition-aware agents (one seed "
-     "each; DDPG+HER and COE are the rows above)", [
-        ("her_large_field", "her_report.json", ["qrl+her", "trl+her", "ddpg-mrn+her", "crl+her"])]),
-    ("FetchReach-v4, 15k env steps", [
-        ("her_fetchreach", "her_report.json", ["coe-ddpg-insample+her", "ddpg+her", "sb3-td3+her",
-                                               "sb3-sac+her"])]),
-]
-HEADLINE_TABLE2 = [
-    ("coe_mj/ContinuousGrid-v0, Table 2, `fast` preset", [
-        ("table2_32seeds", "table2_32_report.json", ["coe-ddpg-consistent", "coe-ddpg", "ddpg"]),
-        ("table2_anchored", "table2_report.json", ["coe-ddpg-anchored"])]),
-    ("coe_mj/PointMassGrid-v0, `fast` preset, at most 15 epochs", [
-        ("table2_pointmass_anchored", "table2_pointmass_anchored_report.json",
-         ["coe-ddpg-anchored", "coe-ddpg", "ddpg"])]),
-]
-
-
-COE_BEST = "coe-ddpg-insample-twin-junction+her"
-FIELD_BARS = [("QRL", "qrl+her"), ("TRL", "trl+her"), ("MRN", "ddpg-mrn+her"), ("CRL", "crl+her")]
-#: the headline figure (``docs/img/headline.png``): per group, its title, env and bars (label, folder,
-#: variant: that comparison's final success); the straight push is the first folder's, the oracle's
-#: ``results/oracle/ENV_fixed.json``. A folder or variant not committed is left out.
-HEADLINE_FIGURE: list[tuple[str, str, list[tuple[str, str, str]]]] = [
-    ("PointMaze U-maze, 120k steps", "PointMaze_UMaze-v3",
-     [("DDPG+HER", "her_umaze_field", "ddpg+her"), ("COE (best form)", "her_umaze_field", COE_BEST)]
-     + [(label, "her_umaze_field", v) for label, v in FIELD_BARS]),
-    ("PointMaze Medium, 300k steps", "PointMaze_Medium-v3",
-     [("DDPG+HER", "her_medium_replay", "ddpg+her"), ("COE (best form)", "her_medium_replay", COE_BEST)]),
-    ("PointMaze Large, 400k steps", "PointMaze_Large-v3",
-     [("DDPG+HER", "her_large_replay", "ddpg+her"), ("COE (best form)", "her_large_replay", COE_BEST),
-      ("TQC+HER", "her_large_planner", "sb3-tqc+her")]
-     + [(label, "her_large_field", v) for label, v in FIELD_BARS]),
-]
+#: the sections of ``results/index.toml`` that say what the pages show first (its other keys are the
+#: folders and bench files): the README's headline tables (``headline``, ``headline_table2``), the
+#: headline figure (``headline_figure``) and the comparisons of the field's agents (``field``)
+LAYOUT = ("headline", "headline_table2", "headline_figure", "field")
 FIGURE = Path("docs") / "img" / "headline.png"
 
 
+def read_index(res: Path) -> dict[str, Any]:
+    return tomllib.loads((res / "index.toml").read_text())
+
+
+def families(res: Path, key: str) -> list[tuple[str, list[tuple[str, str, list[str]]]]]:
+    """The headline tables of ``results/index.toml``'s ``key`` section: per family, (folder, report file,
+    variants shown)."""
+    return [(f["family"], [(r["folder"], r["report"], r["variants"]) for r in f["rows"]])
+            for f in read_index(res).get(key, [])]
+
+
+def field_comparisons(res: Path) -> list[dict[str, Any]]:
+    """``results/index.toml``'s ``field`` section: per comparison of the field's agents, its ``folder``,
+    results ``page``, ``values`` JSON (or none), the ``beside`` comparison (or none) and its ``rows``."""
+    return read_index(res).get("field", [])
+
+
 def headline_bars(root: Path) -> list[tuple[str, list[tuple[str, float]]]]:
-    """:data:`HEADLINE_FIGURE`'s numbers from the committed results: per group, (label, final success)
-    for the straight push, each committed agent and the oracle."""
+    """The headline figure's numbers (``results/index.toml``'s ``headline_figure``) from the committed
+    results: per group, (label, final success) for the straight push, each committed agent and the
+    oracle."""
     res, groups = root / "results", []
-    for title, env, rows in HEADLINE_FIGURE:
+    for group in read_index(res).get("headline_figure", []):
+        title, env = group["title"], group["env"]
         bars, straight = [], None
-        for label, folder, v in rows:
+        for bar in group["bars"]:
+            label, folder, v = bar["label"], bar["folder"], bar["variant"]
             her = res / folder / "her.json"
             if not her.is_file():
                 continue
@@ -381,7 +352,7 @@ def entries(root: Path) -> list[Entry]:
     """Every results folder and bench file, in the order of ``results/index.toml``; a folder or file
     missing from the index, or an entry without its folder, is an error."""
     results = root / "results"
-    index = tomllib.loads((results / "index.toml").read_text())
+    index = {k: v for k, v in read_index(results).items() if k not in LAYOUT}
     present = {p.name for p in results.iterdir() if p.is_dir()} | {p.stem for p in results.glob("*.json")}
     missing, stale = sorted(present - set(index)), sorted(set(index) - present)
     if missing or stale:
@@ -426,8 +397,8 @@ def answer(root: Path, env: str | None) -> list[str]:
     """A results page's opening: the headline tables of its env (the README's), linking the sections
     below, and the main learning curve (the last of them)."""
     res = root / "results"
-    her = [f for f in her_families(res) if _family_env(res, f[1]) == env]
-    t2 = [f for f in HEADLINE_TABLE2 if _family_env(res, f[1]) == env]
+    her = [f for f in families(res, "headline") if _family_env(res, f[1]) == env]
+    t2 = [f for f in families(res, "headline_table2") if _family_env(res, f[1]) == env]
     if not her and not t2:
         return []
     out = ["The answer first: the headline comparisons on this task, from each folder's rliable report "
@@ -575,18 +546,6 @@ HER_HEAD = ["final success", "env steps to 90%", "reached"]
 TABLE2_HEAD = ["epochs to solve", "solved", "final success"]
 
 
-def her_families(res: Path) -> list[tuple[str, list[tuple[str, str, list[str]]]]]:
-    """:data:`HEADLINE_ROWS`, with the field's agents beside COE and DDPG+HER after the U-maze."""
-    families = list(HEADLINE_ROWS)
-    report = res / FIELD_FOLDER / "her_report.json"
-    if report.is_file():
-        shown = [v for v in FIELD_ROWS if v in _load(report)["envs"]["PointMaze_UMaze-v3"]["variants"]
-                 and not v.endswith("-plain+her")]
-        families.insert(1, ("PointMaze_UMaze-v3, 120k env steps, beside the field's composition-aware agents",
-                            [(FIELD_FOLDER, "her_report.json", shown)]))
-    return families
-
-
 def headline(root: Path) -> str:
     """The README's results: per task family, the best COE form, DDPG+HER and SB3's baselines, each row
     from its folder's rliable report (IQM over runs, 95% bootstrap interval)."""
@@ -594,10 +553,10 @@ def headline(root: Path) -> str:
     lines = [HEADLINE[0], "", "Goal-conditioned PointMaze and Fetch with HER (final success on the fixed "
              "evaluation set; env steps to 90% success, a run that never gets there counting as its budget "
              "plus one evaluation; IQM [95% CI] over runs; `reached` counts the runs that got to 90%):", ""]
-    lines += _tables(res, her_families(res), HER_HEAD, _her_cells(res))
+    lines += _tables(res, families(res, "headline"), HER_HEAD, _her_cells(res))
     lines += ["Table 2's gridworlds (epochs until every episode of an epoch succeeds, unsolved runs counting "
               "as the cap plus one; IQM [95% CI]):", ""]
-    lines += _tables(res, HEADLINE_TABLE2, TABLE2_HEAD, _table2_cells(res))
+    lines += _tables(res, families(res, "headline_table2"), TABLE2_HEAD, _table2_cells(res))
     lines.append(HEADLINE[1])
     return "\n".join(lines)
 
@@ -619,39 +578,27 @@ def with_block(text: str, name: str, block: str, where: str) -> str:
     return text[:i] + start + "\n" + block + ("\n" if block else "") + text[j:]
 
 
-#: the comparison the composition-aware agents' page reports first, and the order of its rows
-FIELD_FOLDER = "her_umaze_field"
-#: every comparison of the field's agents: folder -> (its env's results page, its value-truth JSON, a
-#: committed comparison of the same env and budget whose DDPG+HER and COE runs stand beside it)
-FIELD_FOLDERS = {
-    FIELD_FOLDER: ("results/umaze.md", "values_umaze_field.json", None),
-    "her_large_field": ("results/large.md", "values_large_field.json", "her_large_replay"),
-    "her_fetchreach_field": ("results/fetchreach.md", None, None),
-}
-FIELD_ROWS = ("coe-ddpg-insample-twin-junction+her", "coe-ddpg-insample-twin-junction-mrn+her", "ddpg+her",
-              "ddpg-mrn+her", "trl+her", "crl+her", "qrl+her", "ddpg-mrn-plain+her",
-              "coe-ddpg-insample-twin-junction-mrn-plain+her")
-
-
 def field_block(root: Path) -> str:
-    """``docs/field-agents.md``'s results: a section per committed comparison of :data:`FIELD_FOLDERS`
+    """``docs/field-agents.md``'s results: a section per committed comparison of :func:`field_comparisons`
     (:func:`field_section`)."""
-    parts = [field_section(root, folder, *spec) for folder, spec in FIELD_FOLDERS.items()
-             if (root / "results" / folder / "her.json").is_file()]
-    return "\n\n".join(parts) or f"No comparison is committed yet (`results/{FIELD_FOLDER}`)."
+    res = root / "results"
+    parts = [field_section(root, c["folder"], c["page"], c.get("values"), c.get("beside"), c["rows"])
+             for c in field_comparisons(res) if (res / c["folder"] / "her.json").is_file()]
+    return "\n\n".join(parts) or "No comparison of the field's agents is committed yet."
 
 
-def field_section(root: Path, folder: str, page: str, values: str | None, beside: str | None) -> str:
+def field_section(root: Path, folder: str, page: str, values: str | None, beside: str | None,
+                  order: list[str]) -> str:
     """One comparison of the field's agents: per agent, its runs, the finals (last evaluation and the
     mean of the last three) on the fixed and the around-the-wall sets, the runs that reached 90%, minutes
     per run against DDPG+HER's and the cost per update; ``beside``: a committed comparison of the same
     env and budget whose DDPG+HER and COE rows are shown as references (not rerun here); then the value
-    truth (``values``) and the oracle's ceiling."""
+    truth (``values``) and the oracle's ceiling; the agents in the order of ``order``."""
     d = _load(root / "results" / folder / "her.json")
     rows = dict(d["summary"])
     ref = _load(root / "results" / beside / "her.json") if beside else None
     if ref:  # the references, where this comparison did not run them itself
-        rows.update({f"{v} (from {beside})": r for v, r in ref["summary"].items() if v in FIELD_ROWS
+        rows.update({f"{v} (from {beside})": r for v, r in ref["summary"].items() if v in order
                      and v not in rows})
     base = next((r.get("wall_seconds_mean") for v, r in rows.items() if v.startswith("ddpg+her")), None)
     refs = (f"; the rows marked *from {beside}* are that folder's committed runs, made at "
@@ -668,7 +615,7 @@ def field_section(root: Path, folder: str, page: str, values: str | None, beside
     bench = root / "results" / "bench_field_agents.json"
     cost = _load(bench)["ratios"] if bench.is_file() else {}
     key = {v: v.split(" (from ")[0] for v in rows}
-    for v in sorted(rows, key=lambda v: (FIELD_ROWS.index(key[v]) if key[v] in FIELD_ROWS else 99, v)):
+    for v in sorted(rows, key=lambda v: (order.index(key[v]) if key[v] in order else 99, v)):
         r = rows[v]
         reached = sum(x is not None for x in r["steps_to_90"])
         wall = r.get("wall_seconds_mean")
@@ -678,7 +625,7 @@ def field_section(root: Path, folder: str, page: str, values: str | None, beside
                    f"{reached}/{len(r['steps_to_90'])} | {_fmt(wall and wall / 60, '{:.1f}')}{ratio} | "
                    f"{_cost(cost, key[v])} |")
     if values:
-        out += value_truth(root / "results" / folder / values)
+        out += value_truth(root / "results" / folder / values, order)
     oracle = d.get("oracle_success")
     if oracle:
         out += ["", f"The oracle (`coe-mj evaluate --policy oracle`) reaches {oracle['fixed_set']:.2f} of "
@@ -697,10 +644,11 @@ def _cost(ratios: dict[str, float], v: str) -> str:
     return f"{ratios[name + '_vs_ddpg']:.1f}×" if name + "_vs_ddpg" in ratios else "—"
 
 
-def value_truth(path: Path) -> list[str]:
+def value_truth(path: Path, order: list[str]) -> list[str]:
     """Each agent's value read as a distance against the true steps at its runs' last evaluation
     (``coe-mj values --json``): the mean error and mean |error| in steps per true-distance bucket, means
-    over the runs (positive: the agent thinks the goal farther than it is)."""
+    over the runs (positive: the agent thinks the goal farther than it is); the agents in ``order``, then
+    the others by name."""
     if not path.is_file():
         return []
     rows = _load(path)
@@ -708,7 +656,7 @@ def value_truth(path: Path) -> list[str]:
     groups: dict[str, dict[tuple[int, int], list[dict[str, Any]]]] = {}
     for r in rows:
         groups.setdefault(r["group"], {}).setdefault((r["distance_low"], r["distance_high"]), []).append(r)
-    order = [v for v in FIELD_ROWS if v in groups] + sorted(v for v in groups if v not in FIELD_ROWS)
+    order = [v for v in order if v in groups] + sorted(v for v in groups if v not in order)
     out = ["", f"Value truth at the last evaluation (`{path.name}`): each agent's value read as a distance "
                f"(`log_γ V`) against the true steps, mean error / mean |error| in steps over its runs, by "
                f"true distance (positive: it thinks the goal farther than it is):", "",

@@ -252,12 +252,13 @@ def test_agent_kwargs_are_checked_against_the_agents_config(capsys):
 def test_every_named_continuous_variant_is_a_comparison_variant():
     """One registry: a variant added to coe_mj/training/variants.py is in `coe-mj compare` with HER."""
     from agents import BUILTIN, CONTINUOUS_ALGOS
-    from coe_mj.experiments.compare import DEFAULT_VARIANTS, OURS
+    from coe_mj.experiments.compare import DEFAULT_VARIANTS, our_variants
     from coe_mj.training.config import ALGOS
     from coe_mj.training.variants import VARIANTS
 
     assert set(ALGOS) == set(BUILTIN)
-    assert {f"{v}+her" for v, (algo, _) in VARIANTS.items() if algo in CONTINUOUS_ALGOS} == set(OURS)
+    continuous = {f"{v}+her" for v, (algo, _) in VARIANTS.items() if algo in CONTINUOUS_ALGOS}
+    assert continuous == set(our_variants())
     assert {"qrl+her", "crl+her", "trl+her", "ddpg-mrn+her"} <= set(DEFAULT_VARIANTS)
 
 
@@ -275,3 +276,20 @@ def test_an_unknown_batch_part_is_a_one_line_config_error():
         parts_of(Odd())
     with pytest.raises(ConfigError, match="come with subgoals"):
         parts_of(Orphan())
+
+
+def test_a_named_variant_is_one_edit(monkeypatch):
+    """Adding a named variant is one entry in ``coe_mj/training/variants.py``'s ``VARIANTS``: it is then a
+    ``--variant`` (train, table2), a sweep's algo, a ``coe-mj compare`` variant with HER and a case of the
+    golden guard (whose record ``python -m tests.golden`` then rewrites)."""
+    from coe_mj.experiments.compare import ours
+    from coe_mj.experiments.sweep import parse_grid
+    from coe_mj.training import variants
+    from tests.golden import cases
+
+    monkeypatch.setitem(variants.VARIANTS, "coe-ddpg-insample-new", ("coe-ddpg", ["junction=radius"]))
+    assert variants.variant("coe-ddpg-insample-new") == ("coe-ddpg", ["junction=radius"])
+    assert ours("coe-ddpg-insample-new+her") == ("coe-ddpg", ["junction=radius"])
+    assert ("coe-ddpg-insample-new", "PointMaze_UMaze-v3") in cases()
+    (v,) = parse_grid("PointMaze_UMaze-v3", "coe-ddpg-insample-new", seeds=1).variants
+    assert (v.algo, v.overrides) == ("coe-ddpg", ["junction=radius"])

@@ -56,28 +56,32 @@ from coe_mj.experiments.sweep import Job, job_done, run_jobs
 from coe_mj.training.checkpoint import CHECKPOINT
 from coe_mj.training.config import apply_overrides, preset_config
 from coe_mj.training.trainer import EVAL_SEED, Trainer, evaluate_fixed_set, run_fixed_set
-from coe_mj.training.variants import VARIANTS
+from coe_mj.training.variants import BEST_COE, FIELD_AGENTS, VARIANTS
 from envs.adapter import make_adapter
 from envs.robots import FETCH_IDS
 
-#: our variants (:mod:`coe_mj.training.variants`) with HER: every named variant of a continuous-action
-#: algorithm, with the algorithm and config overrides on top of the preset (``--set`` applies to all)
-OURS: dict[str, tuple[str, list[str]]] = {f"{v}+her": VARIANTS[v] for v in VARIANTS
-                                          if VARIANTS[v][0] in CONTINUOUS_ALGOS}
-#: the field's composition-aware agents (QRL, MRN, CRL, TRL): baselines of every comparison they are in
-FIELD = ("qrl+her", "ddpg-mrn+her", "crl+her", "trl+her")
+
+def our_variants() -> dict[str, tuple[str, list[str]]]:
+    """Our variants (:mod:`coe_mj.training.variants`) with HER: every named variant of a continuous-action
+    algorithm, with the algorithm and config overrides on top of the preset (``--set`` applies to all)."""
+    return {f"{v}+her": VARIANTS[v] for v in VARIANTS if VARIANTS[v][0] in CONTINUOUS_ALGOS}
+
+
+#: the field's composition-aware agents with HER (:data:`coe_mj.training.variants.FIELD_AGENTS`)
+FIELD = tuple(f"{v}+her" for v in FIELD_AGENTS)
 #: SB3's agents with its HerReplayBuffer; TQC (Kuznetsov et al. 2020) is sb3-contrib's, RL Baselines3 Zoo's
 #: choice for the Fetch tasks, and is left out of the default ``--variants``
 SB3 = ("sb3-td3+her", "sb3-sac+her", "sb3-tqc+her")
 #: what a comparison runs unless told: DDPG+HER, the best COE form, the field's agents, SB3's TD3 and SAC
-DEFAULT_VARIANTS = ("ddpg+her", "coe-ddpg-insample-twin-junction+her", *FIELD, "sb3-td3+her", "sb3-sac+her")
+DEFAULT_VARIANTS = ("ddpg+her", f"{BEST_COE}+her", *FIELD, "sb3-td3+her", "sb3-sac+her")
 
 
 def ours(v: str) -> tuple[str, list[str]] | None:
-    """The algorithm and overrides of our variant ``v`` (a name of :data:`OURS`, or a user's agent class
-    with HER, ``package.module:Class+her``); None for SB3's or an unknown name."""
-    if v in OURS:
-        return OURS[v]
+    """The algorithm and overrides of our variant ``v`` (a name of :func:`our_variants`, or a user's agent
+    class with HER, ``package.module:Class+her``); None for SB3's or an unknown name."""
+    mine = our_variants()
+    if v in mine:
+        return mine[v]
     name = v.removesuffix("+her")
     return (name, []) if v.endswith("+her") and is_user_algo(name) else None
 
@@ -524,7 +528,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """``coe-mj compare``: bad input raises :class:`ConfigError` (one line, exit 2)."""
     variants = [v for v in args.variants.split(",") if v]
-    errors = [f"unknown --variants {v!r}; variants: {', '.join([*OURS, *SB3])}, or a user agent "
+    errors = [f"unknown --variants {v!r}; variants: {', '.join([*our_variants(), *SB3])}, or a user agent "
               f"package.module:Class+her" for v in variants if v not in SB3 and ours(v) is None]
     if "sb3-tqc+her" in variants and importlib.util.find_spec("sb3_contrib") is None:
         errors.append("--variants sb3-tqc+her needs sb3-contrib, which is not installed "

@@ -80,6 +80,10 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "coe-dqn-insample": ("coe-dqn", INSAMPLE),
     "coe-dqn-anchored": ("coe-dqn", ANCHORED),
 }
+#: the benchmark's recommended COE form, the one comparisons run by default
+BEST_COE = "coe-ddpg-insample-twin-junction"
+#: the field's composition-aware agents (QRL, MRN, CRL, TRL): baselines of every comparison they are in
+FIELD_AGENTS = ("qrl", "ddpg-mrn", "crl", "trl")
 
 
 def variant(name: str, flag: str = "--variant") -> tuple[str, list[str]]:

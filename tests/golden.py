@@ -24,8 +24,15 @@ SETTINGS = ["epochs=1", "updates_per_epoch=60", "tensorboard=false", "generator_
             "detour_set_pairs=0"]
 
 
+#: the collection rules (:mod:`coe_mj.training.behaviour`), no named variant's, all on at once
+RULES = {"ddpg-collection-rules": ("ddpg", ["planner=landmarks", "planner_collect=true",
+                                            "random_action_prob=0.3", "stall_escape_steps=10",
+                                            "stall_window=5", "stall_distance=0.5"])}
+
+
 def cases() -> list[tuple[str, str]]:
-    """(variant, env) for every named variant and every built-in algorithm."""
+    """(variant, env) for every named variant and every built-in algorithm, and :data:`RULES` in the
+    U-maze."""
     from agents import BUILTIN
     from coe_mj.training.variants import VARIANTS
 
@@ -37,7 +44,7 @@ def cases() -> list[tuple[str, str]]:
         out.append((v, "coe_mj/ContinuousGridDiscrete-v0" if discrete else "coe_mj/ContinuousGrid-v0"))
         if not discrete:
             out.append((v, "PointMaze_UMaze-v3"))
-    return out
+    return out + [(v, "PointMaze_UMaze-v3") for v in RULES]
 
 
 def run_case(variant: str, env: str) -> list[dict]:
@@ -46,7 +53,7 @@ def run_case(variant: str, env: str) -> list[dict]:
     from coe_mj.training.trainer import train
     from coe_mj.training.variants import VARIANTS
 
-    algo, overrides = VARIANTS.get(variant, (variant, []))
+    algo, overrides = {**VARIANTS, **RULES}.get(variant, (variant, []))
     her = ["her=future"] if env.startswith("PointMaze") else []
     cfg = apply_overrides(preset_config("smoke", env=env, algo=algo), [*her, *overrides, *SETTINGS])
     if cfg.subgoals != "generator" and cfg.her == "none":  # in-sample subgoals need relabelling
@@ -56,7 +63,7 @@ def run_case(variant: str, env: str) -> list[dict]:
     with tempfile.TemporaryDirectory() as d, mock.patch("coe_mj.training.plots.plot_learning_curve"):
         train(cfg, Path(d) / "run")  # the learning curve's picture left out: half a smoke run's time
         rows = [json.loads(line) for line in (Path(d) / "run" / "metrics.jsonl").read_text().splitlines()]
-    return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
+    return [{k: v for k, v in r.items() if k not in TIMING and "_seconds" not in k} for r in rows]
 
 
 def main() -> int:

@@ -47,8 +47,8 @@ def test_collected_escapes_are_random_and_counted(tmp_path, kind):
     taken = tr.buffer.data["action"][rows]
     own = tr.agent.act(tr.buffer.data["state"][rows], tr.buffer.data["goal"][rows])
     left = np.abs(taken - own).max(-1) > 1e-6
-    assert 0 < stats["stall_escape_fraction"] < 1
-    assert left.sum() == round(stats["stall_escape_fraction"] * 3000)
+    assert 0 < stats["behaviour"]["stall_escape_fraction"] < 1
+    assert left.sum() == round(stats["behaviour"]["stall_escape_fraction"] * 3000)
     assert np.all(np.abs(taken[left]) <= 1.0) and taken[left].std() > 0.4  # uniform on [-1, 1]: 0.58
     draws = len(np.unique(taken[left], axis=0))
     if kind == "uniform":

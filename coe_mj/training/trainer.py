@@ -37,6 +37,7 @@ from coe_mj.artifacts import (
     provenance,
     writing,
 )
+from coe_mj.training.behaviour import behaviour
 from coe_mj.training.checkpoint import (
     CHECKPOINT,
     arrays_to_tensors,
@@ -50,7 +51,7 @@ from coe_mj.training.checkpoint import (
     tensors_to_arrays,
 )
 from coe_mj.training.config import TrainConfig
-from coe_mj.training.stall import StallEscape, escaping_policy
+from coe_mj.training.stall import escaping_policy
 from coe_mj.training.values import ValueProbe, success_by_distance
 from envs.adapter import make_adapter
 
@@ -349,7 +350,7 @@ class Trainer:
             "epoch": epoch, "env_steps": self.state.env_steps, "updates": self.state.updates,
             "episodes": stats["episodes"], "success_rate": stats["success_rate"],
             "eval_success_rate": eval_rate, "solved": stats["episodes"] > 0 and stats["success_rate"] == 1.0,
-            **stats["losses"], **{k: stats[k] for k in ("stall_escape_fraction",) if k in stats},
+            **stats["losses"], **stats["behaviour"],
             **diagnostics, "wall_seconds": wall,
             "steps_per_second": (self.state.env_steps - steps0) / wall,
             "updates_per_second": (self.state.updates - updates0) / wall,
@@ -386,25 +387,10 @@ class Trainer:
         per_step = cfg.updates_per_epoch * n / cfg.steps_per_epoch if learn else 0.0
         successes, episodes = 0, 0
         losses: dict[str, list[float]] = {}
-        plan = self.planner is not None and cfg.planner_collect and learn
-        stall = None
-        if cfg.stall_escape_steps:
-            stall = StallEscape(n, a.goal_dim, a.action_dim, cfg.stall_window,
-                                cfg.stall_distance * a.cell_size, cfg.stall_escape_steps,
-                                cfg.stall_escape_action)
-        escapes = 0
+        policy = behaviour(self, n, learn)
         for _ in range(n_steps // n):
             s, g = a.state(obs), a.goal(obs)
-            if plan and (not self.planner.ready or st.env_steps % cfg.planner_refresh < n):
-                self.refresh_planner(st.env_steps)
-            pursue = self.planner.waypoints(s, g)[0] if plan else g
-            action = self.agent.act(s, pursue, cfg.exploration_noise, self.rng)
-            if cfg.random_action_prob > 0:  # HER's ε-random actions (drawn only when on)
-                swap = self.rng.random(n) < cfg.random_action_prob
-                k_swap = (int(swap.sum()), action.shape[-1])
-                action[swap] = self.rng.uniform(a.action_low, a.action_high, size=k_swap)
-            if stall is not None:  # random actions out of the stalls (drawn only when on)
-                escapes += stall.act(a.achieved(obs), action, a.action_low, a.action_high, self.rng)
+            action = policy(obs, s, g)
             obs, _, term, trunc, info = self.envs.step(action)
             final = info["final_observation"]
             self.buffer.add(s, action, a.state(final), g, a.achieved(final), term, episode, t)
@@ -417,8 +403,7 @@ class Trainer:
                 episode[done] = st.next_episode + np.arange(k)
                 st.next_episode += k
                 t[done] = 0
-                if stall is not None:
-                    stall.restart(done)
+                policy.restart(done)
             st.env_steps += n
             st.update_budget += per_step
             while st.update_budget >= 1.0:
@@ -428,11 +413,9 @@ class Trainer:
             self._bar.update(n)
             if episodes:
                 self._bar.set_postfix(success=f"{successes / episodes:.2f}", refresh=False)
-        out = {"episodes": episodes, "success_rate": successes / episodes if episodes else 0.0,
-               "losses": {k: float(np.mean(v)) for k, v in losses.items()}}
-        if stall is not None:  # the fraction of the collected actions that were escapes
-            out["stall_escape_fraction"] = escapes / n_steps
-        return out
+        return {"episodes": episodes, "success_rate": successes / episodes if episodes else 0.0,
+                "losses": {k: float(np.mean(v)) for k, v in losses.items()},
+                "behaviour": policy.stats(n_steps)}
 
     def sample(self) -> dict[str, torch.Tensor]:
         """A batch for one update: uniform rows, HER's relabelled goals and the parts the agent

@@ -41,8 +41,6 @@ SELECTIONS = ("farthest", "uniform")
 #: ``step``: a new best path at every step; ``reach``: SoRB's way, a path planned when a slot's goal is
 #: new and followed landmark by landmark, each passed once the agent is within a step of it
 REPLANS = ("step", "reach")
-#: how a stalled ball's waypoint is chosen (:meth:`LandmarkPlanner.escape_waypoints`)
-ESCAPE_HOPS = ("one", "graph")
 #: values below this are treated as unreachable (``D = ∞``)
 V_FLOOR = 1e-12
 
@@ -234,33 +232,6 @@ class LandmarkPlanner:
         out = np.where(use_goal[:, None], goals, self.goals[pick].cpu().numpy().astype(goals.dtype))
         first = pick.cpu().numpy()
         return out, ~use_goal, first, last.T.gather(1, pick[:, None]).squeeze(1).cpu().numpy()
-
-    def escape_waypoints(self, states: np.ndarray, goals: np.ndarray, min_steps: float = 10.0,
-                         hops: str = "graph") -> np.ndarray:
-        """A waypoint per slot for a ball that has stalled (:func:`coe_mj.training.stall.escaping_policy`
-        with ``toward``): the landmark ``l`` within the cut and at least ``min_steps`` learned steps away
-        (so that pursuing it moves the ball) on the best way to the goal. ``hops="one"``: the paper's
-        composition through one subgoal, ``min_l D(s, l) + D(l, g)`` (§3: ``V(s, g) ≥ V(s, m)·V(m, g)`` in
-        distance form, the second factor uncut); ``"graph"``: the rest of the way through the landmark
-        graph, ``min_l D(s, l) + min_j P(l, l_j) + D(l_j, g)`` (:meth:`_best`'s paths; the goal itself is
-        never the answer). Where no landmark qualifies, the nearest one at least ``min_steps`` away."""
-        if not self.ready:
-            raise RuntimeError("refresh() the planner before asking it for waypoints")
-        if hops not in ESCAPE_HOPS:
-            raise ValueError(f"escape hops must be one of {ESCAPE_HOPS}, got {hops!r}")
-        b, k = len(states), len(self.goals)
-        s = torch.as_tensor(states, dtype=torch.float32, device=self.device)
-        g = torch.as_tensor(goals, dtype=torch.float32, device=self.device)
-        near = self.distances(s.repeat_interleave(k, dim=0), self.goals.repeat(b, 1)).reshape(b, k)
-        from_s = self.cut(near, at_least=min_steps)
-        if hops == "one":
-            rest = self.distances(self.states.repeat_interleave(b, dim=0), g.repeat(k, 1)).reshape(k, b)
-        else:
-            rest = (self.paths[:, :, None] + self._landmarks_to(goals)[None]).min(dim=1).values
-        total = from_s + rest.T  # [B, K]
-        far_enough = torch.where(near >= min_steps, near, torch.full_like(near, math.inf))
-        pick = torch.where(torch.isfinite(total).any(dim=1), total.argmin(dim=1), far_enough.argmin(dim=1))
-        return self.goals[pick].cpu().numpy().astype(goals.dtype)
 
     def policy(self, act: Callable[[np.ndarray, np.ndarray], np.ndarray]
                ) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:

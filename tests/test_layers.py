@@ -55,3 +55,13 @@ def test_coe_mj_has_its_layers_as_subpackages():
     for sub in ("tabular", "training", "experiments"):
         assert (ROOT / "coe_mj" / sub / "__init__.py").is_file()
     assert sorted(p.name for p in (ROOT / "coe_mj").glob("*.py")) == ["__init__.py", "artifacts.py", "cli.py"]
+
+
+def test_scripts_holds_benches_only():
+    """``scripts/`` holds the benches, the env pictures and the set-up: a job a user runs is a ``coe-mj``
+    subcommand, and the one-off analyses behind the lab notes are at the commit the pages name."""
+    from coe_mj.experiments.site import REMOVED_SCRIPTS
+
+    names = {p.name for p in (ROOT / "scripts").iterdir() if p.is_file()}
+    assert all(n.startswith("bench_") or n in ("render_env_pictures.py", "setup.sh") for n in names), names
+    assert not {f"{n}.py" for n in REMOVED_SCRIPTS} & names

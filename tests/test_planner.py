@@ -107,59 +107,6 @@ def test_waypoints_around_the_wall_are_reachable_and_nearer_the_goal(umaze):
     assert not is_landmark.any() and np.array_equal(way, near.astype(way.dtype))  # near: the goal itself
 
 
-@pytest.mark.parametrize("hops", ["one", "graph"])
-def test_escape_waypoints_are_far_enough_within_the_cut_and_nearer_the_goal(umaze, hops):
-    """A ball stalled on the U's top arm with its goal on the bottom arm (the straight line crosses the
-    wall): on true distances the escape's waypoint is a landmark at least ``min_steps`` and at most the
-    cut away, and nearer the goal along the maze; even with the goal within the cut (where
-    :meth:`waypoints` would pursue the goal itself) it is a landmark."""
-    gamma = 0.99
-    planner = LandmarkPlanner(true_value(umaze, gamma), gamma, landmarks=40, max_steps=30.0)
-    states, goals = landmarks_of(umaze, 3000, 0)
-    planner.refresh(states, goals, np.random.default_rng(0))
-    starts = umaze.goal_to_state(np.array([[-1.0, 1.0], [-1.2, 1.1], [-1.0, 0.9]]))
-    far = np.array([[-1.0, -1.0], [-0.8, -1.1], [-1.1, -1.0]])
-    way = planner.escape_waypoints(starts, far, min_steps=5.0, hops=hops)
-    steps = umaze.true_steps(starts[:, :2], way)
-    assert np.all((steps >= 5) & (steps <= 30))
-    assert np.all(umaze.path_length(way, far) < umaze.path_length(starts[:, :2], far))
-    landmark_goals = planner.goals.numpy()
-    assert all(np.any(np.all(landmark_goals == w, axis=1)) for w in way)
-    near = starts[:, :2] + 0.3
-    way = planner.escape_waypoints(starts, near, min_steps=5.0, hops=hops)
-    assert np.all(umaze.true_steps(starts[:, :2], way) >= 5)
-    with pytest.raises(ValueError, match="hops"):
-        planner.escape_waypoints(starts, far, hops="two")
-
-
-def test_escaping_toward_a_waypoint_pursues_it_until_reached(umaze):
-    """``escaping_policy(toward=...)``: the policy is asked for the goal until the ball stalls, then
-    for the waypoint ``toward`` gives (drawn once per stall), until the ball is within the success
-    radius of it or the escape's steps are spent; no random action is taken."""
-    from coe_mj.training.stall import escaping_policy
-
-    asked, drawn = [], []
-
-    def policy(states, goals):
-        asked.append(goals.copy())
-        return np.zeros((len(states), umaze.action_dim))
-
-    def toward(states, goals):
-        drawn.append(len(states))
-        return states[:, :2] + np.array([2.0, 0.0])  # a waypoint two cells to the right
-
-    act = escaping_policy(policy, umaze, 1, steps=5, rng=np.random.default_rng(0), window=3, toward=toward)
-    goal = np.array([[0.0, -1.0]])
-    path = [[-1.0, 1.0]] * 4 + [[1.0, 1.0]] + [[1.0 + 0.2 * t, 1.0] for t in range(1, 6)]
-    out = [act(umaze.goal_to_state(np.array([p])), goal) for p in path]
-    assert all(np.all(x == 0) for x in out)  # the policy's own actions throughout
-    pursued = np.array([g[0] for g in asked])
-    assert np.array_equal(pursued[:3], np.repeat(goal, 3, axis=0))  # the window is not full yet
-    assert np.allclose(pursued[3], [1.0, 1.0]) and drawn == [1]  # stalled at step 3: the waypoint
-    assert np.array_equal(pursued[4], goal[0])  # the ball is on the waypoint: back to the goal
-    assert act.escapes_begun.tolist() == [1]
-
-
 def episodes_around_the_wall(umaze, act, n=6, seed=0) -> int:
     """Successes of ``act(states, goals)`` from the U-maze's top-left cell to its bottom-left cell (the
     straight line crosses the wall), ``n`` episodes side by side."""

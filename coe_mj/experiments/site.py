@@ -63,6 +63,11 @@ COMMANDS = (("compare_her.py", "coe-mj compare"), ("reproduce_table2.py", "coe-m
             ("audit_policy.py", "coe-mj audit policy"), ("audit_composition.py", "coe-mj audit composition"),
             ("cap_gap.py", "coe-mj audit cap-gap"), ("cli.py ", "coe-mj "))  # cli.py: python -m coe_mj.cli
 
+#: the one-off analyses of finished runs behind findings sections, removed from ``scripts/`` (which keeps
+#: the benches) after commit :data:`REMOVED_SCRIPTS_AT`; their results stay, made by that commit's scripts
+REMOVED_SCRIPTS = ("escape_ways", "escape_eval", "escape_episodes", "escape_sensitivity", "failing_pairs",
+                   "planner_settings", "first_epoch_actor", "replay_coverage")
+REMOVED_SCRIPTS_AT = "d9064d46684b5225f9f038ffcc2e05e0a4084eee"
 #: the sections of ``results/index.toml`` that say what the pages show first (its other keys are the
 #: folders and bench files): the README's headline tables (``headline``, ``headline_table2``), the
 #: headline figure (``headline_figure``) and the comparisons of the field's agents (``field``)
@@ -139,11 +144,15 @@ class Entry:
 
 def modern(command: str) -> str:
     """A recorded command in today's form: the experiment scripts are ``coe-mj`` subcommands, the benches
-    ``python scripts/…``, no path of the machine that ran it (:func:`~coe_mj.artifacts.portable`)."""
+    ``python scripts/…``, an analysis script since removed is run from the last commit that had it
+    (:data:`REMOVED_SCRIPTS`), no path of the machine that ran it (:func:`~coe_mj.artifacts.portable`)."""
     cmd = portable(command)
     for old, new in COMMANDS:
         if cmd.startswith(old):
             return new + cmd[len(old):]
+    script = cmd.split(" ", 1)[0]
+    if script.removesuffix(".py") in REMOVED_SCRIPTS:
+        return f"git checkout {REMOVED_SCRIPTS_AT[:7]} && .venv/bin/python scripts/{cmd}"
     if cmd.startswith("bench_"):
         return "python scripts/" + cmd
     return cmd

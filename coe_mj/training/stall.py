@@ -19,7 +19,7 @@ measured when this was written): ``held`` is the default. Off by default
 (``stall_escape_steps = 0``); not in the paper.
 
 :func:`escaping_policy` puts the same escapes on any policy at act time, for evaluation
-(``coe-mj evaluate --stall-escape-steps``, ``scripts/escape_eval.py``): the policy acts as it is until
+(``coe-mj evaluate --stall-escape-steps``): the policy acts as it is until
 its ball stalls, then takes the escape, then acts again. It changes no training.
 """
 
@@ -100,41 +100,24 @@ def across(push: np.ndarray, low: np.ndarray, high: np.ndarray, rng: np.random.G
 
 def escaping_policy(act: Callable[[np.ndarray, np.ndarray], np.ndarray], adapter, n: int, steps: int,
                     rng: np.random.Generator, window: int = 50, distance: float = 0.1,
-                    kind: str = "held", toward: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
-                    ) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+                    kind: str = "held") -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """``act(states, goals)`` over ``n`` episodes run side by side, with a :class:`StallEscape` on top:
     a slot whose achieved goal has stayed within ``distance`` cells of each of its last ``window``
     positions takes its next ``steps`` actions at random (``kind``), drawn from ``rng``. Stateful: one
     wrapper per batch of first episodes (the fixed evaluation set), as :func:`run_fixed_set
     <coe_mj.training.trainer.run_fixed_set>` runs them; the defaults are the collection switches'
     (``stall_window``, ``stall_distance``, ``stall_escape_action``). The wrapper's ``escapes_begun``
-    counts, per slot, the escapes it has begun.
-
-    ``toward(states, goals) -> waypoints``, if given, replaces the random actions (``kind`` is then
-    unused): where a stall is seen, the slot's waypoint is drawn from it once
-    (:meth:`agents.planner.LandmarkPlanner.escape_waypoints`), and for the escape's ``steps`` the policy
-    pursues that waypoint instead of the goal, until it is within the success radius of it."""
+    counts, per slot, the escapes it has begun."""
     if steps < 1 or window < 1 or not distance > 0 or kind not in ESCAPE_ACTIONS:
         raise ValueError(f"escapes need steps >= 1, window >= 1, distance > 0 and kind in {ESCAPE_ACTIONS}, "
                          f"got {steps}, {window}, {distance}, {kind!r}")
     stall = StallEscape(n, adapter.goal_dim, adapter.action_dim, window, distance * adapter.cell_size, steps,
                         kind)
 
-    waypoint = np.zeros((n, adapter.goal_dim))
-
     def escaping(states: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        if toward is None:
-            action = np.array(act(states, goals), dtype=np.float64)
-            stall.act(adapter.state_to_goal(states), action, adapter.action_low, adapter.action_high, rng)
-            return action
-        achieved = adapter.state_to_goal(states)
-        escape, begun = stall.escaping(achieved)
-        if begun.any():
-            waypoint[begun] = toward(states[begun], goals[begun])
-        there = escape & adapter.success(achieved, waypoint)
-        stall.left[there] = 0  # reached: back to the goal
-        escape &= ~there
-        return np.array(act(states, np.where(escape[:, None], waypoint, goals)), dtype=np.float64)
+        action = np.array(act(states, goals), dtype=np.float64)
+        stall.act(adapter.state_to_goal(states), action, adapter.action_low, adapter.action_high, rng)
+        return action
 
     escaping.escapes_begun = stall.begun  # type: ignore[attr-defined]  # updated in place
     return escaping

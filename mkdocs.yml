@@ -23,6 +23,7 @@ markdown_extensions:
   - pymdownx.details
 hooks:
   - docs/hooks/results_files.py
+  - docs/hooks/glossary_links.py
 exclude_docs: |
   hooks/
 validation:
@@ -56,6 +57,7 @@ nav:
       - "References: the oracle": results/references.md
       - "Benches: every bench JSON": results/speed.md
   - Findings: findings.md
+  - Lab notes: lab-notes.md
   - Tabular value iteration (Table 1): tabular.md
   - Sweeps and reports: sweeps.md
   - Sweeps on a cluster: cluster.md

@@ -466,12 +466,12 @@ def test_the_large_escape_at_every_evaluation_and_ways_findings_quote_the_commit
 
 
 def test_the_field_agents_findings_quote_the_committed_comparison():
-    """Findings' section on the field's agents in the U-maze, claim by claim, against
+    """The lab notes' section on the field's agents in the U-maze, claim by claim, against
     results/her_umaze_field (her.json, its rliable report, the value truth) and the update bench."""
     res = ROOT / "results"
     d = json.loads((res / "her_umaze_field" / "her.json").read_text())
     s = d["summary"]
-    text = (ROOT / "docs" / "findings.md").read_text()
+    text = (ROOT / "docs" / "lab-notes.md").read_text()
     assert "## The field's composition-aware agents in the U-maze" in text
     assert s["ddpg+her"]["final_success_per_seed"] == [1.0, 1.0, 1.0]
     assert round(s["coe-ddpg-insample-twin-junction+her"]["final_success_mean"], 2) == 0.97
@@ -526,11 +526,11 @@ def test_the_contributing_map_names_every_module():
 
 
 def test_the_large_field_findings_quote_the_committed_comparison():
-    """Findings' section on the field's agents in the large maze against results/her_large_field, the
+    """The lab notes' section on the field's agents in the large maze against results/her_large_field, the
     committed her_large_replay runs beside it, the oracle and FetchReach's field comparison."""
     res = ROOT / "results"
     s = json.loads((res / "her_large_field" / "her.json").read_text())["summary"]
-    text = (ROOT / "docs" / "findings.md").read_text()
+    text = (ROOT / "docs" / "lab-notes.md").read_text()
     assert "## The field's composition-aware agents in the large maze" in text
     q = s["qrl+her"]
     assert q["final_success_per_seed"] == [0.8] and round(q["final_last3_mean"], 2) == 0.81
@@ -548,3 +548,47 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     assert oracle["eval_success_rate"] == 1.0 and oracle["straight_push"]["eval_success_rate"] == 0.52
     fetch = json.loads((res / "her_fetchreach_field" / "her.json").read_text())["summary"]
     assert all(r["final_success_per_seed"] == [1.0] * 5 for r in fetch.values()) and len(fetch) == 4
+
+
+def test_findings_is_a_report_by_claim():
+    """docs/findings.md: at most ~6,000 words; its summary links each claim's section, and each section
+    states its claim and has a figure, a table and the results folders behind it; the chronology is on
+    the lab notes page, which it links."""
+    import re
+
+    text = (ROOT / "docs" / "findings.md").read_text()
+    assert len(text.split()) <= 6000
+    assert "](lab-notes.md)" in text
+    sections = re.split(r"\n## ", text)[1:]
+    assert len(sections) >= 7
+    summary = text.split("\n## ")[0]
+    for section in sections:
+        title = section.splitlines()[0]
+        anchor = re.sub(r"[^\w\- ]", "", title.lower()).replace(" ", "-")
+        assert f"(#{anchor})" in summary, title
+        assert "**Claim" in section, title
+        assert re.search(r"!\[[^\]]*\]\([^)]+\.png\)", section), title
+        assert "\n| --- |" in section or "\n| ---: |" in section, title
+        assert "](results/" in section, title
+
+
+def test_glossary_terms_link_their_first_use_in_prose_only():
+    """docs/hooks/glossary_links.py: a term's first use in the prose of a page links its definition; code,
+    headings, links, indented blocks and later uses are left alone; every glossary heading has a pattern."""
+    import importlib.util
+
+    path = ROOT / "docs" / "hooks" / "glossary_links.py"
+    spec = importlib.util.spec_from_file_location("glossary_links", path)
+    hook = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hook)
+    assert set(hook.headings((ROOT / "docs" / "glossary.md").read_text())) == set(hook.TERMS)
+    page = ("## The junction\n\nA `junction` in code, [a junction](x.md), then the junction cost and a "
+            "junction again.\n\n    an indented junction\n\nThe Generator, a generator, straight push.\n")
+    out = hook.link_terms(page, "../glossary.md")
+    assert out.splitlines()[0] == "## The junction"
+    assert ("A `junction` in code, [a junction](x.md), then the [junction cost](../glossary.md#junction) "
+            "and a junction again.") in out
+    assert "    an indented junction" in out
+    assert ("The [Generator](../glossary.md#generator), a generator, "
+            "[straight push](../glossary.md#straight-push).") in out
+    assert hook.slug("Around-the-wall pairs, detour") == "around-the-wall-pairs-detour"

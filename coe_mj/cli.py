@@ -20,6 +20,30 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
+class _DocstringFormatter(argparse.RawDescriptionHelpFormatter):
+    """A module docstring as a description: its prose paragraphs and bullets wrapped to the terminal's
+    width, its indented blocks (commands, examples) kept as written."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        import re
+        import textwrap
+
+        out = []
+        for para in re.split(r"\n\s*\n", textwrap.dedent(text).strip("\n")):
+            lines = para.splitlines()
+            if all(line.startswith(" ") for line in lines):
+                out.append("\n".join(indent + line for line in lines))
+                continue
+            items = re.split(r"\n(?=[*-] )", para) if para.startswith(("* ", "- ")) else [para]
+            hang = "  " if len(items) > 1 or para.startswith(("* ", "- ")) else ""
+            out += [textwrap.fill(" ".join(item.split()), width, initial_indent=indent,
+                                  subsequent_indent=indent + hang, break_on_hyphens=False,
+                                  break_long_words=False) for item in items]
+            if len(items) > 1:  # the bullets of one list stay together
+                out[-len(items):] = ["\n".join(out[-len(items):])]
+        return "\n\n".join(out)
+
+
 def _add_train(sub: argparse._SubParsersAction) -> None:
     from coe_mj.training.config import ALGOS, PRESETS
 
@@ -207,8 +231,7 @@ def _module_command(sub: argparse._SubParsersAction, name: str, module: str, hel
     import importlib
 
     mod = importlib.import_module(module)
-    p = sub.add_parser(name, help=help_, description=mod.__doc__,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(name, help=help_, description=mod.__doc__, formatter_class=_DocstringFormatter)
     mod.add_arguments(p)
     p.set_defaults(func=mod.run)
 
@@ -225,7 +248,7 @@ def _add_site(sub: argparse._SubParsersAction) -> None:
     from coe_mj.experiments import site
 
     p = sub.add_parser("site", help="rewrite (or --check) the pages made from the committed results",
-                       description=site.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       description=site.__doc__, formatter_class=_DocstringFormatter)
     site.add_arguments(p)
     p.set_defaults(func=lambda args: site.run(args, build_parser))
 

@@ -2,7 +2,7 @@
 bucket of the value probe: ``log_γ V − (1 + max(0, L − slack))`` with ``L`` the adapter's map-free
 ``reach_steps``, beside the true distance's own gap to the cap. ~0 means the critic has become the cap.
 
-    .venv/bin/coe-mj audit cap-gap \
+    .venv/bin/coe-mj audit cap-gap \\
         results/her_umaze_anchored/runs/{ddpg+her,coe-ddpg-anchored+her}-seed{0,1,2,3,4}
 """
 

@@ -481,9 +481,9 @@ def reproducing(items: list[Entry]) -> str:
 
 
 def cli_reference(build_parser) -> str:
-    """Every subcommand's ``--help`` (at 100 columns), from the parsers ``build_parser()`` makes."""
+    """Every subcommand's ``--help`` (at 88 columns), from the parsers ``build_parser()`` makes."""
     old = os.environ.get("COLUMNS")
-    os.environ["COLUMNS"] = "100"
+    os.environ["COLUMNS"] = "88"
     try:
         parser = build_parser()
         lines = ["# Command-line reference", "", GENERATED, "",

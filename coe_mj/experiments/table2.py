@@ -19,7 +19,7 @@ Variants (``--variants``, :mod:`coe_mj.training.variants`): ``ddpg``, ``coe-ddpg
 ``--set her=future``), and on a ``…Discrete-v0`` env the same for ``dqn``. Each COE variant is compared
 with its Bellman counterpart.
 
-    .venv/bin/coe-mj table2 --env coe_mj/ContinuousGridDiscrete-v0 --seeds 5 \
+    .venv/bin/coe-mj table2 --env coe_mj/ContinuousGridDiscrete-v0 --seeds 5 \\
         --variants dqn,coe-dqn --name table2_dqn --out results/table2_dqn_fast
 """
 

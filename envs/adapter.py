@@ -312,6 +312,16 @@ class StateGoalAdapter:
             target.set_subgoal(subgoal)
 
 
+def mujoco_renderer(env: gym.Env):
+    """The gymnasium ``MujocoRenderer`` behind a gymnasium-robotics env (the maze envs keep theirs in
+    the point or ant env they wrap)."""
+    u = env.unwrapped
+    for name in ("point_env", "ant_env"):
+        if hasattr(u, name):
+            return getattr(u, name).mujoco_renderer
+    return u.mujoco_renderer
+
+
 class SubgoalMarker(gym.Wrapper):
     """Adds :meth:`set_subgoal` to a gymnasium-robotics env: an orange sphere added to the scene at each
     render, at the subgoal (a 2-D subgoal ``lift`` above the floor; Fetch's are 3-D), of radius ``size``."""
@@ -330,11 +340,7 @@ class SubgoalMarker(gym.Wrapper):
         self.subgoal = subgoal if len(subgoal) == 3 else np.array([*subgoal[:2], self.lift])
 
     def _renderer(self):
-        u = self.env.unwrapped
-        for name in ("point_env", "ant_env"):
-            if hasattr(u, name):
-                return getattr(u, name).mujoco_renderer
-        return u.mujoco_renderer
+        return mujoco_renderer(self.env)
 
     def reset(self, **kwargs):
         self.subgoal = None

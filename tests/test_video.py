@@ -35,3 +35,24 @@ def test_video_cli_and_errors(tmp_path, capsys):
     assert not (tmp_path / "y.mp4").exists()
     with pytest.raises(ConfigError):
         record_video(SUPPORTED_IDS[0], "random", episodes=0, out=tmp_path / "z.mp4")
+
+
+def test_every_frame_says_what_is_what_and_where_the_episode_is(tmp_path):
+    """A maze video: filmed whole from above (the frame as wide as the maze view), with the bar under it;
+    the caption names the episode, the step, the goal's distance in true steps and how it ended."""
+    from coe_mj.training.video import BAR, MAZE_VIEWS, caption, legend
+
+    out = tmp_path / "m.mp4"
+    record_video("PointMaze_UMaze-v3", "random", episodes=1, out=out, progress=False)
+    reader = imageio.get_reader(out)
+    first = reader.get_data(0)
+    reader.close()
+    _, width, height = MAZE_VIEWS["PointMaze_UMaze-v3"]
+    assert first.shape == (height + BAR, width, 3)
+    bar = first[height:]
+    assert bar.mean() > 200 and bar.std() > 10  # white, with writing on it
+    assert [name for name, _ in legend("PointMaze_UMaze-v3")] == ["ball", "goal", "subgoal"]
+    assert caption(2, 3, 41, "goal 12 true steps away", None, False) == \
+        "episode 2/3 · step 41 · goal 12 true steps away"
+    assert caption(1, 3, 52, "goal 0 true steps away", 52, True).endswith("reached the goal at step 52")
+    assert caption(1, 3, 300, "goal 40 true steps away", None, True).endswith("time limit, not reached")

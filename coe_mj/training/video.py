@@ -3,7 +3,10 @@
     .venv/bin/coe-mj video --env PointMaze_UMaze-v3 --policy runs/my-run --out runs/my-run.mp4
 
 A policy here is a callable ``policy(obs) -> (action, subgoal_or_None)``; the subgoal, when given, is
-drawn in the frame (COE agents return the Generator's subgoal ``G(s, a, g)``).
+drawn in the frame (COE agents return the Generator's subgoal ``G(s, a, g)``). The mazes are filmed
+from above, whole (:data:`MAZE_VIEWS`), and under every frame a bar says which dot is which (the
+legend, :func:`legend`) and where the episode is (:func:`caption`: episode, step, how far the goal
+is, reached or not).
 """
 
 from __future__ import annotations
@@ -22,6 +25,83 @@ from coe_mj.artifacts import publish, writing
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 Policy = Callable[[dict], tuple[np.ndarray, np.ndarray | None]]
+
+#: PointMaze and AntMaze: the camera's distance above the maze's centre and the frame's size (width,
+#: height) that show the whole maze from above
+MAZE_VIEWS = {"PointMaze_UMaze-v3": (7.0, 480, 480), "PointMaze_Medium-v3": (10.5, 480, 480),
+              "PointMaze_Large-v3": (11.5, 640, 480), "AntMaze_UMaze-v5": (26.0, 480, 480)}
+#: the colours of the legend per env family (the envs' own colours, approximately)
+AGENT_BLUE, GOAL_GREEN, SUBGOAL = (40, 90, 200), (40, 170, 60), (240, 140, 20)
+BALL_GREEN, GOAL_RED, GREY = (77, 153, 77), (220, 40, 40), (120, 120, 120)
+BAR = 48  # pixels under the frame for the legend and the caption
+
+
+def render_size(env_id: str) -> dict[str, int]:
+    """The ``width``/``height`` make kwargs of a maze filmed whole (:data:`MAZE_VIEWS`), else none."""
+    if env_id not in MAZE_VIEWS:
+        return {}
+    _, width, height = MAZE_VIEWS[env_id]
+    return {"width": width, "height": height}
+
+
+def look_from_above(env, env_id: str) -> None:
+    """Point a maze env's offscreen camera straight down at the maze's centre, far enough to see it
+    whole (a no-op for the other envs). Call after ``reset``; the camera stays for the env's life."""
+    if env_id not in MAZE_VIEWS:
+        return
+    from envs.adapter import mujoco_renderer
+
+    cam = mujoco_renderer(env)._get_viewer("rgb_array").cam
+    cam.lookat[:], cam.elevation, cam.azimuth = (0.0, 0.0, 0.0), -90.0, 90.0
+    cam.distance = MAZE_VIEWS[env_id][0]
+
+
+def legend(env_id: str) -> list[tuple[str, tuple[int, int, int]]]:
+    """Which colour is what in ``env_id``'s frames: the agent, the goal and (last) the subgoal marker."""
+    if env_id.startswith("coe_mj/"):
+        return [("agent", AGENT_BLUE), ("goal", GOAL_GREEN), ("subgoal", SUBGOAL)]
+    if env_id.startswith("PointMaze"):
+        return [("ball", BALL_GREEN), ("goal", GOAL_RED), ("subgoal", SUBGOAL)]
+    if env_id.startswith("AntMaze"):
+        return [("ant", GREY), ("goal", GOAL_RED), ("subgoal", SUBGOAL)]
+    return [("gripper", GREY), ("goal", GOAL_RED), ("subgoal", SUBGOAL)]
+
+
+def caption(episode: int, episodes: int, step: int, to_goal: str, reached_at: int | None,
+            ended: bool) -> str:
+    """The line under a frame: ``episode 2/3 · step 41 · goal 12 true steps away`` and, once the episode
+    is over, whether it reached the goal."""
+    text = f"episode {episode}/{episodes} · step {step} · {to_goal}"
+    if reached_at is not None:
+        return f"{text} · reached the goal at step {reached_at}"
+    return f"{text} · time limit, not reached" if ended else text
+
+
+def distance_words(adapter, obs: dict) -> str:
+    """How far the goal is: true steps where the family has a ground truth, else the distance."""
+    achieved, goal = adapter.achieved(obs)[None], adapter.goal(obs)[None]
+    if adapter.has_truth:
+        return f"goal {int(adapter.true_steps(achieved, goal)[0])} true steps away"
+    return f"goal {float(np.linalg.norm(achieved - goal)):.2f} away"
+
+
+def with_bar(frame: np.ndarray, swatches: list[tuple[str, tuple[int, int, int]]], text: str) -> np.ndarray:
+    """``frame`` with a white bar under it: the legend's coloured dots and names, then ``text``; the
+    height padded to a multiple of 16 (the encoder's macro block)."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    h, w = frame.shape[:2]
+    bar = BAR + (-(h + BAR)) % 16
+    image = Image.new("RGB", (w, h + bar), (255, 255, 255))
+    image.paste(Image.fromarray(np.ascontiguousarray(frame[..., :3])), (0, 0))
+    draw, font = ImageDraw.Draw(image), ImageFont.load_default(size=13)
+    x = 8
+    for name, colour in swatches:
+        draw.ellipse((x, h + 7, x + 11, h + 18), fill=colour)
+        draw.text((x + 15, h + 5), name, fill=(30, 30, 30), font=font)
+        x += 22 + int(draw.textlength(name, font=font))
+    draw.text((8, h + 25), text, fill=(30, 30, 30), font=font)
+    return np.asarray(image)
 
 
 def random_policy(action_space, seed: int) -> Policy:
@@ -48,8 +128,9 @@ def record_video(env_id: str, policy_spec: str, episodes: int, out: str | Path, 
     if out.suffix.lower() != ".mp4":
         raise ConfigError(f"--out must name an .mp4 file, got {str(out)!r}")
     adapter = make_adapter(env_id)
-    env = adapter.make_env(render_mode="rgb_array")
+    env = adapter.make_env(render_mode="rgb_array", **render_size(env_id))
     policy = load_policy(policy_spec, adapter, env, seed, device)
+    swatches = legend(env_id)
     with writing(out):
         out.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=".mp4")
@@ -61,16 +142,21 @@ def record_video(env_id: str, policy_spec: str, episodes: int, out: str | Path, 
             bar = tqdm(total=episodes, desc=f"video {env_id}", unit="ep", disable=not progress)
             for ep in range(episodes):
                 obs, _ = env.reset(seed=seed + ep)
-                done = False
+                look_from_above(env, env_id)
+                done, step, reached = False, 0, None
                 while True:
                     action, subgoal = policy(obs)
                     adapter.set_subgoal(env, subgoal)
-                    writer.append_data(env.render())
+                    text = caption(ep + 1, episodes, step, distance_words(adapter, obs), reached, done)
+                    shown = swatches if subgoal is not None else swatches[:2]  # the subgoal only if drawn
+                    writer.append_data(with_bar(env.render(), shown, text))
                     frames += 1
                     if done:
                         break
                     obs, _, term, trunc, info = env.step(action)
+                    step += 1
                     done = term or trunc
+                    reached = step if term else None
                     successes += int(bool(term))
                 bar.update(1)
             bar.close()

@@ -136,6 +136,8 @@ class Entry:
     files: list[Path] = field(default_factory=list)
     #: a page of :data:`PAGES` other than its env's (a folder of several envs)
     where: str | None = None
+    #: its outputs were written by :attr:`command` with ``--summarise-only`` (the runs by the command)
+    summarised: bool = False
 
     @property
     def page(self) -> str:
@@ -171,8 +173,12 @@ def _is_table2(d: Any) -> bool:
 
 
 def _provenance(entry: Entry, d: dict[str, Any]) -> None:
+    """The command and commit behind a folder; a summary written with ``--summarise-only`` names the
+    command that trains its runs (the same one without the flag) and says it was summarised."""
     if entry.command == "—" and d.get("command"):
-        entry.command = modern(d["command"])
+        command = modern(d["command"])
+        entry.summarised = " --summarise-only" in command
+        entry.command = command.replace(" --summarise-only", "")
         entry.revision = short_revision(d.get("git_revision"))
 
 
@@ -431,8 +437,9 @@ def results_page(root: Path, title: str, items: list[Entry], env: str | None = N
     lines = [f"# {title}", "", GENERATED, "", *answer(root, env)]
     for e in reversed(items):
         lines += [f"## {e.name}", "", f"*{e.question}*", "",
-                  f"Env `{e.env or '—'}`, {e.seeds} seed(s), {e.budget}. Made by `{e.command}` at "
-                  f"{e.revision}.", "", f"Headline: {e.headline}.", ""]
+                  f"Env `{e.env or '—'}`, {e.seeds} seed(s), {e.budget}. Made by `{e.command}`"
+                  + (" (its runs; the outputs by the same command with `--summarise-only`)" if e.summarised
+                     else "") + f" at {e.revision}.", "", f"Headline: {e.headline}.", ""]
         body = list(e.sections)
         for p in e.files:
             if FIGURES.search(p.name):

@@ -547,7 +547,10 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     oracle = json.loads((res / "oracle" / "PointMaze_Large-v3_fixed.json").read_text())
     assert oracle["eval_success_rate"] == 1.0 and oracle["straight_push"]["eval_success_rate"] == 0.52
     fetch = json.loads((res / "her_fetchreach_field" / "her.json").read_text())["summary"]
-    assert all(r["final_success_per_seed"] == [1.0] * 5 for r in fetch.values()) and len(fetch) == 4
+    assert all(fetch[v]["final_success_per_seed"] == [1.0] * 5
+               for v in ("ddpg+her", "trl+her", "crl+her", "ddpg-mrn+her"))
+    assert fetch["qrl+her"]["final_success_per_seed"] == [0.54, 1.0, 0.66, 0.8, 1.0]
+    assert sum(x is not None for x in fetch["qrl+her"]["steps_to_90"]) == 2
 
 
 def test_findings_is_a_report_by_claim():

@@ -172,13 +172,20 @@ def _is_table2(d: Any) -> bool:
     return isinstance(d, dict) and "per_seed" in d and "table" in d
 
 
+def training_command(command: str) -> tuple[str, bool]:
+    """A recorded command (:func:`modern`) as the one that trains the runs, and whether it was recorded
+    with ``--summarise-only`` (the outputs written from finished runs by the same command with it)."""
+    cmd = modern(command)
+    return cmd.replace(" --summarise-only", ""), " --summarise-only" in cmd
+
+
+SUMMARISED = " (its runs; the outputs by the same command with `--summarise-only`)"
+
+
 def _provenance(entry: Entry, d: dict[str, Any]) -> None:
-    """The command and commit behind a folder; a summary written with ``--summarise-only`` names the
-    command that trains its runs (the same one without the flag) and says it was summarised."""
+    """The command and commit behind a folder (:func:`training_command`)."""
     if entry.command == "—" and d.get("command"):
-        command = modern(d["command"])
-        entry.summarised = " --summarise-only" in command
-        entry.command = command.replace(" --summarise-only", "")
+        entry.command, entry.summarised = training_command(d["command"])
         entry.revision = short_revision(d.get("git_revision"))
 
 
@@ -438,8 +445,8 @@ def results_page(root: Path, title: str, items: list[Entry], env: str | None = N
     for e in reversed(items):
         lines += [f"## {e.name}", "", f"*{e.question}*", "",
                   f"Env `{e.env or '—'}`, {e.seeds} seed(s), {e.budget}. Made by `{e.command}`"
-                  + (" (its runs; the outputs by the same command with `--summarise-only`)" if e.summarised
-                     else "") + f" at {e.revision}.", "", f"Headline: {e.headline}.", ""]
+                  + (SUMMARISED if e.summarised else "") + f" at {e.revision}.", "",
+                  f"Headline: {e.headline}.", ""]
         body = list(e.sections)
         for p in e.files:
             if FIGURES.search(p.name):
@@ -619,8 +626,9 @@ def field_section(root: Path, folder: str, page: str, values: str | None, beside
     base = next((r.get("wall_seconds_mean") for v, r in rows.items() if v.startswith("ddpg+her")), None)
     refs = (f"; the rows marked *from {beside}* are that folder's committed runs, made at "
             f"`{short_revision(ref.get('git_revision'))}` with the same budget and settings") if ref else ""
+    command, summarised = training_command(d["command"])
     out = [f"### {d['env']}, {d['steps']:,} env steps", "",
-           f"From `results/{folder}/her.json` (made by `{modern(d['command'])}` at "
+           f"From `results/{folder}/her.json` (made by `{command}`{SUMMARISED if summarised else ''} at "
            f"`{short_revision(d.get('git_revision'))}`){refs}. Finals are means over runs; per-seed "
            f"values, curves and rliable's intervals are on the "
            f"[{d['env']} results page]({page}). The runs shared the machine's cores, so their minutes say "

@@ -37,7 +37,14 @@ from agents.base import adam, polyak, squared_error, step, target_copy
 from agents.ddpg import DDPG
 from agents.dqn import DQN
 from agents.networks import Generator, InputScales
-from agents.targets import bellman_target, coe_target, combine_targets, composed_rows, expectile_weights
+from agents.targets import (
+    bellman_target,
+    coe_target,
+    combine_targets,
+    composed_rows,
+    composed_value,
+    expectile_weights,
+)
 
 
 class COEMixin:
@@ -123,7 +130,7 @@ class COEMixin:
         """``γ^c·Q_t(s, a, m)·V_t(m, g)`` through the target Generator's subgoal ``m = G_t(s, a, g)``."""
         s, a, g = b["state"], b["action"], b["goal"]
         to_m, from_m, _ = self.factors(s, a, self.generator_t(s, self.features(a), g), g)
-        return self.join * to_m * from_m
+        return composed_value(to_m, from_m, self.join)
 
     def through_batch_subgoal(self, b: dict[str, torch.Tensor], with_next: bool
                               ) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -132,7 +139,7 @@ class COEMixin:
         ``Q_t(s'_k, a_{k+1}, g)`` with ``second_factor=stored`` — and ``V_t(s', g)`` if ``with_next``."""
         to_m, from_m, nxt = self.factors(b["state"], b["action"], b["subgoal"], b["goal"], b["subgoal_state"],
                                          b.get("subgoal_action"), b["next_state"] if with_next else None)
-        return self.join * to_m * from_m, nxt
+        return composed_value(to_m, from_m, self.join), nxt
 
     def critic_loss(self, q: torch.Tensor, y: torch.Tensor, b: dict[str, torch.Tensor]) -> torch.Tensor:
         """MSE; under ``composition=expectile`` the rows whose target is composed

@@ -24,6 +24,12 @@ def coe_target(terminal: torch.Tensor, to_subgoal: torch.Tensor, from_subgoal: t
     return torch.where(terminal, torch.full_like(to_subgoal, gamma), to_subgoal * from_subgoal)
 
 
+def composed_value(to_subgoal: torch.Tensor, from_subgoal: torch.Tensor, join: float = 1.0) -> torch.Tensor:
+    """A composed value ``γ^c·Q_t(s, a, m)·V_t(m, g)`` (§4's product through one subgoal ``m``; ``join`` =
+    ``γ^c``, the junction cost of ``junction=radius``, 1 by default)."""
+    return join * to_subgoal * from_subgoal
+
+
 def combine_targets(terminal: torch.Tensor, bellman: torch.Tensor | None,
                     composed: list[tuple[torch.Tensor, torch.Tensor | None]], mode: str,
                     gamma: float) -> torch.Tensor:

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.targets import bellman_target
+from agents.targets import bellman_target, composed_value
 from coe_base.errors import ConfigError
 from coe_mj.artifacts import atomic_write_json, provenance
 from coe_mj.training.checkpoint import read_config
@@ -79,7 +79,7 @@ def audit(run_dir: Path, batches: int, seed: int) -> dict[str, Any]:
         with torch.no_grad():
             to_m, from_m, _ = agent.factors(b["state"], b["action"], b["subgoal"], b["goal"],
                                             b["subgoal_state"], b.get("subgoal_action"))
-            composed = agent.join * to_m * from_m
+            composed = composed_value(to_m, from_m, agent.join)
         keep = (b["has_subgoal"] & ~b["terminal"]).numpy()
         # "composed": the agent's own composed target value (junction cost included)
         np_ = {k: v.numpy()[keep] for k, v in {"bell": bell, "to_m": to_m, "from_m": from_m,

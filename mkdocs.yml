@@ -15,6 +15,7 @@ extra_css:
   - stylesheets/extra.css
 markdown_extensions:
   - tables
+  - def_list
   - attr_list
   - admonition
   - toc:
@@ -64,6 +65,7 @@ nav:
   - "Speed: what each part costs": speed.md
   - Reproducing: reproducing.md
   - CLI reference: reference/cli.md
+  - Configuration reference: reference/config.md
   - Errors and checkpoints: errors.md
   - Contributing: contributing.md
   - Glossary: glossary.md

@@ -72,7 +72,7 @@ class GoalAgent(AgentBase):
 
     def __init__(self, cfg, adapter):
         super().__init__(cfg, adapter)
-        self.critic_bound = self.gamma if cfg.critic_bound == "gamma" else 1.0
+        self.critic_bound = self.gamma if cfg.net.critic_bound == "gamma" else 1.0
 
     # to provide: q, q_t, v_t, v, features, act, policy_step, target_pairs, modules
     def q_fit(self, s: torch.Tensor, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:

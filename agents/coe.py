@@ -53,24 +53,24 @@ class COEMixin:
     @classmethod
     def network_layers(cls, cfg) -> int:
         """Hidden layers built: the actor's, the critic's and the Generator's."""
-        return cfg.actor_layers + cfg.critic_layers + cfg.generator_layers
+        return cfg.net.actor_layers + cfg.net.critic_layers + cfg.net.generator_layers
 
     @property
     def batch_parts(self) -> tuple[str, ...]:
         """In-sample subgoals where the target reads them (``subgoals`` ≠ ``generator``), with the action
         taken from them for ``second_factor=stored`` (:mod:`agents.samplers`)."""
-        if self.cfg.subgoals == "generator":
+        if self.cfg.coe.subgoals == "generator":
             return ()
-        return ("subgoals", "subgoal_action") if self.cfg.second_factor == "stored" else ("subgoals",)
+        return ("subgoals", "subgoal_action") if self.cfg.coe.second_factor == "stored" else ("subgoals",)
 
     def _init_generator(self, cfg, adapter) -> None:
-        self.generator = Generator(InputScales(adapter), adapter.goal_low, adapter.goal_high, cfg.hidden,
-                                   cfg.generator_layers).to(self.device)
+        self.generator = Generator(InputScales(adapter), adapter.goal_low, adapter.goal_high, cfg.net.hidden,
+                                   cfg.net.generator_layers).to(self.device)
         self.generator_t = target_copy(self.generator)
-        self.generator_opt = adam(self.generator, cfg.lr_generator, cfg.fused_adam)
+        self.generator_opt = adam(self.generator, cfg.net.lr_generator, cfg.net.fused_adam)
         self.generator_ready = False
         #: ``γ^c`` for ``junction=radius`` (c: :attr:`envs.adapter.StateGoalAdapter.junction_steps`), else 1
-        self.join = self.gamma ** adapter.junction_steps if cfg.junction == "radius" else 1.0
+        self.join = self.gamma ** adapter.junction_steps if cfg.coe.junction == "radius" else 1.0
 
     # ---- the target ----------------------------------------------------------------------------------
     def factors(self, first_state: torch.Tensor, a: torch.Tensor, m: torch.Tensor, g: torch.Tensor,
@@ -90,7 +90,7 @@ class COEMixin:
         """The paper's target (:meth:`paper_target`) unless the config names a stabilised form
         (:meth:`stabilised_target`)."""
         with torch.no_grad():
-            if self.cfg.subgoals == "generator" and self.cfg.composition != "max":
+            if self.cfg.coe.subgoals == "generator" and self.cfg.coe.composition != "max":
                 return self.paper_target(b)
             return self.stabilised_target(b)
 
@@ -114,17 +114,17 @@ class COEMixin:
         (:meth:`through_batch_subgoal`), as ``subgoals`` says — combined with the Bellman target by
         ``composition`` (:func:`agents.targets.combine_targets`)."""
         cfg, g = self.cfg, b["goal"]
-        reads_bellman = cfg.composition == "max" or cfg.subgoals == "in-sample"
+        reads_bellman = cfg.coe.composition == "max" or cfg.coe.subgoals == "in-sample"
         candidates, next_value = [], None
-        if cfg.subgoals in ("generator", "mixed"):
+        if cfg.coe.subgoals in ("generator", "mixed"):
             candidates.append((self.through_generator(b), None))
-        if cfg.subgoals in ("in-sample", "mixed"):
+        if cfg.coe.subgoals in ("in-sample", "mixed"):
             value, next_value = self.through_batch_subgoal(b, reads_bellman)
             candidates.append((value, b["has_subgoal"]))
         if reads_bellman and next_value is None:
             next_value = self.v_t(b["next_state"], g)
         bellman = bellman_target(b["terminal"], next_value, self.gamma) if reads_bellman else None
-        return combine_targets(b["terminal"], bellman, candidates, cfg.composition, self.gamma)
+        return combine_targets(b["terminal"], bellman, candidates, cfg.coe.composition, self.gamma)
 
     def through_generator(self, b: dict[str, torch.Tensor]) -> torch.Tensor:
         """``γ^c·Q_t(s, a, m)·V_t(m, g)`` through the target Generator's subgoal ``m = G_t(s, a, g)``."""
@@ -144,10 +144,11 @@ class COEMixin:
     def critic_loss(self, q: torch.Tensor, y: torch.Tensor, b: dict[str, torch.Tensor]) -> torch.Tensor:
         """MSE; under ``composition=expectile`` the rows whose target is composed
         (:func:`agents.targets.composed_rows`) are weighted by the expectile loss."""
-        if self.cfg.composition != "expectile":
+        if self.cfg.coe.composition != "expectile":
             return squared_error(q, y)
-        rows = composed_rows(b["terminal"], None if self.cfg.subgoals != "in-sample" else b["has_subgoal"])
-        w = torch.where(rows, expectile_weights(q.detach(), y, self.cfg.expectile), torch.ones_like(q))
+        c = self.cfg.coe
+        rows = composed_rows(b["terminal"], None if c.subgoals != "in-sample" else b["has_subgoal"])
+        w = torch.where(rows, expectile_weights(q.detach(), y, c.expectile), torch.ones_like(q))
         return squared_error(q, y, w)
 
     # ---- learning ----------------------------------------------------------------------------------
@@ -156,7 +157,7 @@ class COEMixin:
         if self.generator_ready:
             return {}
         losses = []
-        for _ in range(self.cfg.generator_init_steps):
+        for _ in range(self.cfg.coe.generator_init_steps):
             b = sample()
             m = self.generator(b["state"], self.features(b["action"]), b["goal"])
             loss = F.mse_loss(m, b["next_achieved"])
@@ -168,7 +169,7 @@ class COEMixin:
                 "generator_init_loss_last": losses[-1] if losses else float("nan")}
 
     def critic_step(self, b: dict[str, torch.Tensor], y: torch.Tensor) -> dict[str, float]:
-        if self.cfg.grounding == "joint":
+        if self.cfg.coe.grounding == "joint":
             q = self.q_fit(torch.cat([b["state"], b["state"]]), torch.cat([b["action"], b["action"]]),
                            torch.cat([b["goal"], b["next_achieved"]]))
             n = len(y)
@@ -178,7 +179,7 @@ class COEMixin:
         else:
             critic_loss = self.critic_loss(self.q_fit(b["state"], b["action"], b["goal"]), y, b)
             step(self.critic_opt, critic_loss)
-            if self.cfg.grounding == "none":
+            if self.cfg.coe.grounding == "none":
                 return {"critic_loss": critic_loss.item()}
             grounding_loss = self.grounding_step(b)
         return {"critic_loss": critic_loss.item(), "grounding_loss": grounding_loss.item()}
@@ -193,14 +194,14 @@ class COEMixin:
     def trains_generator(self) -> bool:
         """``generator_training``: ``always``, or (``auto``) when the critic's target reads the Generator."""
         cfg = self.cfg
-        return cfg.generator_training == "always" or cfg.subgoals != "in-sample"
+        return cfg.coe.generator_training == "always" or cfg.coe.subgoals != "in-sample"
 
     def extra_steps(self, b: dict[str, torch.Tensor]) -> dict[str, float]:
         """The Generator's ascent on (1 − d)·Q_t(x, a, m)·V_t(m, g), m = G(s, a, g); none where
         :meth:`trains_generator` says the Generator feeds nothing that learns."""
         if not self.trains_generator():
             return {}
-        first = b["next_state"] if self.cfg.generator_objective == "paper" else b["state"]
+        first = b["next_state"] if self.cfg.coe.generator_objective == "paper" else b["state"]
         m = self.generator(b["state"], self.features(b["action"]), b["goal"])
         to_m, from_m, _ = self.factors(first, b["action"], m, b["goal"])  # target nets: no parameter grads
         value = (~b["terminal"]).float() * to_m * from_m

@@ -93,12 +93,12 @@ class CRL(AgentBase):
         super().__init__(cfg, adapter)
         self.c = Config(**cfg.agent_kwargs)
         scales = InputScales(adapter)
-        self.actor = Actor(scales, adapter.action_low, adapter.action_high, cfg.hidden,
-                           cfg.actor_layers).to(self.device)
-        self.critic = ContrastiveCritic(scales, cfg.hidden, cfg.critic_layers,
+        self.actor = Actor(scales, adapter.action_low, adapter.action_high, cfg.net.hidden,
+                           cfg.net.actor_layers).to(self.device)
+        self.critic = ContrastiveCritic(scales, cfg.net.hidden, cfg.net.critic_layers,
                                         self.c.repr_dim).to(self.device)
-        self.actor_opt = adam(self.actor, cfg.lr_actor, cfg.fused_adam)
-        self.critic_opt = adam(self.critic, cfg.lr_critic, cfg.fused_adam)
+        self.actor_opt = adam(self.actor, cfg.net.lr_actor, cfg.net.fused_adam)
+        self.critic_opt = adam(self.critic, cfg.net.lr_critic, cfg.net.fused_adam)
 
     def act(self, state: np.ndarray, goal: np.ndarray, noise_std: float = 0.0,
             rng: np.random.Generator | None = None) -> np.ndarray:

@@ -40,13 +40,14 @@ def noisy_action(actor, adapter, device, state: np.ndarray, goal: np.ndarray, no
 def make_critic(cfg, scales: InputScales, bound: float):
     """The critic ``critic_arch`` names (``mlp``: the paper's dense network; ``mrn``: the Metric Residual
     Network, :class:`agents.quasimetric.MRNCritic`), one or a clipped twin pair (``critics``)."""
-    if cfg.critic_arch == "mrn":
+    net = cfg.net
+    if net.critic_arch == "mrn":
         def member():
-            return MRNCritic(scales, cfg.hidden, cfg.critic_layers, bound, cfg.gamma)
+            return MRNCritic(scales, net.hidden, net.critic_layers, bound, cfg.gamma)
     else:
         def member():
-            return Critic(scales, cfg.hidden, cfg.critic_layers, bound)
-    return TwinCritic(scales, cfg.hidden, cfg.critic_layers, bound, member) if cfg.critics == 2 else member()
+            return Critic(scales, net.hidden, net.critic_layers, bound)
+    return TwinCritic(scales, net.hidden, net.critic_layers, bound, member) if net.critics == 2 else member()
 
 
 class DDPG(GoalAgent):
@@ -57,12 +58,12 @@ class DDPG(GoalAgent):
     def __init__(self, cfg, adapter):
         super().__init__(cfg, adapter)
         scales = InputScales(adapter)
-        self.actor = Actor(scales, adapter.action_low, adapter.action_high, cfg.hidden,
-                           cfg.actor_layers).to(self.device)
+        self.actor = Actor(scales, adapter.action_low, adapter.action_high, cfg.net.hidden,
+                           cfg.net.actor_layers).to(self.device)
         self.critic = make_critic(cfg, scales, self.critic_bound).to(self.device)
         self.actor_t, self.critic_t = target_copy(self.actor), target_copy(self.critic)
-        self.actor_opt = adam(self.actor, cfg.lr_actor, cfg.fused_adam)
-        self.critic_opt = adam(self.critic, cfg.lr_critic, cfg.fused_adam)
+        self.actor_opt = adam(self.actor, cfg.net.lr_actor, cfg.net.fused_adam)
+        self.critic_opt = adam(self.critic, cfg.net.lr_critic, cfg.net.fused_adam)
 
     def act(self, state: np.ndarray, goal: np.ndarray, noise_std: float = 0.0,
             rng: np.random.Generator | None = None) -> np.ndarray:
@@ -99,10 +100,10 @@ class DDPG(GoalAgent):
         reaches the actor's weights."""
         x = self.actor.preactivation(b["state"], b["goal"])
         loss = -self.critic(b["state"], self.actor.head(x), b["goal"]).mean()
-        if self.cfg.action_l2 > 0:
-            loss = loss + self.cfg.action_l2 * torch.tanh(x).square().mean()
-        if self.cfg.preact_l2 > 0:
-            loss = loss + self.cfg.preact_l2 * x.square().mean()
+        if self.cfg.explore.action_l2 > 0:
+            loss = loss + self.cfg.explore.action_l2 * torch.tanh(x).square().mean()
+        if self.cfg.experimental.preact_l2 > 0:
+            loss = loss + self.cfg.experimental.preact_l2 * x.square().mean()
         step_only(self.actor_opt, loss)  # the critic's weights get no gradient
         return {"actor_loss": loss.item(),
                 "actor_saturation": (x.detach().abs() > SATURATED).any(-1).float().mean().item()}

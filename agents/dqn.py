@@ -29,10 +29,10 @@ class DQN(GoalAgent):
             raise ConfigError(f"{cfg.algo} needs discrete actions; {adapter.env_id} has a continuous box "
                               f"(use a ...Discrete-v0 env)")
         self.n_actions = adapter.n_actions
-        self.critic = QNetwork(InputScales(adapter), self.n_actions, cfg.hidden,
-                               cfg.critic_layers, self.critic_bound).to(self.device)
+        self.critic = QNetwork(InputScales(adapter), self.n_actions, cfg.net.hidden,
+                               cfg.net.critic_layers, self.critic_bound).to(self.device)
         self.critic_t = target_copy(self.critic)
-        self.critic_opt = adam(self.critic, cfg.lr_critic, cfg.fused_adam)
+        self.critic_opt = adam(self.critic, cfg.net.lr_critic, cfg.net.fused_adam)
 
     @torch.no_grad()
     def act(self, state: np.ndarray, goal: np.ndarray, noise_std: float = 0.0,

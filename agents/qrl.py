@@ -163,20 +163,20 @@ class QRL(AgentBase):
 
     @classmethod
     def network_layers(cls, cfg) -> int:
-        return cfg.actor_layers + Config(**cfg.agent_kwargs).critics * 5
+        return cfg.net.actor_layers + Config(**cfg.agent_kwargs).critics * 5
 
     def __init__(self, cfg, adapter):
         super().__init__(cfg, adapter)
         self.c = c = Config(**cfg.agent_kwargs)
         scales = InputScales(adapter)
-        self.actor = Actor(scales, adapter.action_low, adapter.action_high, cfg.hidden,
-                           cfg.actor_layers).to(self.device)
-        self.critics = nn.ModuleList([QuasimetricCritic(scales, adapter.action_dim, cfg.hidden, c)
+        self.actor = Actor(scales, adapter.action_low, adapter.action_high, cfg.net.hidden,
+                           cfg.net.actor_layers).to(self.device)
+        self.critics = nn.ModuleList([QuasimetricCritic(scales, adapter.action_dim, cfg.net.hidden, c)
                                       for _ in range(c.critics)]).to(self.device)
         self.lagranges = nn.ModuleList([Lagrange(c.init_lagrange) for _ in range(c.critics)]).to(self.device)
-        self.actor_opt = adam(self.actor, c.lr_actor, cfg.fused_adam)
-        self.critic_opt = adam(self.critics, c.lr_critic, cfg.fused_adam)
-        self.lagrange_opt = adam(self.lagranges, c.lr_lagrange, cfg.fused_adam)
+        self.actor_opt = adam(self.actor, c.lr_actor, cfg.net.fused_adam)
+        self.critic_opt = adam(self.critics, c.lr_critic, cfg.net.fused_adam)
+        self.lagrange_opt = adam(self.lagranges, c.lr_lagrange, cfg.net.fused_adam)
 
     def goal_latent(self, critic: QuasimetricCritic, g: torch.Tensor) -> torch.Tensor:
         return critic.encoder(self.adapter.goal_to_state(g))

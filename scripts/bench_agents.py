@@ -94,10 +94,10 @@ def sb3_ddpg(batch: int) -> tuple[Callable[[int], None], float] | None:
 
     cfg = preset_config("paper")
     env = gym.make("coe_mj/ContinuousGrid-v0")
-    model = DDPG("MultiInputPolicy", env, batch_size=batch, learning_rate=cfg.lr_actor, tau=cfg.tau,
+    model = DDPG("MultiInputPolicy", env, batch_size=batch, learning_rate=cfg.net.lr_actor, tau=cfg.tau,
                  gamma=cfg.gamma, learning_starts=5_000, train_freq=1, gradient_steps=0, device="cpu",
-                 policy_kwargs={"net_arch": {"pi": [cfg.hidden] * cfg.actor_layers,
-                                             "qf": [cfg.hidden] * cfg.critic_layers}}, seed=0)
+                 policy_kwargs={"net_arch": {"pi": [cfg.net.hidden] * cfg.net.actor_layers,
+                                             "qf": [cfg.net.hidden] * cfg.net.critic_layers}}, seed=0)
     model.learn(total_timesteps=5_000)  # fills the buffer; gradient_steps=0 trains nothing
 
     def run(n: int) -> None:

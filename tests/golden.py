@@ -56,7 +56,7 @@ def run_case(variant: str, env: str) -> list[dict]:
     algo, overrides = {**VARIANTS, **RULES}.get(variant, (variant, []))
     her = ["her=future"] if env.startswith("PointMaze") else []
     cfg = apply_overrides(preset_config("smoke", env=env, algo=algo), [*her, *overrides, *SETTINGS])
-    if cfg.subgoals != "generator" and cfg.her == "none":  # in-sample subgoals need relabelling
+    if cfg.coe.subgoals != "generator" and cfg.her == "none":  # in-sample subgoals need relabelling
         cfg = apply_overrides(cfg, ["her=future"])
     from unittest import mock
 

@@ -254,8 +254,9 @@ def test_draw_zero_on_a_checkpoint_repeats_the_runs_last_planned_evaluation(tmp_
     edges = tr.probe.edges if tr.probe else None
     landmarks = []
     for draw in (0, 1):
-        p = LandmarkPlanner(tr.agent.v_t, cfg.gamma, 12, cfg.planner_max_steps, cfg.planner_selection,
-                            cfg.planner_tolerance, replan=cfg.planner_replan)
+        pl = cfg.planning
+        p = LandmarkPlanner(tr.agent.v_t, cfg.gamma, 12, pl.planner_max_steps, pl.planner_selection,
+                            pl.planner_tolerance, replan=pl.planner_replan)
         tr.refresh_planner(tr.state.env_steps, p, draw)
         if draw == 0:
             m, _ = fixed_set_metrics(tr.adapter, tr.eval_envs, p.policy(tr.agent.act), edges)

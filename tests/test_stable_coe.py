@@ -97,7 +97,7 @@ def test_in_sample_needs_relabelling():
 
 def test_defaults_are_the_paper_form():
     cfg = preset_config("fast")
-    assert (cfg.subgoals, cfg.composition, cfg.critic_bound, cfg.target_cap) == \
+    assert (cfg.coe.subgoals, cfg.coe.composition, cfg.net.critic_bound, cfg.target_cap) == \
         ("generator", "replace", "one", "none")
 
 
@@ -112,7 +112,7 @@ def test_expectile_weights_the_composed_rows_and_writes_nothing_into_the_batch(t
         q = ag.q_fit(b["state"], b["action"], b["goal"])
         rows = b["has_subgoal"] & ~b["terminal"]
         assert rows.any() and not rows.all()
-        w = torch.where(rows, expectile_weights(q, y, tr.cfg.expectile), torch.ones_like(q))
+        w = torch.where(rows, expectile_weights(q, y, tr.cfg.coe.expectile), torch.ones_like(q))
         assert torch.allclose(ag.critic_loss(q, y, b), (w * (q - y) ** 2).mean())
         assert not torch.allclose(ag.critic_loss(q, y, b), ((q - y) ** 2).mean())
     ag.update(b)  # the weighted loss runs
@@ -140,7 +140,7 @@ def test_dqn_variants_train(tmp_path, variant):
     tr.run()
     row = tr.state.metrics[-1]
     assert np.isfinite(row["critic_loss"]) and len(row["values"]) == 5
-    if cfg.critic_bound == "gamma" or "critic_bound=gamma" in overrides:
+    if cfg.net.critic_bound == "gamma" or "critic_bound=gamma" in overrides:
         b = tr.sample()
         assert float(tr.agent.critic(b["state"], b["goal"]).detach().max()) < cfg.gamma
 
@@ -149,9 +149,9 @@ def test_fused_adam_is_the_default_and_old_configs_keep_the_loop():
     from coe_mj.training.config import TrainConfig
 
     cfg = preset_config("smoke")
-    assert cfg.fused_adam
+    assert cfg.net.fused_adam
     old = {k: v for k, v in cfg.to_dict().items() if k != "fused_adam"}
-    assert TrainConfig.from_dict(old).fused_adam is False
+    assert TrainConfig.from_dict(old).net.fused_adam is False
 
 
 @pytest.mark.parametrize("env", ["coe_mj/ContinuousGrid-v0", "PointMaze_UMaze-v3"])
@@ -184,7 +184,7 @@ def test_speed_cap_bounds_every_target_and_never_cuts_the_truth(tmp_path, env):
 def test_anchored_variant_validates():
     algo, overrides = VARIANTS["coe-ddpg-anchored"]
     cfg = apply_overrides(preset_config("smoke", algo=algo), overrides).validate()
-    assert (cfg.target_cap, cfg.composition) == ("speed", "max")
+    assert (cfg.target_cap, cfg.coe.composition) == ("speed", "max")
     with pytest.raises(ConfigError, match="unknown target_cap 'x'"):
         apply_overrides(preset_config("smoke"), ["target_cap=x"]).validate()
 
@@ -262,7 +262,7 @@ def test_critics_is_checked():
         apply_overrides(preset_config("smoke"), ["critics=3"]).validate()
     with pytest.raises(ConfigError, match="critics=2 .* algo 'coe-dqn'"):
         preset_config("smoke", env="coe_mj/ContinuousGridDiscrete-v0", algo="coe-dqn", critics=2).validate()
-    assert preset_config("fast").critics == 1  # the paper's one critic by default
+    assert preset_config("fast").net.critics == 1  # the paper's one critic by default
 
 
 @pytest.mark.parametrize("variant", ["coe-ddpg-insample-twin", "ddpg-twin"])
@@ -272,7 +272,7 @@ def test_twin_variants_train(tmp_path, variant):
     tr = Trainer(apply_overrides(cfg, overrides), tmp_path)
     tr.run()
     row = tr.state.metrics[-1]
-    assert tr.cfg.critics == 2 and np.isfinite(row["critic_loss"]) and len(row["values"]) == 5
+    assert tr.cfg.net.critics == 2 and np.isfinite(row["critic_loss"]) and len(row["values"]) == 5
 
 
 # ---- the junction cost (junction=radius) ---------------------------------------------------------------
@@ -359,7 +359,7 @@ def test_stored_variant_trains_and_resumes_from_its_checkpoint(tmp_path):
     algo, overrides = VARIANTS["coe-ddpg-insample-stored-junction"]
     cfg = apply_overrides(preset_config("smoke", algo=algo, her="future", epochs=2, updates_per_epoch=50,
                                         steps_per_epoch=500, tensorboard=False), overrides)
-    assert cfg.second_factor == "stored" and cfg.junction == "radius" and cfg.critics == 1
+    assert cfg.coe.second_factor == "stored" and cfg.coe.junction == "radius" and cfg.net.critics == 1
     train(cfg, tmp_path, stop_after=1)
     s = train(cfg, tmp_path, resume=True)
     assert s["epochs_run"] == 2 and s["updates"] == 100
@@ -397,9 +397,9 @@ def test_generator_training_is_free_for_reuse_and_old_configs_train_it():
     from coe_mj.training.config import TrainConfig, config_differences
 
     cfg = preset_config("smoke", algo="coe-ddpg")
-    assert cfg.generator_training == "auto"
+    assert cfg.coe.generator_training == "auto"
     old = {k: v for k, v in cfg.to_dict().items() if k != "generator_training"}
-    assert TrainConfig.from_dict(old).generator_training == "always"
+    assert TrainConfig.from_dict(old).coe.generator_training == "always"
     assert config_differences(TrainConfig.from_dict(old).to_dict(), cfg.to_dict()) == []
     with pytest.raises(ConfigError, match="generator_training"):
         preset_config("smoke", generator_training="never").validate()

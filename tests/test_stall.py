@@ -122,7 +122,7 @@ def test_evaluation_escapes_log_their_own_numbers_and_leave_training_as_it_is(tm
 
     plain, escaped = train("plain"), train("escaped", eval_stall_escape_steps=10, stall_window=5,
                                          stall_distance=0.5)
-    assert plain.cfg.eval_stall_escape_steps == 0
+    assert plain.cfg.experimental.eval_stall_escape_steps == 0
     for a, b in zip(plain.state.metrics, escaped.state.metrics, strict=True):
         same = {k for k in a if k not in ("wall_seconds", "steps_per_second", "updates_per_second")}
         assert {k: a[k] for k in same} == {k: b[k] for k in same}

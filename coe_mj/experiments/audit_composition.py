@@ -98,7 +98,7 @@ def audit(run_dir: Path, batches: int, seed: int) -> dict[str, Any]:
             cols.setdefault(k, []).append(np.asarray(v, dtype=np.float64))
     err = np.concatenate(every)
     out: dict[str, Any] = {"run": str(run_dir), "env": cfg.env, "algo": cfg.algo, "seed": cfg.seed,
-                           "subgoals": cfg.subgoals, "epoch": tr.state.epoch,
+                           "subgoals": cfg.coe.subgoals, "epoch": tr.state.epoch,
                            "bellman_target_all_rows": {"rows": int(len(err)),
                                                        "mean_error_steps": float(err.mean()),
                                                        "over_bound_fraction": float(np.mean(err < -1e-6))}}

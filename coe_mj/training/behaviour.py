@@ -55,9 +55,10 @@ class StallEscapes(ActionRule):
 
     def __init__(self, adapter, cfg, n: int):
         self.adapter, self.escapes = adapter, 0
-        self.stall = StallEscape(n, adapter.goal_dim, adapter.action_dim, cfg.stall_window,
-                                 cfg.stall_distance * adapter.cell_size, cfg.stall_escape_steps,
-                                 cfg.stall_escape_action)
+        x = cfg.experimental
+        self.stall = StallEscape(n, adapter.goal_dim, adapter.action_dim, x.stall_window,
+                                 x.stall_distance * adapter.cell_size, x.stall_escape_steps,
+                                 x.stall_escape_action)
 
     def __call__(self, obs, action, rng):
         a = self.adapter
@@ -114,12 +115,12 @@ def behaviour(trainer, n: int, learn: bool) -> Behaviour:
     learning)."""
     cfg, a, agent, rng = trainer.cfg, trainer.adapter, trainer.agent, trainer.rng
     goals = None
-    if trainer.planner is not None and cfg.planner_collect and learn:
-        goals = PlannerGoals(trainer.planner, cfg.planner_refresh, n, lambda: trainer.state.env_steps,
-                             trainer.refresh_planner)
+    if trainer.planner is not None and cfg.planning.planner_collect and learn:
+        goals = PlannerGoals(trainer.planner, cfg.planning.planner_refresh, n,
+                             lambda: trainer.state.env_steps, trainer.refresh_planner)
     rules: list[ActionRule] = []
-    if cfg.random_action_prob > 0:
-        rules.append(RandomActions(a, cfg.random_action_prob))
-    if cfg.stall_escape_steps:
+    if cfg.explore.random_action_prob > 0:
+        rules.append(RandomActions(a, cfg.explore.random_action_prob))
+    if cfg.experimental.stall_escape_steps:
         rules.append(StallEscapes(a, cfg, n))
-    return Behaviour(lambda s, g: agent.act(s, g, cfg.exploration_noise, rng), goals, rules, rng)
+    return Behaviour(lambda s, g: agent.act(s, g, cfg.explore.exploration_noise, rng), goals, rules, rng)

@@ -38,7 +38,7 @@ class StallEscape:
 
     def __init__(self, n: int, goal_dim: int, action_dim: int, window: int, distance: float, steps: int,
                  kind: str = "held"):
-        # kind: one of ESCAPE_ACTIONS (TrainConfig.validate checks stall_escape_action)
+        # kind: one of ESCAPE_ACTIONS (Experimental.validate checks stall_escape_action)
         self.window, self.distance, self.steps, self.kind = window, distance, steps, kind
         self.ring = np.zeros((window, n, goal_dim))
         self.seen = np.zeros(n, dtype=np.int64)  # positions recorded since the episode began

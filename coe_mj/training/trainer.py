@@ -147,10 +147,10 @@ def check_memory(cfg: TrainConfig, adapter) -> None:
     its gradient and Adam's two moments)."""
     replay = ReplayBuffer.nbytes(cfg.replay_capacity, adapter.state_dim, adapter.action_dim, adapter.goal_dim)
     layers = network_layers(cfg)
-    nets = 5 * 4 * cfg.hidden ** 2 * layers
+    nets = 5 * 4 * cfg.net.hidden ** 2 * layers
     need, have = replay + nets, available_memory()
     if need > 0.8 * have:
-        raise ConfigError(f"replay_capacity={cfg.replay_capacity:,} and hidden={cfg.hidden:,} need about "
+        raise ConfigError(f"replay_capacity={cfg.replay_capacity:,} and hidden={cfg.net.hidden:,} need about "
                           f"{need / 2**30:.3g} GiB (replay {replay / 2**30:.3g}, networks "
                           f"{nets / 2**30:.3g}); this machine has {have / 2**30:.3g} GiB available")
 
@@ -159,7 +159,7 @@ def network_layers(cfg: TrainConfig) -> int:
     """Hidden layers of width ``hidden`` the agent builds: its class's ``network_layers(cfg)``, else the
     actor's and the critic's."""
     count = getattr(agent_class(cfg.algo), "network_layers", None)
-    return int(count(cfg)) if callable(count) else cfg.actor_layers + cfg.critic_layers
+    return int(count(cfg)) if callable(count) else cfg.net.actor_layers + cfg.net.critic_layers
 
 
 def tensorboard_writer(run_dir: Path, purge_step: int):
@@ -233,7 +233,7 @@ class Trainer:
         self._eval_truth: tuple[np.ndarray, np.ndarray] | None = None
         self.detour_set = detour_set(a, cfg.detour_set_pairs)
         self._detour_truth: tuple[np.ndarray, np.ndarray] | None = None
-        self.planner = make_planner(cfg, self.agent) if cfg.planner != "none" else None
+        self.planner = make_planner(cfg, self.agent) if cfg.planning.planner != "none" else None
         #: the epoch of the checkpoint in the run folder (0: exploration done; None: none yet)
         self.saved_epoch: int | None = None
 
@@ -447,9 +447,9 @@ class Trainer:
         rate = out.pop("eval_success_rate")
         if self.detour_set is not None:
             out.update(self.evaluate_detour_set(edges))
-        if self.cfg.eval_stall_escape_steps:
+        if self.cfg.experimental.eval_stall_escape_steps:
             out.update(self.evaluate_escapes(edges))
-        every = self.cfg.planner_eval_every
+        every = self.cfg.planning.planner_eval_every
         planned_now = epoch is None or epoch % every == 0 or epoch == self.cfg.epochs
         if self.planner is not None and planned_now:  # the same pairs, the actor pursuing the waypoints
             actor_seconds = time.perf_counter() - t0
@@ -481,9 +481,10 @@ class Trainer:
         training run is exactly as it is without them."""
         cfg = self.cfg
         rng = np.random.default_rng([cfg.seed, self.state.env_steps, 11])
+        x = cfg.experimental
         act = escaping_policy(self.agent.act, self.adapter, self.eval_envs.num_envs,
-                              cfg.eval_stall_escape_steps, rng, cfg.stall_window, cfg.stall_distance,
-                              cfg.stall_escape_action)
+                              x.eval_stall_escape_steps, rng, x.stall_window, x.stall_distance,
+                              x.stall_escape_action)
         escaped, _ = fixed_set_metrics(self.adapter, self.eval_envs, act, edges, self._eval_truth)
         out = {k.replace("eval_", "eval_escape_", 1): v for k, v in escaped.items()}
         out["eval_escapes_per_episode"] = float(act.escapes_begun.mean())
@@ -524,17 +525,18 @@ def make_planner(cfg: TrainConfig, agent):
     DQN and their kin) or, for an agent without one, its ``value``."""
     from agents.planner import LandmarkPlanner
 
+    p = cfg.planning
     if hasattr(agent, "v_t"):
         fn = agent.v_t
     elif callable(getattr(agent, "value", None)):
         def fn(s: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
             return torch.as_tensor(agent.value(s.cpu().numpy(), g.cpu().numpy()))
     else:
-        raise ConfigError(f"planner={cfg.planner!r} plans with the agent's values, and {cfg.algo} has "
+        raise ConfigError(f"planner={p.planner!r} plans with the agent's values, and {cfg.algo} has "
                           f"neither v_t nor value")
-    return LandmarkPlanner(fn, cfg.gamma, cfg.planner_landmarks, cfg.planner_max_steps, cfg.planner_selection,
-                           cfg.planner_tolerance, device=getattr(agent, "device", "cpu"),
-                           replan=cfg.planner_replan)
+    return LandmarkPlanner(fn, cfg.gamma, p.planner_landmarks, p.planner_max_steps, p.planner_selection,
+                           p.planner_tolerance, device=getattr(agent, "device", "cpu"),
+                           replan=p.planner_replan)
 
 
 def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, progress_bar: bool = False,

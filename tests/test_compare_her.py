@@ -3,6 +3,7 @@ update schedule, and an interrupted comparison resuming run by run."""
 
 import importlib
 import json
+import shlex
 
 import pytest
 
@@ -25,11 +26,15 @@ def test_sb3_makes_the_same_updates_per_env_step(compare_her, ratio, schedule):
     assert s["gradient_steps"] / s["train_freq"] == pytest.approx(ratio)
 
 
-def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her, tmp_path):
+def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her, tmp_path, monkeypatch):
+    from coe_mj.artifacts import COMMAND_ENV
+
     out = tmp_path / "her"
     argv = ["--env", "coe_mj/ContinuousGrid-v0", "--preset", "smoke", "--seeds", "1", "--steps", "1500",
             "--eval-every", "500", "--variants", "ddpg+her,sb3-td3+her", "--video-episodes", "1",
             "--report-reps", "200", "--out", str(out)]
+    # what a user's shell would record (under pytest the process's own command line is pytest's)
+    monkeypatch.setenv(COMMAND_ENV, shlex.join(["coe-mj", "compare", *argv]))
     assert compare(argv) == 0
     data = json.loads((out / "her.json").read_text())
     # smoke: 500 exploration steps, then evaluations every 500 env steps, the same points for both
@@ -94,6 +99,20 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
     assert not (out / "runs" / "ddpg+her-seed1").exists()
     assert "Partial (`--summarise-only`): 2 of 4 runs" in (out / "her.md").read_text()
     assert compare([*two, "--summarise-only", "--steps", "2000"]) == 2  # nothing finished with these
+    # the run folders gone (a fresh clone holds only her.json): --keep-recorded keeps what her.json records
+    import shutil
+
+    shutil.rmtree(out / "runs")
+    assert compare([*argv, "--summarise-only"]) == 2  # nothing finished here
+    assert compare([*two, "--summarise-only", "--keep-recorded"]) == 0
+    kept = json.loads((out / "her.json").read_text())
+    assert kept["curves"] == data["curves"] and kept["summary"] == partial["summary"]
+    assert kept["recorded_runs"] == ["ddpg+her-seed0", "sb3-td3+her-seed0"]
+    assert kept["runs"]["ddpg+her"][0]["git_revision"] == data["runs"]["ddpg+her"][0]["git_revision"]
+    assert "Kept from this folder's earlier `her.json`" in (out / "her.md").read_text()
+    # a her.json written with other settings is not these runs; --keep-recorded alone runs nothing
+    assert compare([*two, "--summarise-only", "--keep-recorded", "--set", "tau=0.5"]) == 2
+    assert compare([*two, "--keep-recorded"]) == 2
 
 
 def test_bad_arguments_exit_2(compare_her, tmp_path, capsys):

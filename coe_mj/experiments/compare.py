@@ -29,7 +29,11 @@ the old end are added, and the result is the run trained to the longer budget fr
 (:mod:`coe_mj.experiments.sb3_resume`: data only; the same run statistically, not bit for bit) when
 the settings are the same, and start again otherwise. ``--summarise-only`` writes the outputs from the
 runs finished so far and runs none (a comparison too long for one sitting): each variant with the seeds
-it has, the missing runs named in ``her.json`` (``missing_runs``) and ``her.md``.
+it has, the missing runs named in ``her.json`` (``missing_runs``) and ``her.md``. With
+``--keep-recorded`` it also keeps the runs that the folder's ``her.json`` already records and whose run
+folders are gone (a machine lost, a fresh clone: run folders are not committed), where that ``her.json``
+was written with the same settings: so seeds trained later are added to a committed comparison
+(``recorded_runs`` names the kept ones, each with the revision that made it).
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ import argparse
 import importlib.util
 import json
 import math
+import shlex
 import sys
 import time
 from fractions import Fraction
@@ -133,7 +138,7 @@ def run_ours(variant: str, args, seed: int, run_dir: Path) -> dict[str, Any]:
     out = {"curve": [(r["env_steps"], r["eval_success_rate"]) for r in m],
            "detour_curve": [(r["env_steps"], r.get("eval_success_detour")) for r in m],
            "values": [{"env_steps": r["env_steps"], "values": r.get("values")} for r in m]}
-    if cfg.eval_stall_escape_steps:  # the same evaluations with act-time stall escapes
+    if cfg.experimental.eval_stall_escape_steps:  # the same evaluations with act-time stall escapes
         out["escape_curve"] = [(r["env_steps"], r["eval_escape_success_rate"]) for r in m]
     if m and "eval_detour_set_success_rate" in m[-1]:  # the around-the-wall set, at every evaluation
         out["detour_set_curve"] = [(r["env_steps"], r["eval_detour_set_success_rate"]) for r in m]
@@ -154,10 +159,10 @@ def sb3_options(args, variant: str) -> dict[str, Any]:
     2 per critic dropped from the target)."""
     cfg = preset_config(args.preset, env=args.env)
     opts: dict[str, Any] = {**sb3_schedule(args.updates_per_step), "buffer_size": cfg.replay_capacity,
-                            "net_arch": {"pi": [cfg.hidden] * cfg.actor_layers,
-                                         "qf": [cfg.hidden] * cfg.critic_layers}}
+                            "net_arch": {"pi": [cfg.net.hidden] * cfg.net.actor_layers,
+                                         "qf": [cfg.net.hidden] * cfg.net.critic_layers}}
     if variant == "sb3-td3+her":
-        opts["action_noise_std"] = cfg.exploration_noise
+        opts["action_noise_std"] = cfg.explore.exploration_noise
     if args.sb3_continuing:
         opts["continuing_task"] = True
     return opts
@@ -190,7 +195,7 @@ def run_sb3(variant: str, args, seed: int, run_dir: Path, settings: dict[str, An
         extra["action_noise"] = NormalActionNoise(np.zeros(n), np.full(n, opts["action_noise_std"]))
     model = cls("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
                 replay_buffer_kwargs={"n_sampled_goal": cfg.her_k, "goal_selection_strategy": "future"},
-                learning_rate=cfg.lr_critic, batch_size=cfg.batch_size, gamma=cfg.gamma, tau=cfg.tau,
+                learning_rate=cfg.net.lr_critic, batch_size=cfg.batch_size, gamma=cfg.gamma, tau=cfg.tau,
                 learning_starts=cfg.exploration_steps, seed=seed, device="cpu",
                 train_freq=opts["train_freq"], gradient_steps=opts["gradient_steps"],
                 buffer_size=opts["buffer_size"], policy_kwargs={"net_arch": opts["net_arch"]}, **extra)
@@ -296,6 +301,35 @@ def summarise(curves: list[list[tuple[int, float]]], runs: list[dict[str, Any]])
             **escape_summary(runs)}
 
 
+def recorded_runs(args: argparse.Namespace, settings: dict[str, Any]
+                  ) -> dict[tuple[str, int], tuple[list[tuple[int, float]], dict[str, Any]]]:
+    """``--keep-recorded``: the runs ``OUT/her.json`` records, as ``(variant, seed) → (curve, run
+    entry)``, where it was written by a comparison with these ``settings`` (env, preset, budget,
+    evaluation interval, updates per env step and ``--set``, read from its recorded command); {} without
+    one; a ``her.json`` made with other settings is a :class:`ConfigError` (its runs are not these)."""
+    path = args.out / "her.json"
+    if not path.is_file():
+        return {}
+    d = json.loads(path.read_text())
+    words = shlex.split(d.get("command", ""))
+    parser = argparse.ArgumentParser(add_help=False, exit_on_error=False)
+    add_arguments(parser)
+    try:
+        then = parser.parse_args(words[words.index("compare") + 1:])
+    except (ValueError, argparse.ArgumentError, SystemExit):
+        raise ConfigError(f"--keep-recorded: cannot read the command recorded in {str(path)!r}: "
+                          f"{d.get('command')!r}") from None
+    was = {"env": then.env, "preset": then.preset, "steps": then.steps, "eval_every": then.eval_every,
+           "updates_per_step": d.get("updates_per_step"), "set": sorted(then.set)}
+    now = {**{k: settings[k] for k in ("env", "preset", "steps", "eval_every", "updates_per_step")},
+           "set": sorted(settings["set"])}
+    if was != now:
+        differ = ", ".join(f"{k} {was[k]!r} there, {now[k]!r} here" for k in now if was[k] != now[k])
+        raise ConfigError(f"--keep-recorded: {str(path)!r} was written with other settings ({differ})")
+    return {(v, int(entry["seed"])): ([tuple(p) for p in curve], entry)
+            for v, entries in d["runs"].items() for entry, curve in zip(entries, d["curves"][v], strict=True)}
+
+
 def last_three(curve: list[tuple[int, float]]) -> float:
     """The mean of a curve's last three evaluations (OGBench's final: one noisy evaluation does not
     decide it); of all of them where it has fewer."""
@@ -397,26 +431,28 @@ def rank(curve: list[tuple[int, float]]) -> tuple[float, float]:
     return curve[-1][1], float(np.mean([v for _, v in curve]))
 
 
-def best_seed(runs: list[list[tuple[int, float]]]) -> int:
-    return max(range(len(runs)), key=lambda i: rank(runs[i]))
-
-
 def best_video(curves: dict[str, list[list[tuple[int, float]]]], runs: dict[str, list[dict[str, Any]]],
                args) -> dict[str, Any] | None:
     """An mp4 of the best COE-DDPG+HER run's final policy (over the COE variants compared), its
-    Generator subgoals drawn; DDPG+HER's best when no COE variant ran."""
+    Generator subgoals drawn; DDPG+HER's best when no COE variant ran. Only runs whose folder is here
+    (not those ``--keep-recorded`` kept) can be filmed."""
     from coe_mj.training.video import record_video
 
-    ran = [v for v in curves if v not in SB3 and curves.get(v)]
+    def folder(v: str, i: int) -> Path:
+        return args.out / "runs" / f"{v}-seed{runs[v][i]['seed']}"
+
+    here = {v: [i for i in range(len(curves[v])) if folder(v, i).is_dir()]
+            for v in curves if v not in SB3 and curves.get(v)}
+    ran = [v for v, seeds in here.items() if seeds]
     coe = [v for v in ran if ours(v)[0] == "coe-ddpg"]
     pool = coe or ran
     if not pool:
         return None
-    variant, i = max(((v, best_seed(curves[v])) for v in pool), key=lambda vs: rank(curves[vs[0]][vs[1]]))
+    variant, i = max(((v, i) for v in pool for i in here[v]), key=lambda vi: rank(curves[vi[0]][vi[1]]))
     seed = runs[variant][i]["seed"]
     out = args.out / ("coe_ddpg_her_best.mp4" if coe else "ddpg_her_best.mp4")
-    summary = record_video(args.env, str(args.out / "runs" / f"{variant}-seed{seed}"), args.video_episodes,
-                           out, seed=EVAL_SEED, progress=sys.stderr.isatty())
+    summary = record_video(args.env, str(folder(variant, i)), args.video_episodes, out, seed=EVAL_SEED,
+                           progress=sys.stderr.isatty())
     return {**summary, "variant": variant, "seed": seed}
 
 
@@ -522,6 +558,10 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="write the outputs from the runs finished so far, running none: each variant "
                          "with its finished seeds, the others listed as missing (a comparison still "
                          "running, or stopped half-way)")
+    ap.add_argument("--keep-recorded", action="store_true",
+                    help="with --summarise-only: also keep the runs OUT/her.json records whose run folders "
+                         "are gone, where it was written with the same settings (seeds added later to a "
+                         "committed comparison)")
     ap.add_argument("--out", type=Path, default=Path("results/her_umaze"))
 
 
@@ -553,8 +593,15 @@ def run(args: argparse.Namespace) -> int:
                     "updates_per_step": args.updates_per_step, "set": args.set}
         seeds = range(args.seed_start, args.seed_start + args.seeds)
         jobs = {(v, seed): job_of(v, seed, args, settings) for seed in seeds for v in variants}
+        recorded: dict[tuple[str, int], tuple[list[tuple[int, float]], dict[str, Any]]] = {}
+        if args.keep_recorded and not args.summarise_only:
+            raise ConfigError("--keep-recorded goes with --summarise-only (it keeps runs it cannot rerun)")
         if args.summarise_only:  # the runs finished so far; nothing is run
-            missing = [k for k, job in jobs.items() if not job_done(job)]
+            done = {k for k, job in jobs.items() if job_done(job)}
+            if args.keep_recorded:
+                recorded = {k: r for k, r in recorded_runs(args, settings).items()
+                            if k in jobs and k not in done}
+            missing = [k for k in jobs if k not in done and k not in recorded]
             variants = [v for v in variants if any((v, s) not in missing for s in seeds)]
             if not variants:
                 raise ConfigError(f"--summarise-only: no run in {str(args.out)!r} is finished with these "
@@ -571,6 +618,11 @@ def run(args: argparse.Namespace) -> int:
         for seed in seeds:
             for v in variants:
                 if (v, seed) in missing:
+                    continue
+                if (v, seed) in recorded:
+                    curve, entry = recorded[v, seed]
+                    curves[v].append(curve)
+                    runs[v].append(entry)
                     continue
                 record = json.loads((jobs[v, seed].run_dir / "curve.json").read_text())
                 curves[v].append([tuple(p) for p in record["curve"]])
@@ -592,11 +644,15 @@ def run(args: argparse.Namespace) -> int:
                                                   "straight_line_success": straight,
                                                   "oracle_success": oracle,
                                                   "video": video,
-                                                  "missing_runs": [jobs[k].id for k in missing], **prov})
+                                                  "missing_runs": [jobs[k].id for k in missing],
+                                                  "recorded_runs": [jobs[k].id for k in recorded], **prov})
         md = summary_markdown(rows, straight, oracle)
         if missing:
             md += ["", f"Partial (`--summarise-only`): {len(missing)} of {len(jobs)} runs were not finished "
                        f"when this was written: {', '.join(jobs[k].id for k in missing)}."]
+        if recorded:
+            md += ["", f"Kept from this folder's earlier `her.json` (`--keep-recorded`; their run folders "
+                       f"are not here): {', '.join(jobs[k].id for k in recorded)}."]
         if video:
             md += ["", f"Video: `{Path(video['out']).name}`, {video['variant']} seed {video['seed']} "
                        f"(the best run), {video['successes']}/{video['episodes']} episodes reached the goal."]

@@ -535,10 +535,20 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     q = s["qrl+her"]
     assert q["final_success_per_seed"] == [0.8] and round(q["final_last3_mean"], 2) == 0.81
     assert round(q["detour_set_last3_mean"], 2) == 0.67
-    assert [round(s[v]["detour_set_last3_mean"], 2) for v in ("trl+her", "ddpg-mrn+her", "crl+her")] == \
-        [0.35, 0.2, 0.06]
+    assert [[round(x, 2) for x in s[v]["detour_set_last3_per_seed"]] for v in ("trl+her", "ddpg-mrn+her",
+                                                                             "crl+her")] == \
+        [[0.35, 0.28], [0.2, 0.19], [0.06, 0.13]]
     assert [s[v]["final_success_per_seed"] for v in ("trl+her", "ddpg-mrn+her", "crl+her")] == \
-        [[0.56], [0.6], [0.52]]
+        [[0.56, 0.5], [0.6, 0.56], [0.52, 0.56]]
+    mrn = s["coe-ddpg-insample-twin-junction-mrn+her"]  # COE on the MRN critic (item 4)
+    assert mrn["final_success_per_seed"] == [0.34, 0.38] and round(mrn["detour_set_last3_mean"], 2) == 0.12
+    vs = json.loads((res / "her_large_field" / "vs_coe" / "report.json").read_text())["envs"]
+    pi = vs["PointMaze_Large-v3"]
+    coe = "coe-ddpg-insample-twin-junction+her@replay"
+    for base in ("trl+her@field", "crl+her@field", "ddpg-mrn+her@field"):  # every COE run above theirs
+        assert pi["more_baselines"][base][coe]["final_success"] == {"p": 1.0, "ci": [1.0, 1.0]}, base
+    assert pi["baseline"] == "qrl+her@field"
+    assert pi["probability_of_improvement"][coe]["final_success"]["p"] == 0
     assert all(x is None for r in s.values() for x in r["steps_to_90"])
     replay = json.loads((res / "her_large_replay" / "her.json").read_text())["summary"]
     coe = replay["coe-ddpg-insample-twin-junction+her"]["final_success_per_seed"]

@@ -563,6 +563,22 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     assert sum(x is not None for x in fetch["qrl+her"]["steps_to_90"]) == 2
 
 
+def test_the_medium_field_notes_quote_the_committed_comparison():
+    """The lab notes' first look at the field's agents in the medium maze against results/her_medium_field
+    and the her_medium_replay references."""
+    s = json.loads((ROOT / "results" / "her_medium_field" / "her.json").read_text())["summary"]
+    assert [s[v]["final_success_per_seed"] for v in ("trl+her", "crl+her", "ddpg-mrn+her")] == \
+        [[0.82], [0.74], [0.66]]
+    assert s["trl+her"]["steps_to_90"] == [240_000] and s["crl+her"]["steps_to_90"] == [None]
+    assert [round(s[v]["detour_set_last3_mean"], 2) for v in ("trl+her", "crl+her", "ddpg-mrn+her")] == \
+        [0.48, 0.35, 0.17]
+    ref = json.loads((ROOT / "results" / "her_medium_replay" / "her.json").read_text())["summary"]
+    assert [round(ref[v]["final_success_mean"], 2) for v in ("coe-ddpg-insample-twin-junction+her",
+                                                               "ddpg+her")] == [0.96, 0.91]
+    text = (ROOT / "docs" / "lab-notes.md").read_text()
+    assert "TRL ends at 0.82" in text and "CRL ends at 0.74 and MRN at 0.66" in text
+
+
 def test_findings_is_a_report_by_claim():
     """docs/findings.md: at most ~6,000 words; its summary links each claim's section, and each section
     states its claim and has a figure, a table and the results folders behind it; the chronology is on

@@ -235,11 +235,16 @@ def run_sb3(variant: str, args, seed: int, run_dir: Path, settings: dict[str, An
     return result | ({"resumed_at_env_steps": saved["env_steps"]} if saved["env_steps"] else {})
 
 
+def run_dir_of(out: Path, v: str, seed: int) -> Path:
+    """The folder of variant ``v``'s run for ``seed`` in the comparison folder ``out``."""
+    return out / "runs" / f"{v}-seed{seed}"
+
+
 def run_or_reuse(v: str, args, seed: int, settings: dict[str, Any]) -> dict[str, Any]:
     """Run variant ``v`` for ``seed`` and save its record (curve, settings, wall time, git revision) as
     ``OUT/runs/V-seedS/curve.json``; a record saved earlier with the same settings is reused instead, so
     an interrupted comparison resumes run by run."""
-    run_dir = args.out / "runs" / f"{v}-seed{seed}"
+    run_dir = run_dir_of(args.out, v, seed)
     path = run_dir / "curve.json"
     if path.exists():
         saved = json.loads(path.read_text())
@@ -269,7 +274,7 @@ def job_of(v: str, seed: int, args, settings: dict[str, Any]) -> Job:
     :func:`job_entry` in a worker, done when its ``curve.json`` holds these settings."""
     plain = {k: str(x) if isinstance(x, Path) else x for k, x in vars(args).items() if not callable(x)}
     run_settings = run_settings_of(v, args, settings)
-    return Job(f"{v}-seed{seed}", args.out / "runs" / f"{v}-seed{seed}", {},
+    return Job(f"{v}-seed{seed}", run_dir_of(args.out, v, seed), {},
                call={"module": "coe_mj.experiments.compare",
                      "function": "job_entry", "done_file": "curve.json", "done_settings": run_settings,
                      "kwargs": {"variant": v, "seed": seed, "args": plain, "settings": run_settings}})
@@ -439,7 +444,7 @@ def best_video(curves: dict[str, list[list[tuple[int, float]]]], runs: dict[str,
     from coe_mj.training.video import record_video
 
     def folder(v: str, i: int) -> Path:
-        return args.out / "runs" / f"{v}-seed{runs[v][i]['seed']}"
+        return run_dir_of(args.out, v, runs[v][i]["seed"])
 
     here = {v: [i for i in range(len(curves[v])) if folder(v, i).is_dir()]
             for v in curves if v not in SB3 and curves.get(v)}

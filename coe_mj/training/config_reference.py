@@ -35,7 +35,7 @@ def markdown_text(text: str) -> str:
 
 def _default(f: dataclasses.Field) -> str:
     if f.default is not dataclasses.MISSING:
-        return f"`{f.default!r}`".replace("'", "") if isinstance(f.default, str) else f"`{f.default}`"
+        return f"`{f.default}`"
     return "empty" if f.default_factory is not dataclasses.MISSING else "—"  # type: ignore[misc]
 
 

@@ -13,12 +13,20 @@ import pytest
 
 from coe_base.errors import ConfigError
 from coe_mj.training.components import COESwitches, Experimental, Exploration, Networks, Planning
-from coe_mj.training.config import GROUP_OF, GROUPS, TrainConfig, apply_overrides, normalised, preset_config
+from coe_mj.training.config import (
+    FIELD_TYPES,
+    GROUP_OF,
+    GROUPS,
+    TrainConfig,
+    apply_overrides,
+    normalised,
+    preset_config,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
 #: every field name a config.json has held since the groups (63, the same as before them)
-FLAT = {f.name for f in dataclasses.fields(TrainConfig) if f.name not in GROUPS} | set(GROUP_OF)
+FLAT = set(FIELD_TYPES)
 
 
 def test_the_top_level_is_the_protocol_and_at_most_thirty_fields():
@@ -26,6 +34,9 @@ def test_the_top_level_is_the_protocol_and_at_most_thirty_fields():
     assert len(top) <= 30
     assert set(GROUPS) <= set(top)
     assert len(FLAT) == 63  # no field was lost or added by the regrouping
+    grouped = [f.name for g in GROUPS.values() for f in dataclasses.fields(g)]
+    assert len(set(top) - set(GROUPS)) + len(grouped) == 63  # no flat name in two places
+    assert FIELD_TYPES["hidden"] == "int" and FIELD_TYPES["agent_kwargs"].startswith("dict")
     for group in GROUPS.values():
         assert dataclasses.is_dataclass(group) and callable(group.validate)
         assert group.__dataclass_params__.frozen  # a copy of a config shares its groups safely

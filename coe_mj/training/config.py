@@ -215,15 +215,22 @@ class TrainConfig:
                 flat.update(v)
             else:
                 flat[RENAMED.get(k, k)] = v
-        top = {f.name for f in dataclasses.fields(cls) if f.name not in GROUPS}
-        extra = sorted(set(flat) - top - set(GROUP_OF))
+        extra = sorted(set(flat) - set(FIELD_TYPES))
         if extra:
             raise ConfigError(f"unknown config field(s) {extra}")
         if legacy:  # a config saved before a field existed ran as that field's old behaviour
             flat = {**LEGACY_DEFAULTS, **flat}
         groups = {g: group(**{k: v for k, v in flat.items() if GROUP_OF.get(k) == g})
                   for g, group in GROUPS.items()}
-        return cls(**{k: v for k, v in flat.items() if k in top}, **groups)
+        return cls(**{k: v for k, v in flat.items() if k in FIELD_TYPES and k not in GROUP_OF}, **groups)
+
+
+#: every field by its flat name (as ``--set``, ``config.json`` and ``preset_config`` name it) → its type
+#: as written in the dataclass: the top level's first, then each group's
+FIELD_TYPES: dict[str, str] = {
+    **{f.name: str(f.type) for f in dataclasses.fields(TrainConfig) if f.name not in GROUPS},
+    **{f.name: str(f.type) for group in GROUPS.values() for f in dataclasses.fields(group)},
+}
 
 
 #: fields that change what a run logs or how fast, never its critic and policy (``generator_training``:
@@ -325,17 +332,15 @@ def preset_config(preset: str, **fields: Any) -> TrainConfig:
 
 def apply_overrides(cfg: TrainConfig, items: list[str]) -> TrainConfig:
     """Apply ``key=value`` strings; values are parsed as the field's type (JSON for dicts)."""
-    types = {f.name: f.type for f in dataclasses.fields(TrainConfig) if f.name not in GROUPS}
-    types.update({f.name: f.type for group in GROUPS.values() for f in dataclasses.fields(group)})
     updates: dict[str, Any] = {}
     for item in items:
         key, sep, raw = item.partition("=")
         key = key.strip().replace("-", "_")
         if not sep:
             raise ConfigError(f"override {item!r} must look like key=value")
-        if key not in types:
-            raise ConfigError(f"unknown config field {key!r}; fields: {', '.join(types)}")
-        updates[key] = _parse(key, raw.strip(), str(types[key]))
+        if key not in FIELD_TYPES:
+            raise ConfigError(f"unknown config field {key!r}; fields: {', '.join(FIELD_TYPES)}")
+        updates[key] = _parse(key, raw.strip(), FIELD_TYPES[key])
     return cfg.replace(**updates)
 
 

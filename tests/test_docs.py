@@ -564,19 +564,33 @@ def test_the_large_field_findings_quote_the_committed_comparison():
 
 
 def test_the_medium_field_notes_quote_the_committed_comparison():
-    """The lab notes' first look at the field's agents in the medium maze against results/her_medium_field
-    and the her_medium_replay references."""
-    s = json.loads((ROOT / "results" / "her_medium_field" / "her.json").read_text())["summary"]
+    """The lab notes' section on the field's agents in the medium maze (three seeds each) against
+    results/her_medium_field, its rliable report beside COE's and DDPG+HER's runs, and the
+    her_medium_replay references."""
+    res = ROOT / "results"
+    d = json.loads((res / "her_medium_field" / "her.json").read_text())
+    s = d["summary"]
+    assert d["missing_runs"] == []
     assert [s[v]["final_success_per_seed"] for v in ("trl+her", "crl+her", "ddpg-mrn+her")] == \
-        [[0.82], [0.74], [0.66]]
-    assert s["trl+her"]["steps_to_90"] == [240_000] and s["crl+her"]["steps_to_90"] == [None]
-    assert [round(s[v]["detour_set_last3_mean"], 2) for v in ("trl+her", "crl+her", "ddpg-mrn+her")] == \
-        [0.48, 0.35, 0.17]
-    ref = json.loads((ROOT / "results" / "her_medium_replay" / "her.json").read_text())["summary"]
+        [[0.82, 0.74, 0.74], [0.74, 0.68, 0.64], [0.66, 0.66, 0.68]]
+    assert s["trl+her"]["steps_to_90"] == [240_000, None, None]
+    assert all(x is None for v in ("crl+her", "ddpg-mrn+her") for x in s[v]["steps_to_90"])
+    assert [[round(x, 2) for x in s[v]["detour_set_last3_per_seed"]]
+            for v in ("trl+her", "crl+her", "ddpg-mrn+her")] == \
+        [[0.48, 0.74, 0.59], [0.35, 0.17, 0.13], [0.17, 0.31, 0.12]]
+    ref = json.loads((res / "her_medium_replay" / "her.json").read_text())["summary"]
     assert [round(ref[v]["final_success_mean"], 2) for v in ("coe-ddpg-insample-twin-junction+her",
                                                                "ddpg+her")] == [0.96, 0.91]
+    pi = json.loads((res / "her_medium_field" / "vs_coe" / "report.json").read_text())["envs"][
+        "PointMaze_Medium-v3"]
+    over = {pi["baseline"]: pi["probability_of_improvement"], **pi["more_baselines"]}
+    for base in ("trl+her@field", "crl+her@field", "ddpg-mrn+her@field"):  # every COE run above theirs
+        assert over[base]["coe-ddpg-insample-twin-junction+her@replay"]["final_success"] == \
+            {"p": 1.0, "ci": [1.0, 1.0]}, base
+    crl_over_mrn = over["ddpg-mrn+her@field"]["crl+her@field"]["final_success"]
+    assert crl_over_mrn["ci"][0] < 0.5 < crl_over_mrn["ci"][1]
     text = (ROOT / "docs" / "lab-notes.md").read_text()
-    assert "TRL ends at 0.82" in text and "CRL ends at 0.74 and MRN at 0.66" in text
+    assert "TRL 0.82, 0.74, 0.74; CRL 0.74,\n  0.68, 0.64; MRN 0.66, 0.66, 0.68" in text
 
 
 def test_findings_is_a_report_by_claim():

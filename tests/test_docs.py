@@ -533,8 +533,9 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     text = (ROOT / "docs" / "lab-notes.md").read_text()
     assert "## The field's composition-aware agents in the large maze" in text
     q = s["qrl+her"]
-    assert q["final_success_per_seed"] == [0.8] and round(q["final_last3_mean"], 2) == 0.81
-    assert round(q["detour_set_last3_mean"], 2) == 0.67
+    assert q["final_success_per_seed"] == [0.8, 0.6]
+    assert [round(x, 2) for x in q["final_last3_per_seed"]] == [0.81, 0.6]
+    assert [round(x, 2) for x in q["detour_set_last3_per_seed"]] == [0.67, 0.43]
     assert [[round(x, 2) for x in s[v]["detour_set_last3_per_seed"]] for v in ("trl+her", "ddpg-mrn+her",
                                                                              "crl+her")] == \
         [[0.35, 0.28], [0.2, 0.19], [0.06, 0.13]]
@@ -547,12 +548,13 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     coe = "coe-ddpg-insample-twin-junction+her@replay"
     for base in ("trl+her@field", "crl+her@field", "ddpg-mrn+her@field"):  # every COE run above theirs
         assert pi["more_baselines"][base][coe]["final_success"] == {"p": 1.0, "ci": [1.0, 1.0]}, base
-    assert pi["baseline"] == "qrl+her@field"
-    assert pi["probability_of_improvement"][coe]["final_success"]["p"] == 0
+    assert pi["baseline"] == "qrl+her@field"  # QRL's two seeds straddle COE's five: level
+    assert pi["probability_of_improvement"][coe]["final_success"] == {"p": 0.5, "ci": [0.0, 1.0]}
+    assert pi["more_baselines"]["ddpg+her@replay"]["qrl+her@field"]["final_success"]["p"] == 0.7
     assert all(x is None for r in s.values() for x in r["steps_to_90"])
     replay = json.loads((res / "her_large_replay" / "her.json").read_text())["summary"]
     coe = replay["coe-ddpg-insample-twin-junction+her"]["final_success_per_seed"]
-    assert min(coe) == 0.7 and max(coe) == 0.72 < 0.8
+    assert 0.6 < min(coe) == 0.7 and max(coe) == 0.72 < 0.8
     assert round(replay["ddpg+her"]["final_success_mean"], 2) == 0.62
     oracle = json.loads((res / "oracle" / "PointMaze_Large-v3_fixed.json").read_text())
     assert oracle["eval_success_rate"] == 1.0 and oracle["straight_push"]["eval_success_rate"] == 0.52

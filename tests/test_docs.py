@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from coe_mj.experiments.report import improvement_by_baseline
+
 ROOT = Path(__file__).resolve().parent.parent
 #: the hand-written pages, one text
 DOCS = "\n".join(p.read_text() for p in sorted((ROOT / "docs").glob("*.md")))
@@ -488,8 +490,7 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     assert coe_mrn["detour_set_last3_mean"] < min(coe["detour_set_last3_mean"], mrn["detour_set_last3_mean"])
     env = json.loads((res / "her_umaze_field" / "her_report.json").read_text())["envs"]["PointMaze_UMaze-v3"]
     coe_name = "coe-ddpg-insample-twin-junction+her"
-    p_over = {b: p[coe_name] for b, p in env["more_baselines"].items()}
-    p_over[env["baseline"]] = env["probability_of_improvement"][coe_name]
+    p_over = {b: p[coe_name] for b, p in improvement_by_baseline(env).items()}
     assert p_over["ddpg+her"]["env_steps_to_90"]["p"] == 1.0
     lo, hi = p_over["trl+her"]["final_success"]["ci"]
     assert lo < 0.5 < hi
@@ -585,7 +586,7 @@ def test_the_medium_field_notes_quote_the_committed_comparison():
                                                                "ddpg+her")] == [0.96, 0.91]
     pi = json.loads((res / "her_medium_field" / "vs_coe" / "report.json").read_text())["envs"][
         "PointMaze_Medium-v3"]
-    over = {pi["baseline"]: pi["probability_of_improvement"], **pi["more_baselines"]}
+    over = improvement_by_baseline(pi)
     for base in ("trl+her@field", "crl+her@field", "ddpg-mrn+her@field"):  # every COE run above theirs
         assert over[base]["coe-ddpg-insample-twin-junction+her@replay"]["final_success"] == \
             {"p": 1.0, "ci": [1.0, 1.0]}, base

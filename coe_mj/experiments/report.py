@@ -368,6 +368,13 @@ def improvement_cell(name: str, d: dict[str, Any], ours: dict[str, Any], base: d
     return f"{d['p']:.2f} [{d['ci'][0]:.2f}, {d['ci'][1]:.2f}]"
 
 
+
+def improvement_by_baseline(env_report: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """One env's probabilities of improvement as ``baseline → variant → metric → {p, ci}``: over its
+    first baseline (``probability_of_improvement``) and each further one (``more_baselines``)."""
+    return {env_report["baseline"]: env_report["probability_of_improvement"],
+            **env_report.get("more_baselines", {})}
+
 def markdown(report: dict[str, Any]) -> str:
     lines = []
     for env, s in report["envs"].items():
@@ -378,8 +385,7 @@ def markdown(report: dict[str, Any]) -> str:
         for v, d in s["variants"].items():
             cells = [iqm_cell(n, d["metrics"][n], d["runs"]) for n in names]
             lines.append(f"| {v} | {d['runs']} | " + " | ".join(cells) + " |")
-        tables = {s["baseline"]: s["probability_of_improvement"], **s.get("more_baselines", {})}
-        for base, table in tables.items():
+        for base, table in improvement_by_baseline(s).items():
             if not table:
                 continue
             lines += ["", f"Probability of improvement over {base} (95% CI; improvement = lower for "

@@ -539,9 +539,16 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     assert [round(x, 2) for x in q["detour_set_last3_per_seed"]] == [0.67, 0.43]
     assert [[round(x, 2) for x in s[v]["detour_set_last3_per_seed"]] for v in ("trl+her", "ddpg-mrn+her",
                                                                              "crl+her")] == \
-        [[0.35, 0.28], [0.2, 0.19], [0.06, 0.13]]
+        [[0.35, 0.28, 0.29], [0.2, 0.19], [0.06, 0.13]]
     assert [s[v]["final_success_per_seed"] for v in ("trl+her", "ddpg-mrn+her", "crl+her")] == \
-        [[0.56, 0.5], [0.6, 0.56], [0.52, 0.56]]
+        [[0.56, 0.5, 0.54], [0.6, 0.56], [0.52, 0.56]]
+    assert round(s["trl+her"]["final_last3_per_seed"][2], 2) == 0.45
+    far = [r["mean_abs_error_steps"] for f in ("values_large_field.json", "values_large_field_more.json",
+                                               "values_large_field_trl2.json")
+           for r in json.loads((res / "her_large_field" / f).read_text())
+           if r["group"] == "trl+her" and r["distance_low"] == 160]
+    assert [round(x, 1) for x in far] == [847.5, 614.7, 157.8] and round(sum(far) / 3) == 540
+    assert "**The third seed lands where the first two did.** It ends at 0.54" in text
     mrn = s["coe-ddpg-insample-twin-junction-mrn+her"]  # COE on the MRN critic (item 4)
     assert mrn["final_success_per_seed"] == [0.34, 0.38] and round(mrn["detour_set_last3_mean"], 2) == 0.12
     vs = json.loads((res / "her_large_field" / "vs_coe" / "report.json").read_text())["envs"]

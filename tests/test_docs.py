@@ -475,22 +475,23 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     s = d["summary"]
     text = (ROOT / "docs" / "lab-notes.md").read_text()
     assert "## The field's composition-aware agents in the U-maze" in text
-    assert s["ddpg+her"]["final_success_per_seed"] == [1.0] * 4
-    assert [s[v]["final_success_per_seed"][3] for v in ("ddpg+her", "coe-ddpg-insample-twin-junction+her",
-                                                        "trl+her", "crl+her", "ddpg-mrn+her",
-                                                        "coe-ddpg-insample-twin-junction-mrn+her")] == \
-        [1.0, 1.0, 0.98, 0.92, 0.86, 0.78]  # the fourth seed, as the lost runs ended
+    assert s["ddpg+her"]["final_success_per_seed"] == [1.0] * 5
+    five = ("ddpg+her", "coe-ddpg-insample-twin-junction+her", "crl+her", "ddpg-mrn+her",
+            "coe-ddpg-insample-twin-junction-mrn+her")
+    assert [s[v]["final_success_per_seed"][3:] for v in five] == \
+        [[1.0, 1.0], [1.0, 1.0], [0.92, 0.86], [0.86, 0.98], [0.78, 0.76]]  # seed 3 as the lost runs ended
+    assert s["trl+her"]["final_success_per_seed"][3:] == [0.98]  # TRL's seed 4 was not run
     assert f"{s['coe-ddpg-insample-twin-junction+her']['final_success_mean']:.2f}" == "0.98"
     assert f"{s['trl+her']['final_success_mean']:.2f}" == "0.96"
     coe90, ddpg90 = (s[v]["steps_to_90"] for v in ("coe-ddpg-insample-twin-junction+her", "ddpg+her"))
     assert all(c < b for c, b in zip(coe90, ddpg90, strict=True))
     assert (min(coe90), max(coe90), min(ddpg90), max(ddpg90)) == (24_000, 42_000, 48_000, 60_000)
     crl = s["crl+her"]  # three seeds push straight, the fourth goes around the wall
-    assert crl["final_success_per_seed"] == [0.84, 0.84, 0.84, 0.92]
+    assert crl["final_success_per_seed"] == [0.84, 0.84, 0.84, 0.92, 0.86]
     assert d["straight_line_success"] == 0.86
     around = crl["detour_set_last3_per_seed"]
-    assert max(around[:3]) <= 0.02 and round(around[3], 2) == 0.55
-    assert crl["steps_to_90"] == [None, None, None, 18_000]
+    assert max(around[:3]) <= 0.02 and [round(x, 2) for x in around[3:]] == [0.55, 0.32]
+    assert crl["steps_to_90"] == [None, None, None, 18_000, None]
     assert len(s["qrl+her"]["final_success_per_seed"]) == 1 and d["curves"]["qrl+her"][0][0][1] == 0.92
     assert s["ddpg-mrn-plain+her"]["final_success_mean"] < 0.3
     mrn, coe_mrn = s["ddpg-mrn+her"], s["coe-ddpg-insample-twin-junction-mrn+her"]
@@ -504,9 +505,10 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     assert p_over["ddpg+her"]["env_steps_to_90"]["p"] == 1.0
     lo, hi = p_over["trl+her"]["final_success"]["ci"]
     assert lo < 0.5 < hi
-    assert p_over["ddpg-mrn+her"]["final_success"]["ci"][0] == 0.5  # its lower end at 0.5
+    assert p_over["ddpg-mrn+her"]["final_success"]["ci"][0] > 0.5
     assert p_over["crl+her"]["final_success"]["ci"][0] > 0.5
-    assert p_over["trl+her"]["env_steps_to_90"]["ci"][0] > 0.5
+    lo, hi = p_over["trl+her"]["env_steps_to_90"]["ci"]  # above 0.5 at four seeds, not at five
+    assert lo < 0.5 < hi
     rows = [r for f in ("values_umaze_field.json", "values_umaze_field_more.json")
             for r in json.loads((res / "her_umaze_field" / f).read_text())]
     far = {}
@@ -517,12 +519,12 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     order = sorted(["ddpg+her", "qrl+her", "coe-ddpg-insample-twin-junction+her", "trl+her"], key=far.get)
     assert order == ["ddpg+her", "qrl+her", "coe-ddpg-insample-twin-junction+her", "trl+her"]
     assert [round(far[v]) for v in ("ddpg+her", "qrl+her", "coe-ddpg-insample-twin-junction+her", "trl+her",
-                                    "crl+her", "ddpg-mrn+her")] == [26, 36, 40, 61, 41, 79]
+                                    "crl+her", "ddpg-mrn+her")] == [26, 36, 40, 61, 41, 78]
     assert all(r["mean_error_steps"] < 0 for r in rows if r["group"] == "crl+her")
     ratios = json.loads((res / "bench_field_agents.json").read_text())["ratios"]
     assert round(ratios["qrl_vs_ddpg"]) == 10
     assert round(ratios["coe-ddpg-insample-twin-junction-mrn_vs_ddpg"]) == 5
-    assert "Three of its four seeds end at 0.84" in text
+    assert "Three of its five seeds end at 0.84" in text
 
 
 def test_the_contributing_map_names_every_module():

@@ -486,7 +486,7 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     coe90, ddpg90 = (s[v]["steps_to_90"] for v in ("coe-ddpg-insample-twin-junction+her", "ddpg+her"))
     assert all(c < b for c, b in zip(coe90, ddpg90, strict=True))
     assert (min(coe90), max(coe90), min(ddpg90), max(ddpg90)) == (24_000, 42_000, 48_000, 60_000)
-    crl = s["crl+her"]  # three seeds push straight, the fourth goes around the wall
+    crl = s["crl+her"]  # three seeds push straight, the other two go around the wall on part of the set
     assert crl["final_success_per_seed"] == [0.84, 0.84, 0.84, 0.92, 0.86]
     assert d["straight_line_success"] == 0.86
     around = crl["detour_set_last3_per_seed"]

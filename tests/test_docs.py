@@ -554,18 +554,23 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     assert [round(x, 2) for x in q["detour_set_last3_per_seed"]] == [0.67, 0.43]
     assert [[round(x, 2) for x in s[v]["detour_set_last3_per_seed"]] for v in ("trl+her", "ddpg-mrn+her",
                                                                              "crl+her")] == \
-        [[0.35, 0.28, 0.29], [0.2, 0.19], [0.06, 0.13]]
+        [[0.35, 0.28, 0.29, 0.27, 0.24], [0.2, 0.19, 0.16, 0.09, 0.29], [0.06, 0.13, 0.2, 0.29, 0.12]]
     assert [s[v]["final_success_per_seed"] for v in ("trl+her", "ddpg-mrn+her", "crl+her")] == \
-        [[0.56, 0.5, 0.54], [0.6, 0.56], [0.52, 0.56]]
+        [[0.56, 0.5, 0.54, 0.4, 0.32], [0.6, 0.56, 0.48, 0.54, 0.58], [0.52, 0.56, 0.52, 0.64, 0.46]]
+    assert [f"{s[v]['final_success_mean']:.2f}" for v in ("trl+her", "ddpg-mrn+her", "crl+her")] == \
+        ["0.46", "0.55", "0.54"]
     assert round(s["trl+her"]["final_last3_per_seed"][2], 2) == 0.45
-    far = [r["mean_abs_error_steps"] for f in ("values_large_field.json", "values_large_field_more.json",
-                                               "values_large_field_trl2.json")
+    files = ("values_large_field.json", "values_large_field_more.json", "values_large_field_trl2.json",
+             "values_large_field_seeds24.json")
+    far = [r["mean_abs_error_steps"] for f in files
            for r in json.loads((res / "her_large_field" / f).read_text())
            if r["group"] == "trl+her" and r["distance_low"] == 160]
-    assert [round(x, 1) for x in far] == [847.5, 614.7, 157.8] and round(sum(far) / 3) == 540
+    assert [round(x, 1) for x in far] == [847.5, 614.7, 157.8, 276.1, 359.6] and round(sum(far) / 5) == 451
     assert "**The third seed lands where the first two did.** It ends at 0.54" in text
     mrn = s["coe-ddpg-insample-twin-junction-mrn+her"]  # COE on the MRN critic (item 4)
-    assert mrn["final_success_per_seed"] == [0.34, 0.38] and round(mrn["detour_set_last3_mean"], 2) == 0.12
+    assert mrn["final_success_per_seed"] == [0.34, 0.38, 0.0, 0.14]
+    assert round(mrn["detour_set_last3_mean"], 2) == 0.1
+    assert "**The new seeds end where the first ones did, or lower.**" in text
     vs = json.loads((res / "her_large_field" / "vs_coe" / "report.json").read_text())["envs"]
     pi = vs["PointMaze_Large-v3"]
     coe = "coe-ddpg-insample-twin-junction+her@replay"
@@ -574,6 +579,11 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     assert pi["baseline"] == "qrl+her@field"  # QRL's two seeds straddle COE's five: level
     assert pi["probability_of_improvement"][coe]["final_success"] == {"p": 0.5, "ci": [0.0, 1.0]}
     assert pi["more_baselines"]["ddpg+her@replay"]["qrl+her@field"]["final_success"]["p"] == 0.7
+    ddpg = "ddpg+her@replay"  # at five seeds only TRL is clearly below DDPG+HER
+    assert pi["more_baselines"]["trl+her@field"][ddpg]["final_success"] == {"p": 0.94, "ci": [0.76, 1.0]}
+    for base in ("crl+her@field", "ddpg-mrn+her@field"):
+        lo, hi = pi["more_baselines"][base][ddpg]["final_success"]["ci"]
+        assert lo < 0.5 < hi, base
     assert all(x is None for r in s.values() for x in r["steps_to_90"])
     replay = json.loads((res / "her_large_replay" / "her.json").read_text())["summary"]
     coe = replay["coe-ddpg-insample-twin-junction+her"]["final_success_per_seed"]

@@ -480,9 +480,9 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
             "coe-ddpg-insample-twin-junction-mrn+her")
     assert [s[v]["final_success_per_seed"][3:] for v in five] == \
         [[1.0, 1.0], [1.0, 1.0], [0.92, 0.86], [0.86, 0.98], [0.78, 0.76]]  # seed 3 as the lost runs ended
-    assert s["trl+her"]["final_success_per_seed"][3:] == [0.98]  # TRL's seed 4 was not run
+    assert s["trl+her"]["final_success_per_seed"][3:] == [0.98, 1.0]
     assert f"{s['coe-ddpg-insample-twin-junction+her']['final_success_mean']:.2f}" == "0.98"
-    assert f"{s['trl+her']['final_success_mean']:.2f}" == "0.96"
+    assert f"{s['trl+her']['final_success_mean']:.2f}" == "0.97"
     coe90, ddpg90 = (s[v]["steps_to_90"] for v in ("coe-ddpg-insample-twin-junction+her", "ddpg+her"))
     assert all(c < b for c, b in zip(coe90, ddpg90, strict=True))
     assert (min(coe90), max(coe90), min(ddpg90), max(ddpg90)) == (24_000, 42_000, 48_000, 60_000)
@@ -492,7 +492,10 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     around = crl["detour_set_last3_per_seed"]
     assert max(around[:3]) <= 0.02 and [round(x, 2) for x in around[3:]] == [0.55, 0.32]
     assert crl["steps_to_90"] == [None, None, None, 18_000, None]
-    assert len(s["qrl+her"]["final_success_per_seed"]) == 1 and d["curves"]["qrl+her"][0][0][1] == 0.92
+    qrl = s["qrl+her"]  # three seeds: level with COE and DDPG+HER on the final, the fastest to 90%
+    assert qrl["final_success_per_seed"] == [1.0, 0.92, 0.94]
+    assert qrl["steps_to_90"] == [12_000, 48_000, 12_000]
+    assert [round(x, 2) for x in qrl["detour_set_last3_per_seed"]] == [0.96, 0.87, 0.85]
     assert s["ddpg-mrn-plain+her"]["final_success_mean"] < 0.3
     mrn, coe_mrn = s["ddpg-mrn+her"], s["coe-ddpg-insample-twin-junction-mrn+her"]
     assert 0.4 < mrn["detour_set_last3_mean"] < 0.6 < mrn["final_success_mean"]
@@ -509,7 +512,13 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     assert p_over["crl+her"]["final_success"]["ci"][0] > 0.5
     lo, hi = p_over["trl+her"]["env_steps_to_90"]["ci"]  # above 0.5 at four seeds, not at five
     assert lo < 0.5 < hi
-    rows = [r for f in ("values_umaze_field.json", "values_umaze_field_more.json")
+    over = improvement_by_baseline(env)
+    for metric in ("final_success", "env_steps_to_90"):  # COE and QRL level on both
+        lo, hi = over["qrl+her"][coe_name][metric]["ci"]
+        assert lo < 0.5 < hi, metric
+    assert round(over["ddpg+her"]["qrl+her"]["env_steps_to_90"]["p"], 2) == 0.97
+    rows = [r for f in ("values_umaze_field.json", "values_umaze_field_more.json",
+                        "values_umaze_field_trl4_qrl12.json")
             for r in json.loads((res / "her_umaze_field" / f).read_text())]
     far = {}
     for r in rows:
@@ -519,7 +528,7 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     order = sorted(["ddpg+her", "qrl+her", "coe-ddpg-insample-twin-junction+her", "trl+her"], key=far.get)
     assert order == ["ddpg+her", "qrl+her", "coe-ddpg-insample-twin-junction+her", "trl+her"]
     assert [round(far[v]) for v in ("ddpg+her", "qrl+her", "coe-ddpg-insample-twin-junction+her", "trl+her",
-                                    "crl+her", "ddpg-mrn+her")] == [26, 36, 40, 61, 41, 78]
+                                    "crl+her", "ddpg-mrn+her")] == [26, 35, 40, 62, 41, 78]
     assert all(r["mean_error_steps"] < 0 for r in rows if r["group"] == "crl+her")
     ratios = json.loads((res / "bench_field_agents.json").read_text())["ratios"]
     assert round(ratios["qrl_vs_ddpg"]) == 10

@@ -558,9 +558,10 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     text = (ROOT / "docs" / "lab-notes.md").read_text()
     assert "## The field's composition-aware agents in the large maze" in text
     q = s["qrl+her"]
-    assert q["final_success_per_seed"] == [0.8, 0.6]
-    assert [round(x, 2) for x in q["final_last3_per_seed"]] == [0.81, 0.6]
-    assert [round(x, 2) for x in q["detour_set_last3_per_seed"]] == [0.67, 0.43]
+    assert q["final_success_per_seed"] == [0.8, 0.6, 0.68]
+    assert [round(x, 2) for x in q["final_last3_per_seed"]] == [0.81, 0.6, 0.67]
+    assert [round(x, 2) for x in q["detour_set_last3_per_seed"]] == [0.67, 0.43, 0.54]
+    assert "**The third seed ends at 0.68**" in text
     assert [[round(x, 2) for x in s[v]["detour_set_last3_per_seed"]] for v in ("trl+her", "ddpg-mrn+her",
                                                                              "crl+her")] == \
         [[0.35, 0.28, 0.29, 0.27, 0.24], [0.2, 0.19, 0.16, 0.09, 0.29], [0.06, 0.13, 0.2, 0.29, 0.12]]
@@ -585,9 +586,11 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     coe = "coe-ddpg-insample-twin-junction+her@replay"
     for base in ("trl+her@field", "crl+her@field", "ddpg-mrn+her@field"):  # every COE run above theirs
         assert pi["more_baselines"][base][coe]["final_success"] == {"p": 1.0, "ci": [1.0, 1.0]}, base
-    assert pi["baseline"] == "qrl+her@field"  # QRL's two seeds straddle COE's five: level
-    assert pi["probability_of_improvement"][coe]["final_success"] == {"p": 0.5, "ci": [0.0, 1.0]}
-    assert pi["more_baselines"]["ddpg+her@replay"]["qrl+her@field"]["final_success"]["p"] == 0.7
+    assert pi["baseline"] == "qrl+her@field"  # QRL's three seeds straddle COE's five: level
+    over_qrl = pi["probability_of_improvement"][coe]["final_success"]
+    assert round(over_qrl["p"], 2) == 0.67 and over_qrl["ci"] == [0.0, 1.0]
+    lo, hi = pi["more_baselines"]["ddpg+her@replay"]["qrl+her@field"]["final_success"]["ci"]
+    assert lo < 0.5 < hi
     ddpg = "ddpg+her@replay"  # at five seeds only TRL is clearly below DDPG+HER
     assert pi["more_baselines"]["trl+her@field"][ddpg]["final_success"] == {"p": 0.94, "ci": [0.76, 1.0]}
     for base in ("crl+her@field", "ddpg-mrn+her@field"):

@@ -578,8 +578,9 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     assert [round(x, 1) for x in far] == [847.5, 614.7, 157.8, 276.1, 359.6] and round(sum(far) / 5) == 451
     assert "**The third seed lands where the first two did.** It ends at 0.54" in text
     mrn = s["coe-ddpg-insample-twin-junction-mrn+her"]  # COE on the MRN critic (item 4)
-    assert mrn["final_success_per_seed"] == [0.34, 0.38, 0.0, 0.14]
-    assert round(mrn["detour_set_last3_mean"], 2) == 0.1
+    assert mrn["final_success_per_seed"] == [0.34, 0.38, 0.0, 0.14, 0.04]
+    assert round(mrn["detour_set_last3_mean"], 2) == 0.09 and f"{mrn['final_success_mean']:.2f}" == "0.18"
+    assert "COE on the MRN critic's five seeds end at 0.34, 0.38, 0.00, 0.14 and 0.04" in text
     assert "**The new seeds end where the first ones did, or lower.**" in text
     vs = json.loads((res / "her_large_field" / "vs_coe" / "report.json").read_text())["envs"]
     pi = vs["PointMaze_Large-v3"]

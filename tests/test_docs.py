@@ -492,10 +492,11 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     around = crl["detour_set_last3_per_seed"]
     assert max(around[:3]) <= 0.02 and [round(x, 2) for x in around[3:]] == [0.55, 0.32]
     assert crl["steps_to_90"] == [None, None, None, 18_000, None]
-    qrl = s["qrl+her"]  # three seeds: level with COE and DDPG+HER on the final, the fastest to 90%
-    assert qrl["final_success_per_seed"] == [1.0, 0.92, 0.94]
-    assert qrl["steps_to_90"] == [12_000, 48_000, 12_000]
-    assert [round(x, 2) for x in qrl["detour_set_last3_per_seed"]] == [0.96, 0.87, 0.85]
+    qrl = s["qrl+her"]  # four seeds: just below DDPG+HER on the final, the fastest to 90%
+    assert qrl["final_success_per_seed"] == [1.0, 0.92, 0.94, 0.88]
+    assert qrl["steps_to_90"] == [12_000, 48_000, 12_000, 18_000]
+    assert [round(x, 2) for x in qrl["detour_set_last3_per_seed"]] == [0.96, 0.87, 0.85, 0.38]
+    assert round(qrl["detour_set_last3_mean"], 2) == 0.77 < round(s["trl+her"]["detour_set_last3_mean"], 2)
     assert s["ddpg-mrn-plain+her"]["final_success_mean"] < 0.3
     mrn, coe_mrn = s["ddpg-mrn+her"], s["coe-ddpg-insample-twin-junction-mrn+her"]
     assert 0.4 < mrn["detour_set_last3_mean"] < 0.6 < mrn["final_success_mean"]
@@ -516,9 +517,10 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     for metric in ("final_success", "env_steps_to_90"):  # COE and QRL level on both
         lo, hi = over["qrl+her"][coe_name][metric]["ci"]
         assert lo < 0.5 < hi, metric
-    assert round(over["ddpg+her"]["qrl+her"]["env_steps_to_90"]["p"], 2) == 0.97
+    assert f"{over['ddpg+her']['qrl+her']['env_steps_to_90']['p']:.2f}" == "0.97"
+    assert over["qrl+her"]["ddpg+her"]["final_success"]["ci"][0] > 0.5  # DDPG+HER ahead on the final
     rows = [r for f in ("values_umaze_field.json", "values_umaze_field_more.json",
-                        "values_umaze_field_trl4_qrl12.json")
+                        "values_umaze_field_trl4_qrl12.json", "values_umaze_field_qrl3.json")
             for r in json.loads((res / "her_umaze_field" / f).read_text())]
     far = {}
     for r in rows:
@@ -528,7 +530,7 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     order = sorted(["ddpg+her", "qrl+her", "coe-ddpg-insample-twin-junction+her", "trl+her"], key=far.get)
     assert order == ["ddpg+her", "qrl+her", "coe-ddpg-insample-twin-junction+her", "trl+her"]
     assert [round(far[v]) for v in ("ddpg+her", "qrl+her", "coe-ddpg-insample-twin-junction+her", "trl+her",
-                                    "crl+her", "ddpg-mrn+her")] == [26, 35, 40, 62, 41, 78]
+                                    "crl+her", "ddpg-mrn+her")] == [26, 38, 40, 62, 41, 78]
     assert all(r["mean_error_steps"] < 0 for r in rows if r["group"] == "crl+her")
     ratios = json.loads((res / "bench_field_agents.json").read_text())["ratios"]
     assert round(ratios["qrl_vs_ddpg"]) == 10

@@ -4,6 +4,7 @@ from its results file and must appear in the hand-written docs pages as written.
 checked whole by ``tests/test_site.py``.)"""
 
 import json
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -467,6 +468,12 @@ def test_the_large_escape_at_every_evaluation_and_ways_findings_quote_the_commit
     assert 1.55 <= min(per["one"] + per["graph"]) and max(per["one"] + per["graph"]) <= 2.5
 
 
+def field_value_files(folder: str) -> list[str]:
+    """The value-truth files of a field comparison, as results/index.toml lists them for its page."""
+    index = tomllib.loads((ROOT / "results" / "index.toml").read_text())
+    return next(f["values"] for f in index["field"] if f["folder"] == folder)
+
+
 def test_the_field_agents_findings_quote_the_committed_comparison():
     """The lab notes' section on the field's agents in the U-maze, claim by claim, against
     results/her_umaze_field (her.json, its rliable report, the value truth) and the update bench."""
@@ -505,7 +512,8 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     assert coe_mrn["detour_set_last3_mean"] < min(coe["detour_set_last3_mean"], mrn["detour_set_last3_mean"])
     env = json.loads((res / "her_umaze_field" / "her_report.json").read_text())["envs"]["PointMaze_UMaze-v3"]
     coe_name = "coe-ddpg-insample-twin-junction+her"
-    p_over = {b: p[coe_name] for b, p in improvement_by_baseline(env).items()}
+    over = improvement_by_baseline(env)
+    p_over = {b: p[coe_name] for b, p in over.items()}
     assert p_over["ddpg+her"]["env_steps_to_90"]["p"] == 1.0
     lo, hi = p_over["trl+her"]["final_success"]["ci"]
     assert lo < 0.5 < hi
@@ -513,14 +521,12 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     assert p_over["crl+her"]["final_success"]["ci"][0] > 0.5
     lo, hi = p_over["trl+her"]["env_steps_to_90"]["ci"]  # above 0.5 at four seeds, not at five
     assert lo < 0.5 < hi
-    over = improvement_by_baseline(env)
     for metric in ("final_success", "env_steps_to_90"):  # COE and QRL level on both
         lo, hi = over["qrl+her"][coe_name][metric]["ci"]
         assert lo < 0.5 < hi, metric
     assert f"{over['ddpg+her']['qrl+her']['env_steps_to_90']['p']:.2f}" == "0.97"
     assert over["qrl+her"]["ddpg+her"]["final_success"]["ci"][0] > 0.5  # DDPG+HER ahead on the final
-    rows = [r for f in ("values_umaze_field.json", "values_umaze_field_more.json",
-                        "values_umaze_field_trl4_qrl12.json", "values_umaze_field_qrl3.json")
+    rows = [r for f in field_value_files("her_umaze_field")
             for r in json.loads((res / "her_umaze_field" / f).read_text())]
     far = {}
     for r in rows:
@@ -572,9 +578,7 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     assert [f"{s[v]['final_success_mean']:.2f}" for v in ("trl+her", "ddpg-mrn+her", "crl+her")] == \
         ["0.46", "0.55", "0.54"]
     assert round(s["trl+her"]["final_last3_per_seed"][2], 2) == 0.45
-    files = ("values_large_field.json", "values_large_field_more.json", "values_large_field_trl2.json",
-             "values_large_field_seeds24.json")
-    far = [r["mean_abs_error_steps"] for f in files
+    far = [r["mean_abs_error_steps"] for f in field_value_files("her_large_field")
            for r in json.loads((res / "her_large_field" / f).read_text())
            if r["group"] == "trl+her" and r["distance_low"] == 160]
     assert [round(x, 1) for x in far] == [847.5, 614.7, 157.8, 276.1, 359.6] and round(sum(far) / 5) == 451
@@ -586,18 +590,19 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     assert "**The new seeds end where the first ones did, or lower.**" in text
     vs = json.loads((res / "her_large_field" / "vs_coe" / "report.json").read_text())["envs"]
     pi = vs["PointMaze_Large-v3"]
+    over = improvement_by_baseline(pi)
     coe = "coe-ddpg-insample-twin-junction+her@replay"
     for base in ("trl+her@field", "crl+her@field", "ddpg-mrn+her@field"):  # every COE run above theirs
-        assert pi["more_baselines"][base][coe]["final_success"] == {"p": 1.0, "ci": [1.0, 1.0]}, base
+        assert over[base][coe]["final_success"] == {"p": 1.0, "ci": [1.0, 1.0]}, base
     assert pi["baseline"] == "qrl+her@field"  # QRL's three seeds straddle COE's five: level
-    over_qrl = pi["probability_of_improvement"][coe]["final_success"]
+    over_qrl = over["qrl+her@field"][coe]["final_success"]
     assert round(over_qrl["p"], 2) == 0.67 and over_qrl["ci"] == [0.0, 1.0]
-    lo, hi = pi["more_baselines"]["ddpg+her@replay"]["qrl+her@field"]["final_success"]["ci"]
+    lo, hi = over["ddpg+her@replay"]["qrl+her@field"]["final_success"]["ci"]
     assert lo < 0.5 < hi
     ddpg = "ddpg+her@replay"  # at five seeds only TRL is clearly below DDPG+HER
-    assert pi["more_baselines"]["trl+her@field"][ddpg]["final_success"] == {"p": 0.94, "ci": [0.76, 1.0]}
+    assert over["trl+her@field"][ddpg]["final_success"] == {"p": 0.94, "ci": [0.76, 1.0]}
     for base in ("crl+her@field", "ddpg-mrn+her@field"):
-        lo, hi = pi["more_baselines"][base][ddpg]["final_success"]["ci"]
+        lo, hi = over[base][ddpg]["final_success"]["ci"]
         assert lo < 0.5 < hi, base
     assert all(x is None for r in s.values() for x in r["steps_to_90"])
     replay = json.loads((res / "her_large_replay" / "her.json").read_text())["summary"]

@@ -4,10 +4,10 @@ from its results file and must appear in the hand-written docs pages as written.
 checked whole by ``tests/test_site.py``.)"""
 
 import json
-import tomllib
 from pathlib import Path
 
 import pytest
+import tomllib
 
 from coe_mj.experiments.report import improvement_by_baseline
 

@@ -566,10 +566,16 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     text = (ROOT / "docs" / "lab-notes.md").read_text()
     assert "## The field's composition-aware agents in the large maze" in text
     q = s["qrl+her"]
-    assert q["final_success_per_seed"] == [0.8, 0.6, 0.68]
-    assert [round(x, 2) for x in q["final_last3_per_seed"]] == [0.81, 0.6, 0.67]
-    assert [round(x, 2) for x in q["detour_set_last3_per_seed"]] == [0.67, 0.43, 0.54]
-    assert "**The third seed ends at 0.68**" in text
+    assert q["final_success_per_seed"] == [0.8, 0.6, 0.68, 0.68, 0.72]
+    assert f"{q['final_success_mean']:.2f}" == "0.70"
+    assert [round(x, 2) for x in q["final_last3_per_seed"]] == [0.81, 0.6, 0.67, 0.67, 0.73]
+    assert [round(x, 2) for x in q["detour_set_last3_per_seed"]] == [0.67, 0.43, 0.54, 0.55, 0.57]
+    assert round(q["detour_set_last3_mean"], 2) == 0.55
+    assert "**The third seed ends at 0.68**" in text and "**They end at 0.68 and 0.72**" in text
+    qrl_far = [r["mean_abs_error_steps"] for f in field_value_files("her_large_field")
+               for r in json.loads((res / "her_large_field" / f).read_text())
+               if r["group"] == "qrl+her" and r["distance_low"] == 160]
+    assert len(qrl_far) == 5 and round(sum(qrl_far) / 5) == 42 and [round(x) for x in qrl_far[3:]] == [31, 57]
     assert [[round(x, 2) for x in s[v]["detour_set_last3_per_seed"]] for v in ("trl+her", "ddpg-mrn+her",
                                                                              "crl+her")] == \
         [[0.35, 0.28, 0.29, 0.27, 0.24], [0.2, 0.19, 0.16, 0.09, 0.29], [0.06, 0.13, 0.2, 0.29, 0.12]]
@@ -594,11 +600,9 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     coe = "coe-ddpg-insample-twin-junction+her@replay"
     for base in ("trl+her@field", "crl+her@field", "ddpg-mrn+her@field"):  # every COE run above theirs
         assert over[base][coe]["final_success"] == {"p": 1.0, "ci": [1.0, 1.0]}, base
-    assert pi["baseline"] == "qrl+her@field"  # QRL's three seeds straddle COE's five: level
-    over_qrl = over["qrl+her@field"][coe]["final_success"]
-    assert round(over_qrl["p"], 2) == 0.67 and over_qrl["ci"] == [0.0, 1.0]
-    lo, hi = over["ddpg+her@replay"]["qrl+her@field"]["final_success"]["ci"]
-    assert lo < 0.5 < hi
+    assert pi["baseline"] == "qrl+her@field"  # QRL's five seeds straddle COE's five: level
+    assert over["qrl+her@field"][coe]["final_success"] == {"p": 0.68, "ci": [0.3, 1.0]}
+    assert over["ddpg+her@replay"]["qrl+her@field"]["final_success"] == {"p": 0.78, "ci": [0.42, 1.0]}
     ddpg = "ddpg+her@replay"  # at five seeds only TRL is clearly below DDPG+HER
     assert over["trl+her@field"][ddpg]["final_success"] == {"p": 0.94, "ci": [0.76, 1.0]}
     for base in ("crl+her@field", "ddpg-mrn+her@field"):

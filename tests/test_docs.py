@@ -499,11 +499,13 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     around = crl["detour_set_last3_per_seed"]
     assert max(around[:3]) <= 0.02 and [round(x, 2) for x in around[3:]] == [0.55, 0.32]
     assert crl["steps_to_90"] == [None, None, None, 18_000, None]
-    qrl = s["qrl+her"]  # four seeds: just below DDPG+HER on the final, the fastest to 90%
-    assert qrl["final_success_per_seed"] == [1.0, 0.92, 0.94, 0.88]
-    assert qrl["steps_to_90"] == [12_000, 48_000, 12_000, 18_000]
-    assert [round(x, 2) for x in qrl["detour_set_last3_per_seed"]] == [0.96, 0.87, 0.85, 0.38]
-    assert round(qrl["detour_set_last3_mean"], 2) == 0.77 < round(s["trl+her"]["detour_set_last3_mean"], 2)
+    qrl = s["qrl+her"]  # five seeds: just below DDPG+HER on the final, sooner to 90%
+    assert qrl["final_success_per_seed"] == [1.0, 0.92, 0.94, 0.88, 0.92]
+    assert f"{qrl['final_success_mean']:.2f}" == "0.93" and round(qrl["final_last3_per_seed"][4], 2) == 0.91
+    assert qrl["steps_to_90"] == [12_000, 48_000, 12_000, 18_000, 54_000]
+    assert [round(x, 2) for x in qrl["detour_set_last3_per_seed"]] == [0.96, 0.87, 0.85, 0.38, 0.72]
+    assert [round(s[v]["detour_set_last3_mean"], 2) for v in ("qrl+her", "trl+her")] == [0.76, 0.86]
+    assert "**It ends at 0.92** (the last three evaluations 0.91)" in text
     assert s["ddpg-mrn-plain+her"]["final_success_mean"] < 0.3
     mrn, coe_mrn = s["ddpg-mrn+her"], s["coe-ddpg-insample-twin-junction-mrn+her"]
     assert 0.4 < mrn["detour_set_last3_mean"] < 0.6 < mrn["final_success_mean"]
@@ -521,11 +523,10 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     assert p_over["crl+her"]["final_success"]["ci"][0] > 0.5
     lo, hi = p_over["trl+her"]["env_steps_to_90"]["ci"]  # above 0.5 at four seeds, not at five
     assert lo < 0.5 < hi
-    for metric in ("final_success", "env_steps_to_90"):  # COE and QRL level on both
-        lo, hi = over["qrl+her"][coe_name][metric]["ci"]
-        assert lo < 0.5 < hi, metric
-    assert f"{over['ddpg+her']['qrl+her']['env_steps_to_90']['p']:.2f}" == "0.97"
-    assert over["qrl+her"]["ddpg+her"]["final_success"]["ci"][0] > 0.5  # DDPG+HER ahead on the final
+    assert over["ddpg+her"]["qrl+her"]["env_steps_to_90"] == {"p": 0.9, "ci": [0.64, 1.0]}
+    assert over["qrl+her"]["ddpg+her"]["final_success"] == {"p": 0.9, "ci": [0.7, 1.0]}  # DDPG+HER ahead
+    assert over["qrl+her"][coe_name]["final_success"] == {"p": 0.8, "ci": [0.5, 1.0]}
+    assert over["qrl+her"][coe_name]["env_steps_to_90"] == {"p": 0.4, "ci": [0.0, 0.8]}
     rows = [r for f in field_value_files("her_umaze_field")
             for r in json.loads((res / "her_umaze_field" / f).read_text())]
     far = {}

@@ -630,16 +630,17 @@ def test_the_medium_field_notes_quote_the_committed_comparison():
     res = ROOT / "results"
     d = json.loads((res / "her_medium_field" / "her.json").read_text())
     s = d["summary"]
-    assert d["missing_runs"] == ["qrl+her-seed2"]
-    q = s["qrl+her"]  # QRL's first two seeds: below COE and DDPG+HER, the best around the wall
-    assert q["final_success_per_seed"] == [0.82, 0.76] and q["steps_to_90"] == [None, 54_000]
-    assert [round(x, 2) for x in q["final_last3_per_seed"]] == [0.77, 0.75]
-    assert [round(x, 2) for x in q["detour_set_last3_per_seed"]] == [0.72, 0.71]
-    assert [f"{s[v]['final_success_mean']:.2f}" for v in ("qrl+her", "trl+her")] == ["0.79", "0.77"]
+    assert d["missing_runs"] == []
+    q = s["qrl+her"]  # QRL's three seeds: below COE and DDPG+HER, the best around the wall
+    assert q["final_success_per_seed"] == [0.82, 0.76, 0.82] and q["steps_to_90"] == [None, 54_000, None]
+    assert [round(x, 2) for x in q["final_last3_per_seed"]] == [0.77, 0.75, 0.79]
+    assert [round(x, 2) for x in q["detour_set_last3_per_seed"]] == [0.72, 0.71, 0.66]
+    assert [f"{s[v]['detour_set_last3_mean']:.2f}" for v in ("qrl+her", "trl+her")] == ["0.70", "0.60"]
+    assert [f"{s[v]['final_success_mean']:.2f}" for v in ("qrl+her", "trl+her")] == ["0.80", "0.77"]
     far = [r["mean_abs_error_steps"] for f in field_value_files("her_medium_field")
            for r in json.loads((res / "her_medium_field" / f).read_text())
            if r["group"] == "qrl+her" and r["distance_low"] == 75]
-    assert [round(x) for x in far] == [39, 39]
+    assert [round(x) for x in far] == [39, 39, 40]
     assert [s[v]["final_success_per_seed"] for v in ("trl+her", "crl+her", "ddpg-mrn+her")] == \
         [[0.82, 0.74, 0.74], [0.74, 0.68, 0.64], [0.66, 0.66, 0.68]]
     assert s["trl+her"]["steps_to_90"] == [240_000, None, None]
@@ -660,12 +661,12 @@ def test_the_medium_field_notes_quote_the_committed_comparison():
     assert over["qrl+her@field"]["ddpg+her@replay"]["final_success"] == {"p": 1.0, "ci": [1.0, 1.0]}
     qrl_over_trl = over["trl+her@field"]["qrl+her@field"]["final_success"]
     assert f"{qrl_over_trl['p']:.2f} [{qrl_over_trl['ci'][0]:.2f}, {qrl_over_trl['ci'][1]:.2f}]" == \
-        "0.75 [0.33, 1.00]"
+        "0.78 [0.33, 1.00]"
     crl_over_mrn = over["ddpg-mrn+her@field"]["crl+her@field"]["final_success"]
     assert crl_over_mrn["ci"][0] < 0.5 < crl_over_mrn["ci"][1]
     text = (ROOT / "docs" / "lab-notes.md").read_text()
     assert "TRL 0.82, 0.74, 0.74; CRL 0.74,\n  0.68, 0.64; MRN 0.66, 0.66, 0.68" in text
-    assert "**QRL ends at 0.82 and 0.76**" in text and "QRL over TRL is 0.75 [0.33, 1.00]" in text
+    assert "**QRL ends at 0.82, 0.76 and 0.82**" in text and "QRL over TRL is 0.78 [0.33, 1.00]" in text
 
 
 def test_findings_is_a_report_by_claim():

@@ -468,10 +468,12 @@ def test_the_large_escape_at_every_evaluation_and_ways_findings_quote_the_commit
     assert 1.55 <= min(per["one"] + per["graph"]) and max(per["one"] + per["graph"]) <= 2.5
 
 
-def field_value_files(folder: str) -> list[str]:
-    """The value-truth files of a field comparison, as results/index.toml lists them for its page."""
+def field_value_rows(folder: str) -> list[dict]:
+    """The value-truth rows of a field comparison, read from the files results/index.toml lists for its
+    page (the ones the generated table pools), in that order."""
     index = tomllib.loads((ROOT / "results" / "index.toml").read_text())
-    return next(f["values"] for f in index["field"] if f["folder"] == folder)
+    files = next(f["values"] for f in index["field"] if f["folder"] == folder)
+    return [r for f in files for r in json.loads((ROOT / "results" / folder / f).read_text())]
 
 
 def test_the_field_agents_findings_quote_the_committed_comparison():
@@ -527,8 +529,7 @@ def test_the_field_agents_findings_quote_the_committed_comparison():
     assert over["qrl+her"]["ddpg+her"]["final_success"] == {"p": 0.9, "ci": [0.7, 1.0]}  # DDPG+HER ahead
     assert over["qrl+her"][coe_name]["final_success"] == {"p": 0.8, "ci": [0.5, 1.0]}
     assert over["qrl+her"][coe_name]["env_steps_to_90"] == {"p": 0.4, "ci": [0.0, 0.8]}
-    rows = [r for f in field_value_files("her_umaze_field")
-            for r in json.loads((res / "her_umaze_field" / f).read_text())]
+    rows = field_value_rows("her_umaze_field")
     far = {}
     for r in rows:
         if r["distance_low"] == 45:
@@ -573,8 +574,8 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     assert [round(x, 2) for x in q["detour_set_last3_per_seed"]] == [0.67, 0.43, 0.54, 0.55, 0.57]
     assert round(q["detour_set_last3_mean"], 2) == 0.55
     assert "**The third seed ends at 0.68**" in text and "**They end at 0.68 and 0.72**" in text
-    qrl_far = [r["mean_abs_error_steps"] for f in field_value_files("her_large_field")
-               for r in json.loads((res / "her_large_field" / f).read_text())
+    values = field_value_rows("her_large_field")
+    qrl_far = [r["mean_abs_error_steps"] for r in values
                if r["group"] == "qrl+her" and r["distance_low"] == 160]
     assert len(qrl_far) == 5 and round(sum(qrl_far) / 5) == 42 and [round(x) for x in qrl_far[3:]] == [31, 57]
     assert [[round(x, 2) for x in s[v]["detour_set_last3_per_seed"]] for v in ("trl+her", "ddpg-mrn+her",
@@ -585,9 +586,7 @@ def test_the_large_field_findings_quote_the_committed_comparison():
     assert [f"{s[v]['final_success_mean']:.2f}" for v in ("trl+her", "ddpg-mrn+her", "crl+her")] == \
         ["0.46", "0.55", "0.54"]
     assert round(s["trl+her"]["final_last3_per_seed"][2], 2) == 0.45
-    far = [r["mean_abs_error_steps"] for f in field_value_files("her_large_field")
-           for r in json.loads((res / "her_large_field" / f).read_text())
-           if r["group"] == "trl+her" and r["distance_low"] == 160]
+    far = [r["mean_abs_error_steps"] for r in values if r["group"] == "trl+her" and r["distance_low"] == 160]
     assert [round(x, 1) for x in far] == [847.5, 614.7, 157.8, 276.1, 359.6] and round(sum(far) / 5) == 451
     assert "**The third seed lands where the first two did.** It ends at 0.54" in text
     mrn = s["coe-ddpg-insample-twin-junction-mrn+her"]  # COE on the MRN critic (item 4)
@@ -637,8 +636,7 @@ def test_the_medium_field_notes_quote_the_committed_comparison():
     assert [round(x, 2) for x in q["detour_set_last3_per_seed"]] == [0.72, 0.71, 0.66]
     assert [f"{s[v]['detour_set_last3_mean']:.2f}" for v in ("qrl+her", "trl+her")] == ["0.70", "0.60"]
     assert [f"{s[v]['final_success_mean']:.2f}" for v in ("qrl+her", "trl+her")] == ["0.80", "0.77"]
-    far = [r["mean_abs_error_steps"] for f in field_value_files("her_medium_field")
-           for r in json.loads((res / "her_medium_field" / f).read_text())
+    far = [r["mean_abs_error_steps"] for r in field_value_rows("her_medium_field")
            if r["group"] == "qrl+her" and r["distance_low"] == 75]
     assert [round(x) for x in far] == [39, 39, 40]
     assert [s[v]["final_success_per_seed"] for v in ("trl+her", "crl+her", "ddpg-mrn+her")] == \

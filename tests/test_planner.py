@@ -264,3 +264,33 @@ def test_draw_zero_on_a_checkpoint_repeats_the_runs_last_planned_evaluation(tmp_
             assert m.get("eval_success_detour") == last.get("eval_planner_success_detour")
         landmarks.append(p.states.numpy().copy())
     assert not np.array_equal(landmarks[0], landmarks[1])  # another draw: other landmarks
+
+
+def test_coe_mj_evaluate_planner_scores_a_checkpoint_as_its_run_did(tmp_path, capsys):
+    """``coe-mj evaluate --planner`` on a run trained with the planner: the planned success and the actor's
+    beside it are the run's own last evaluation's (draw 0 of its buffer); bad settings are one line."""
+    from coe_mj.cli import main
+    from coe_mj.training.trainer import train
+
+    cfg = preset_config("smoke", env="PointMaze_UMaze-v3", algo="ddpg", epochs=1, updates_per_epoch=60,
+                        tensorboard=False, planner="landmarks", planner_landmarks=12).validate()
+    train(cfg, tmp_path / "r")
+    last = json.loads((tmp_path / "r" / "metrics.jsonl").read_text().splitlines()[-1])
+    out = tmp_path / "e.json"
+    assert main(["evaluate", "--env", "PointMaze_UMaze-v3", "--policy", str(tmp_path / "r"), "--preset", "smoke",
+                 "--planner", "--set", "planner_landmarks=12", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "through the landmark planner (12 landmarks, edges cut at 40 learned steps" in printed
+    d = json.loads(out.read_text())
+    assert d["eval_success_rate"] == last["eval_planner_success_rate"]
+    assert d["actor_alone"]["eval_success_rate"] == last["eval_success_rate"]
+    assert d["planner"]["planner_landmarks"] == 12 and d["planner"]["landmarks_from_env_steps"] == last["env_steps"]
+    assert d["planner"]["planner_seconds_per_step"] > 0
+    for argv, says in ((["--planner", "--set", "batch_size=3"], "only the planner's act-time fields"),
+                       (["--set", "planner_landmarks=5"], "settings only for --planner"),
+                       (["--planner", "--set", "planner_replan=never"], "planner_replan")):
+        assert main(["evaluate", "--env", "PointMaze_UMaze-v3", "--policy", str(tmp_path / "r"),
+                     "--preset", "smoke", *argv]) == 2
+        assert says in capsys.readouterr().err
+    assert main(["evaluate", "--env", "PointMaze_UMaze-v3", "--policy", "straight", "--planner"]) == 2
+    assert "is not a run folder or checkpoint" in capsys.readouterr().err

@@ -25,6 +25,15 @@ A policy ``P`` is one of:
   (``observation``: the adapter's state, ``achieved_goal``, ``desired_goal``; for every env but AntMaze
   that is the env's own observation), or a factory, a class or a function of no arguments, that
   returns one. The module is imported as it is, or else from the current folder.
+
+``--planner`` (a run folder only) scores the run's agent acting through the landmark planner
+(:mod:`agents.planner`: Search on the Replay Buffer over the agent's own learned distances), its
+landmarks drawn from the checkpoint's replay buffer as the run's own last planned evaluation would draw
+them, its settings the run's ``planner_*`` fields with ``--set planner_KEY=VALUE`` on top; the actor
+alone is scored beside it on the same pairs.
+
+    .venv/bin/coe-mj evaluate --env PointMaze_Large-v3 --policy results/her_large_field/runs/qrl+her-seed3 \
+        --planner --set planner_landmarks=50
 """
 
 from __future__ import annotations
@@ -175,10 +184,45 @@ def resolve_policy(spec: str, adapter, seed: int = 0, trusted: bool = False) -> 
                       f"straight, oracle, package.module:name")
 
 
+def planned_policy(spec: str, adapter, sets: list[str]) -> tuple[Act, Act, dict[str, Any], Any]:
+    """A run's agent acting through the landmark planner, and alone: ``(planned, actor, settings,
+    planner)``. The planner is the trainer's (:func:`coe_mj.training.trainer.make_planner`) on the run's
+    config with ``planner=landmarks`` and ``sets`` (``planner_*`` fields only) on top; its landmarks come
+    from the checkpoint's replay buffer, drawn as the run's own evaluation at its last env step draws
+    them (:func:`coe_mj.training.trainer.draw_landmarks`, draw 0)."""
+    from coe_mj.training.checkpoint import agent_from_checkpoint, load_checkpoint
+    from coe_mj.training.config import apply_overrides
+    from coe_mj.training.trainer import draw_landmarks, make_planner
+
+    path = Path(spec)
+    if not path.exists() or path.suffix == ".zip":
+        raise ConfigError(f"--planner plans over a training run's own buffer and values; --policy {spec!r} "
+                          f"is not a run folder or checkpoint")
+    keys = [s.partition("=")[0].strip().replace("-", "_") for s in sets]
+    bad = [k for k in keys if not k.startswith("planner_") or k == "planner_collect"]
+    if bad:
+        raise ConfigError(f"--set {bad[0]!r}: with --planner only the planner's act-time fields may be set "
+                          f"(planner_landmarks, planner_max_steps, planner_selection, planner_tolerance, "
+                          f"planner_replan)")
+    agent, cfg = agent_from_checkpoint(path, adapter)
+    cfg = apply_overrides(cfg, ["planner=landmarks", *sets]).validate()
+    ckpt = load_checkpoint(path)
+    replay = ckpt["replay"]
+    planner = make_planner(cfg, agent)
+    draw_landmarks(planner, replay, int(replay["size"]), cfg.seed, int(ckpt["progress"]["env_steps"]))
+    p = cfg.planning
+    settings = {"planner_landmarks": p.planner_landmarks, "planner_max_steps": p.planner_max_steps,
+                "planner_selection": p.planner_selection, "planner_tolerance": p.planner_tolerance,
+                "planner_replan": p.planner_replan,
+                "landmarks_from_env_steps": int(ckpt["progress"]["env_steps"])}
+    return planner.policy(agent.act), agent.act, settings, planner
+
+
 def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset: str = "fast",
                     seed: int = 0, trusted: bool = False, escape_steps: int = 0,
                     pairs_seed: int | None = None, straight_push: bool = True,
-                    escape_action: str = "held", pairs: str = "fixed") -> dict[str, Any]:
+                    escape_action: str = "held", pairs: str = "fixed",
+                    planner: list[str] | None = None) -> dict[str, Any]:
     """The protocol's numbers for policy ``spec`` on ``env_id`` and, beside them, the straight push's.
     ``escape_steps``: both act with stall escapes of that many random actions
     (:func:`coe_mj.training.stall.escaping_policy`, drawn from ``seed``; 0: off), of kind
@@ -186,7 +230,9 @@ def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset:
     pair set's reset seed (None: the fixed evaluation set's, ``EVAL_SEED``); ``straight_push=False``
     leaves the straight push out (a caller scoring many policies on one set scores it once); ``pairs``:
     ``fixed`` (the env's own draw, reset by ``pairs_seed``) or ``detour`` (the maze's around-the-wall
-    set, :func:`envs.pair_sets.detour_pairs`, drawn by ``pairs_seed`` if given)."""
+    set, :func:`envs.pair_sets.detour_pairs`, drawn by ``pairs_seed`` if given); ``planner``: None, or
+    the ``planner_*=VALUE`` settings (``[]``: the run's own) to score a run's agent through the landmark
+    planner (:func:`planned_policy`), the actor alone beside it (``actor_alone``)."""
     from coe_mj.training.config import preset_config
     from coe_mj.training.stall import ESCAPE_ACTIONS, escaping_policy
     from coe_mj.training.trainer import EVAL_SEED, fixed_set_metrics
@@ -208,6 +254,9 @@ def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset:
     if pairs == "detour" and adapter.free_cells is None:
         raise ConfigError(f"--pairs detour is a maze's around-the-wall set; {env_id} has no maze")
     act, kind, own = resolve_policy(spec, adapter, seed, trusted)
+    if planner is not None:
+        act, actor, settings, the_planner = planned_policy(spec, adapter, planner)
+        kind += ", through the landmark planner"
     if pairs == "detour":
         own = cfg.detour_set_pairs
     n = episodes or own or cfg.eval_episodes
@@ -236,6 +285,9 @@ def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset:
     out: dict[str, Any] = {"env": env_id, "policy": spec, "kind": kind, "episodes": n,
                            "stall_escape_steps": escape_steps, "stall_escape_action": escape_action,
                            "pairs_seed": pairs_seed, "pairs": pairs, **metrics}
+    if planner is not None:
+        out["planner"] = {**settings, **the_planner.cost()}
+        out["actor_alone"], _ = scored(actor, truth)
     if kind == "straight":
         out["straight_push"] = metrics
     elif adapter.action_moves_goal and straight_push:
@@ -251,27 +303,41 @@ def lines(result: dict[str, Any]) -> list[str]:
     from coe_mj.training.trainer import EVAL_SEED
 
     ref = result.get("straight_push") or {}
+    alone = result.get("actor_alone")
     rows = [("success", "eval_success_rate", "{:.2f}"), ("around the wall", "eval_success_detour", "{:.2f}"),
             ("mean steps of successes", "eval_mean_steps_success", "{:.1f}")]
     how = "" if not result.get("stall_escape_steps") else \
         f", with stall escapes of {result['stall_escape_steps']} steps " \
         f"({result.get('stall_escape_action', 'held')})"
+    if result.get("planner"):
+        p = result["planner"]
+        how += f", through the landmark planner ({p['planner_landmarks']} landmarks, edges cut at " \
+               f"{p['planner_max_steps']:g} learned steps, replan {p['planner_replan']})"
     if result.get("pairs") == "detour":
         how += f", the around-the-wall set (seed {result['pairs_seed']})"
     elif result.get("pairs_seed", EVAL_SEED) != EVAL_SEED:
         how += f", held-out pairs (reset seed {result['pairs_seed']})"
     out = [f"{result['policy']} ({result['kind']}) on {result['env']}, {result['episodes']} evaluation "
            f"episodes{how}",
-           f"  {'':<26}{'policy':>8}{'straight':>10}"]
+           f"  {'':<26}{'policy':>8}" + (f"{'actor':>8}" if alone else "") + f"{'straight':>10}"]
+
+    def row(label: str, values: list, spec: str) -> str:
+        mid = f"{fmt(values[1], spec):>8}" if alone else ""
+        return f"  {label:<26}{fmt(values[0], spec):>8}{mid}{fmt(values[2], spec):>10}"
+
     for label, key, spec in rows:
         if key in result:
-            out.append(f"  {label:<26}{fmt(result[key], spec):>8}{fmt(ref.get(key), spec):>10}")
-    mine = {(b["distance_low"], b["distance_high"]): b for b in result.get("eval_success_by_distance", [])}
-    theirs = {(b["distance_low"], b["distance_high"]): b for b in ref.get("eval_success_by_distance", [])}
+            out.append(row(label, [result[key], (alone or {}).get(key), ref.get(key)], spec))
+
+    def by_bucket(r: dict) -> dict:
+        rows = (r or {}).get("eval_success_by_distance", [])
+        return {(b["distance_low"], b["distance_high"]): b for b in rows}
+
+    mine, actor, theirs = by_bucket(result), by_bucket(alone), by_bucket(ref)
     for (lo, hi), b in mine.items():
-        label = f"true steps {lo}-{hi - 1} ({b['pairs']})"
-        out.append(f"  {label:<26}{fmt(b['success_rate']):>8}"
-                   f"{fmt(theirs.get((lo, hi), {}).get('success_rate')):>10}")
+        out.append(row(f"true steps {lo}-{hi - 1} ({b['pairs']})",
+                       [b["success_rate"], actor.get((lo, hi), {}).get("success_rate"),
+                        theirs.get((lo, hi), {}).get("success_rate")], "{:.2f}"))
     return out
 
 
@@ -306,6 +372,12 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--pairs", default="fixed", choices=("fixed", "detour"),
                     help="fixed: the env's own start-goal draw (default); detour: the maze's around-the-wall "
                          "set, pairs that must go around a wall (100 unless --episodes)")
+    ap.add_argument("--planner", action="store_true",
+                    help="a run folder's agent acting through the landmark planner over its own buffer and "
+                         "learned distances (Search on the Replay Buffer), the actor alone beside it")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="with --planner: one of its settings, e.g. --set planner_landmarks=50 (repeatable; "
+                         "default the run's own)")
     ap.add_argument("--trusted", action="store_true",
                     help="allow loading an SB3 .zip (its load unpickles parts of the file, running any code "
                          "in it)")
@@ -316,9 +388,12 @@ def run(args: argparse.Namespace) -> int:
     """``coe-mj evaluate``: bad input raises :class:`ConfigError` (one line, exit 2)."""
     if args.episodes is not None and args.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.set and not args.planner:
+        raise ConfigError(f"--set {args.set[0]!r}: evaluate takes settings only for --planner")
     result = evaluate_policy(args.env, args.policy, args.episodes, args.preset, args.seed, args.trusted,
                              args.stall_escape_steps, args.pairs_seed,
-                             escape_action=args.stall_escape_action, pairs=args.pairs)
+                             escape_action=args.stall_escape_action, pairs=args.pairs,
+                             planner=args.set if args.planner else None)
     print("\n".join(lines(result)))
     if args.json:
         atomic_write_json(args.json, {**result, **provenance()})

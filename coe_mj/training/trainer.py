@@ -495,10 +495,8 @@ class Trainer:
         generator (seeded by the run's seed, the env steps and, past draw 0, ``draw``), so an
         evaluation-only planner leaves the training run exactly as it is, and draw 0 on a checkpoint
         is the draw its run evaluated with."""
-        n = len(self.buffer)
-        rng = np.random.default_rng([self.cfg.seed, env_steps, 7] + ([draw] if draw else []))
-        (planner or self.planner).refresh(self.buffer.data["next_state"][:n],
-                                          self.buffer.data["next_achieved"][:n], rng)
+        draw_landmarks(planner or self.planner, self.buffer.data, len(self.buffer), self.cfg.seed, env_steps,
+                       draw)
 
     def finish(self) -> dict[str, Any]:
         m = self.state.metrics
@@ -518,6 +516,16 @@ class Trainer:
             plot_learning_curve(m, self.run_dir / "learning_curve.png",
                                 title=f"{self.cfg.algo} on {self.cfg.env} (seed {self.cfg.seed})")
         return summary
+
+
+def draw_landmarks(planner, replay: dict[str, Any], size: int, seed: int, env_steps: int,
+                   draw: int = 0) -> None:
+    """Refresh ``planner`` from the first ``size`` transitions of replay arrays (``next_state``,
+    ``next_achieved``), the landmarks drawn by a generator of the run's ``seed``, the env steps and, past
+    draw 0, ``draw``: what a run's evaluation at ``env_steps`` drew, and what ``coe-mj evaluate --planner``
+    draws on its checkpoint."""
+    rng = np.random.default_rng([seed, env_steps, 7] + ([draw] if draw else []))
+    planner.refresh(np.asarray(replay["next_state"][:size]), np.asarray(replay["next_achieved"][:size]), rng)
 
 
 def make_planner(cfg: TrainConfig, agent):

@@ -277,14 +277,15 @@ def test_coe_mj_evaluate_planner_scores_a_checkpoint_as_its_run_did(tmp_path, ca
     train(cfg, tmp_path / "r")
     last = json.loads((tmp_path / "r" / "metrics.jsonl").read_text().splitlines()[-1])
     out = tmp_path / "e.json"
-    assert main(["evaluate", "--env", "PointMaze_UMaze-v3", "--policy", str(tmp_path / "r"), "--preset", "smoke",
-                 "--planner", "--set", "planner_landmarks=12", "--json", str(out)]) == 0
+    assert main(["evaluate", "--env", "PointMaze_UMaze-v3", "--policy", str(tmp_path / "r"), "--preset",
+                 "smoke", "--planner", "--set", "planner_landmarks=12", "--json", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "through the landmark planner (12 landmarks, edges cut at 40 learned steps" in printed
     d = json.loads(out.read_text())
     assert d["eval_success_rate"] == last["eval_planner_success_rate"]
     assert d["actor_alone"]["eval_success_rate"] == last["eval_success_rate"]
-    assert d["planner"]["planner_landmarks"] == 12 and d["planner"]["landmarks_from_env_steps"] == last["env_steps"]
+    assert d["planner"]["planner_landmarks"] == 12
+    assert d["planner"]["landmarks_from_env_steps"] == last["env_steps"]
     assert d["planner"]["planner_seconds_per_step"] > 0
     for argv, says in ((["--planner", "--set", "batch_size=3"], "only the planner's act-time fields"),
                        (["--set", "planner_landmarks=5"], "settings only for --planner"),

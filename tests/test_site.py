@@ -115,6 +115,30 @@ def test_a_partial_comparison_says_which_runs_it_lacks():
     assert "before 1 run(s) had finished (sb3-tqc+her-seed1)" in text and "| sb3-tqc+her | 0.30 |" in text
 
 
+def test_planner_evaluations_get_a_table_per_run_and_the_mean_per_setting():
+    """``coe-mj evaluate --planner`` files: a row per run and setting with the actor alone beside the
+    planner, and the means per setting in the headline."""
+    def file(run: str, k: int, actor: float, planned: float) -> dict:
+        return {"env": "PointMaze_Large-v3", "policy": f"results/x/runs/{run}", "pairs": "fixed",
+                "eval_success_rate": planned, "eval_success_detour": planned / 2,
+                "actor_alone": {"eval_success_rate": actor, "eval_success_detour": actor / 2},
+                "planner": {"planner_landmarks": k, "planner_max_steps": 40.0, "planner_replan": "step",
+                            "planner_seconds_per_step": 0.0012},
+                "command": f"coe-mj evaluate --policy results/x/runs/{run} --planner", "git_revision": "abc"}
+
+    runs = [(Path(f"{r}_{k}.json"), file(r, k, a, b)) for r, k, a, b in
+            (("qrl+her-seed2", 100, 0.6, 0.5), ("qrl+her-seed3", 100, 0.8, 0.6),
+             ("qrl+her-seed2", 50, 0.6, 0.7))]
+    entry = site.Entry("x", Path("x"), "q")
+    site._planned_evaluations(entry, runs)
+    assert entry.seeds == "2" and entry.command == "coe-mj evaluate --policy results/x/runs/RUN --planner"
+    assert entry.headline == ("100 landmarks, cut 40, step (fixed, 2 runs): actor 0.70, planner 0.55; "
+                              "50 landmarks, cut 40, step (fixed, 1 run): actor 0.60, planner 0.70")
+    text = "\n".join(entry.sections)
+    row = "| qrl+her-seed3 | 100 landmarks, cut 40, step | fixed | 0.80 | 0.60 | 0.40 | 0.30 | 1.20 |"
+    assert row in text
+
+
 #: an absolute path of a machine: its checkout, temporary, home or scratch folders (an example path in a
 #: hand-written page, like ``/shared/sweep``, is not one)
 MACHINE_PATH = r"(?<![\w:/.~$-])/(?:work|tmp|home|root|Users|private|var/folders|mnt|scratch)/"

@@ -338,9 +338,56 @@ def folder_entry(path: Path, question: str) -> Entry:
             _run_summary(e, d, p)
     evaluations = [(p, d) for p, d in loaded if isinstance(d, dict) and "policy" in d and "pairs" in d
                    and "eval_success_rate" in d]
-    if evaluations:
-        _evaluations(e, evaluations)
+    planned = [(p, d) for p, d in evaluations if d.get("planner")]
+    if planned:
+        _planned_evaluations(e, planned)
+    if len(planned) < len(evaluations):
+        _evaluations(e, [(p, d) for p, d in evaluations if not d.get("planner")])
     return e
+
+
+def _planned_evaluations(entry: Entry, runs: list[tuple[Path, dict[str, Any]]]) -> None:
+    """``coe-mj evaluate --planner --json`` files: per run and planner setting the actor alone and through
+    the planner on the same pairs, and per setting the mean over runs."""
+    first = runs[0][1]
+    entry.env, entry.seeds = first["env"], str(len({d["policy"] for _, d in runs}))
+    _provenance(entry, first)
+    entry.command = entry.command.replace(Path(first["policy"]).name, "RUN")
+
+    def setting(d: dict[str, Any]) -> str:
+        p = d["planner"]
+        return f"{p['planner_landmarks']} landmarks, cut {p['planner_max_steps']:g}, {p['planner_replan']}"
+
+    def mean(xs: list[float]) -> str:
+        return _fmt(sum(xs) / len(xs))
+
+    rows = sorted(runs, key=lambda pd: (setting(pd[1]), pd[1]["pairs"], pd[1]["policy"]))
+    lines = ["**The landmark planner on finished runs** (`coe-mj evaluate --planner --json`, one file per "
+             "run, setting and pair set; landmarks from each checkpoint's own buffer, the actor alone on the "
+             "same pairs):", "",
+             "| run | planner setting | pairs | actor alone | through the planner | actor around the wall | "
+             "planner around the wall | ms per planned step | file |",
+             "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | --- |"]
+    groups: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    for p, d in rows:
+        alone = d["actor_alone"]
+        groups.setdefault((setting(d), d["pairs"]), []).append((alone["eval_success_rate"],
+                                                                d["eval_success_rate"]))
+        lines.append(f"| {Path(d['policy']).name} | {setting(d)} | {d['pairs']} | "
+                     f"{_fmt(alone['eval_success_rate'])} | {_fmt(d['eval_success_rate'])} | "
+                     f"{_fmt(alone.get('eval_success_detour'))} | {_fmt(d.get('eval_success_detour'))} | "
+                     f"{1000 * d['planner']['planner_seconds_per_step']:.2f} | `{p.name}` |")
+    lines += ["", "| planner setting | pairs | runs | actor alone, mean | through the planner, mean |",
+              "| --- | --- | ---: | ---: | ---: |"]
+    summary = []
+    for (s, pairs), vals in groups.items():
+        actor, planner = mean([a for a, _ in vals]), mean([b for _, b in vals])
+        lines.append(f"| {s} | {pairs} | {len(vals)} | {actor} | {planner} |")
+        summary.append(f"{s} ({pairs}, {len(vals)} run{'s' * (len(vals) > 1)}): actor {actor}, "
+                       f"planner {planner}")
+    entry.headline = "; ".join(summary)
+    commands = "; ".join(f"`{modern(d.get('command', '—'))}`" for _, d in rows)
+    entry.sections += lines + ["", f"Each file's command: {commands}", ""]
 
 
 def _evaluations(entry: Entry, runs: list[tuple[Path, dict[str, Any]]]) -> None:

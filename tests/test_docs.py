@@ -709,3 +709,23 @@ def test_glossary_terms_link_their_first_use_in_prose_only():
     assert ("The [Generator](../glossary.md#generator), a generator, "
             "[straight push](../glossary.md#straight-push).") in out
     assert hook.slug("Around-the-wall pairs, detour") == "around-the-wall-pairs-detour"
+
+
+def test_the_planner_on_qrl_notes_quote_the_committed_scores():
+    """The lab notes' and findings' numbers of the landmark planner on QRL's large-maze checkpoints against
+    results/her_large_field_planner (coe-mj evaluate --planner files)."""
+    folder = ROOT / "results" / "her_large_field_planner"
+    d = {p.stem: json.loads(p.read_text()) for p in folder.glob("*.json")}
+    assert sorted(d) == [f"qrl+her-seed{s}_{k}" for s in (2, 3, 4) for k in (100, 50)]
+    actor = [d[f"qrl+her-seed{s}_100"]["actor_alone"]["eval_success_rate"] for s in (2, 3, 4)]
+    final = json.loads((ROOT / "results" / "her_large_field" / "her.json").read_text())["summary"]
+    assert actor == [0.68, 0.68, 0.72] == final["qrl+her"]["final_success_per_seed"][2:]  # the runs' own
+    planned = {k: [d[f"qrl+her-seed{s}_{k}"]["eval_success_rate"] for s in (2, 3, 4)] for k in (100, 50)}
+    assert planned == {100: [0.56, 0.62, 0.7], 50: [0.68, 0.5, 0.76]}
+    assert all(d[f"qrl+her-seed{s}_{k}"]["planner"]["planner_landmarks"] == k
+               for s in (2, 3, 4) for k in (100, 50))
+    notes, findings = ((ROOT / "docs" / n).read_text() for n in ("lab-notes.md", "findings.md"))
+    assert "| 3 | 0.68 | 0.62 | 0.50 | 0.46 / 0.50 / 0.32 |" in notes
+    assert "| mean | 0.69 | 0.63 | 0.65 | |" in notes
+    assert "ends at 0.56, 0.62 and 0.70 with 100 landmarks (mean 0.63) and 0.68, 0.50 and 0.76 with 50 " \
+        "(0.65)" in findings.replace("\n  ", " ")

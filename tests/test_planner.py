@@ -280,7 +280,8 @@ def test_coe_mj_evaluate_planner_scores_a_checkpoint_as_its_run_did(tmp_path, ca
     assert main(["evaluate", "--env", "PointMaze_UMaze-v3", "--policy", str(tmp_path / "r"), "--preset",
                  "smoke", "--planner", "--set", "planner_landmarks=12", "--json", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "through the landmark planner (12 landmarks, edges cut at 40 learned steps" in printed
+    assert "(run (ddpg), through the landmark planner)" in printed
+    assert "the planner's 12 landmarks, edges cut at 40 learned steps, replan step" in printed
     d = json.loads(out.read_text())
     assert d["eval_success_rate"] == last["eval_planner_success_rate"]
     assert d["actor_alone"]["eval_success_rate"] == last["eval_success_rate"]

@@ -311,8 +311,8 @@ def lines(result: dict[str, Any]) -> list[str]:
         f"({result.get('stall_escape_action', 'held')})"
     if result.get("planner"):
         p = result["planner"]
-        how += f", through the landmark planner ({p['planner_landmarks']} landmarks, edges cut at " \
-               f"{p['planner_max_steps']:g} learned steps, replan {p['planner_replan']})"
+        how += f", the planner's {p['planner_landmarks']} landmarks, edges cut at " \
+               f"{p['planner_max_steps']:g} learned steps, replan {p['planner_replan']}"
     if result.get("pairs") == "detour":
         how += f", the around-the-wall set (seed {result['pairs_seed']})"
     elif result.get("pairs_seed", EVAL_SEED) != EVAL_SEED:

@@ -139,6 +139,37 @@ def test_planner_evaluations_get_a_table_per_run_and_the_mean_per_setting():
     assert row in text
 
 
+def test_a_comparisons_runs_scored_again_keep_its_headline_and_average_the_draws(tmp_path):
+    """``coe-mj evaluate`` files in a comparison's folder (escapes, held-out pairs): a row per file, the
+    mean over the escape draws per run and pair set, and the comparison's headline stays."""
+    import shutil
+
+    src = ROOT / "results" / "her_large_utd"
+    folder = tmp_path / "her_large_utd"
+    shutil.copytree(src, folder, ignore=shutil.ignore_patterns("runs", "escapes"))
+    plain = site.folder_entry(folder, "q")
+    (folder / "escapes").mkdir()
+
+    def file(name: str, success: float, escape: int, draw: int, pairs_seed: int = 1_000_003) -> None:
+        cmd = f"coe-mj evaluate --policy results/her_large_utd/runs/coe+her-seed0 --seed {draw}"
+        (folder / "escapes" / name).write_text(json.dumps(
+            {"env": "PointMaze_Large-v3", "policy": "results/her_large_utd/runs/coe+her-seed0", "kind": "run",
+             "episodes": 50, "stall_escape_steps": escape, "stall_escape_action": "held", "pairs": "fixed",
+             "pairs_seed": pairs_seed, "eval_success_rate": success,
+             "straight_push": {"eval_success_rate": 0.5}, "command": cmd, "git_revision": "abc"}))
+
+    file("a_fixed_draw0.json", 0.9, 40, 0)
+    file("a_fixed_draw1.json", 0.8, 40, 1)
+    file("a_heldout.json", 0.7, 0, 0, pairs_seed=1_100_003)
+    entry = site.folder_entry(folder, "q")
+    assert (entry.headline, entry.seeds, entry.env) == (plain.headline, plain.seeds, plain.env)
+    text = "\n".join(entry.sections)
+    row = "| coe+her-seed0 | fixed | 50 | 40 steps (held) | 1 | 0.80 | — | 0.50 | `a_fixed_draw1.json` |"
+    assert row in text
+    assert "| coe+her-seed0 | fixed | 40 steps (held) | 2 | 0.85 |" in text
+    assert "| coe+her-seed0 | held-out (seed 1,100,003) | none | 1 | 0.70 |" in text
+
+
 #: an absolute path of a machine: its checkout, temporary, home or scratch folders (an example path in a
 #: hand-written page, like ``/shared/sweep``, is not one)
 MACHINE_PATH = r"(?<![\w:/.~$-])/(?:work|tmp|home|root|Users|private|var/folders|mnt|scratch)/"

@@ -282,7 +282,7 @@ def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset:
                                  pairs=placed)
 
     metrics, truth = scored(act)
-    out: dict[str, Any] = {"env": env_id, "policy": spec, "kind": kind, "episodes": n,
+    out: dict[str, Any] = {"env": env_id, "policy": spec, "kind": kind, "episodes": n, "seed": seed,
                            "stall_escape_steps": escape_steps, "stall_escape_action": escape_action,
                            "pairs_seed": pairs_seed, "pairs": pairs, **metrics}
     if planner is not None:

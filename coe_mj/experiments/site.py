@@ -341,9 +341,59 @@ def folder_entry(path: Path, question: str) -> Entry:
     planned = [(p, d) for p, d in evaluations if d.get("planner")]
     if planned:
         _planned_evaluations(e, planned)
-    if len(planned) < len(evaluations):
-        _evaluations(e, [(p, d) for p, d in evaluations if not d.get("planner")])
+    plain = [(p, d) for p, d in evaluations if not d.get("planner")]
+    if plain and any(p.name == "her.json" for p, _ in loaded):  # a comparison's runs, scored again
+        _run_evaluations(e, plain)
+    elif plain:
+        _evaluations(e, plain)
     return e
+
+
+def _escape_draw(d: dict[str, Any]) -> int:
+    """The seed of an evaluation's escapes: its ``seed``, or for files written before it was recorded,
+    its command's ``--seed`` (default 0)."""
+    if "seed" in d:
+        return int(d["seed"])
+    m = re.search(r"--seed[ =](\d+)", d.get("command", ""))
+    return int(m.group(1)) if m else 0
+
+
+def _run_evaluations(entry: Entry, runs: list[tuple[Path, dict[str, Any]]]) -> None:
+    """``coe-mj evaluate --json`` files of a comparison's runs (act-time switches, held-out pairs): a row
+    per file and, per run, pair set and switch, the mean over the escapes' draws. The comparison keeps
+    the folder's headline."""
+    from coe_mj.training.trainer import EVAL_SEED
+
+    def pairs(d: dict[str, Any]) -> str:
+        if d["pairs"] == "detour":
+            return "around the wall"
+        seed = d.get("pairs_seed", EVAL_SEED)
+        return "fixed" if seed == EVAL_SEED else f"held-out (seed {seed:,})"
+
+    def escapes(d: dict[str, Any]) -> str:
+        n = d.get("stall_escape_steps") or 0
+        return f"{n} steps ({d.get('stall_escape_action', 'held')})" if n else "none"
+
+    rows = sorted(runs, key=lambda pd: (Path(pd[1]["policy"]).name, pairs(pd[1]), escapes(pd[1]), pd[0].name))
+    lines = ["**The runs scored again** (`coe-mj evaluate --json`, one file per run, pair set and escape "
+             "draw; the straight push under the same rule beside each):", "",
+             "| run | pairs | episodes | stall escapes | draw | success | around the wall | straight push | "
+             "file |",
+             "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | --- |"]
+    groups: dict[tuple[str, str, str], list[float]] = {}
+    for p, d in rows:
+        key = (Path(d["policy"]).name, pairs(d), escapes(d))
+        groups.setdefault(key, []).append(d["eval_success_rate"])
+        draw = _escape_draw(d) if d.get("stall_escape_steps") else "—"
+        push = (d.get("straight_push") or {}).get("eval_success_rate")
+        lines.append(f"| {key[0]} | {key[1]} | {d['episodes']} | {key[2]} | {draw} | "
+                     f"{_fmt(d['eval_success_rate'])} | {_fmt(d.get('eval_success_detour'))} | "
+                     f"{_fmt(push)} | `{p.name}` |")
+    lines += ["", "| run | pairs | stall escapes | files | success, mean |",
+              "| --- | --- | --- | ---: | ---: |"]
+    lines += [f"| {r} | {s} | {x} | {len(v)} | {_fmt(sum(v) / len(v))} |" for (r, s, x), v in groups.items()]
+    commands = "; ".join(f"`{modern(d.get('command', '—'))}`" for _, d in rows)
+    entry.sections += lines + ["", f"Each file's command: {commands}", ""]
 
 
 def _planned_evaluations(entry: Entry, runs: list[tuple[Path, dict[str, Any]]]) -> None:

@@ -729,3 +729,35 @@ def test_the_planner_on_qrl_notes_quote_the_committed_scores():
     assert "| mean | 0.69 | 0.63 | 0.65 | |" in notes
     assert "ends at 0.56, 0.62 and 0.70 with 100 landmarks (mean 0.63) and 0.68, 0.50 and 0.76 with 50 " \
         "(0.65)" in findings.replace("\n  ", " ")
+
+
+def test_the_more_updates_notes_quote_the_committed_runs():
+    """The lab notes', findings' and README's numbers of one update per env step in the large maze
+    against results/her_large_utd (its comparison, its report against her_large_replay, the escapes)."""
+    folder = ROOT / "results" / "her_large_utd"
+    s = json.loads((folder / "her.json").read_text())["summary"]
+    coe, ddpg = s["coe-ddpg-insample-twin-junction+her"], s["ddpg+her"]
+    assert coe["final_success_per_seed"] == [0.78, 0.76, 0.88]
+    assert ddpg["final_success_per_seed"] == [0.68, 0.58]
+    assert [f"{x['final_success_mean']:.2f}" for x in (coe, ddpg)] == ["0.81", "0.63"]
+    assert round(coe["detour_set_last3_mean"], 2) == 0.66 and round(ddpg["detour_set_last3_mean"], 2) == 0.4
+    pi = json.loads((folder / "vs_replay" / "report.json").read_text())["envs"]["PointMaze_Large-v3"]
+    over = improvement_by_baseline(pi)
+    assert over["coe-ddpg-insample-twin-junction+her@replay"]["coe-ddpg-insample-twin-junction+her@utd"][
+        "final_success"] == {"p": 1.0, "ci": [1.0, 1.0]}
+    assert over["ddpg+her@replay"]["ddpg+her@utd"]["final_success"] == {"p": 0.55, "ci": [0.1, 1.0]}
+    esc = {p.stem: json.loads(p.read_text())["eval_success_rate"]
+           for p in (folder / "escapes").glob("*.json")}
+    run = "coe-ddpg-insample-twin-junction+her-seed{}_{}"
+    fixed = [sum(esc[run.format(s, f"fixed_draw{d}")] for d in range(3)) / 3 for s in range(3)]
+    held = [sum(esc[run.format(s, f"heldout_draw{d}")] for d in range(3)) / 3 for s in range(3)]
+    assert [round(x, 2) for x in fixed] == [0.91, 0.89, 0.93] and round(sum(fixed) / 3, 2) == 0.91
+    assert [round(x, 2) for x in held] == [0.9, 0.83, 0.85] and round(sum(held) / 3, 2) == 0.86
+    assert [esc[run.format(s, "heldout_plain")] for s in range(3)] == [0.76, 0.75, 0.82]
+    notes = (ROOT / "docs" / "lab-notes.md").read_text()
+    assert "| COE's best form | 1 | 3 | 0.78, 0.76, 0.88 | 0.81 | 0.81 | 0.66 |" in notes
+    assert "| DDPG+HER | 1 | 2 | 0.68, 0.58 | 0.63 | 0.62 | 0.40 |" in notes
+    assert "COE's three checkpoints score 0.91, 0.89 and 0.93 on the fixed set (mean 0.91)" in \
+        notes.replace("\n  ", " ")
+    assert "with the escapes COE reaches 0.91 on the fixed set and 0.86 on held-out pairs" in \
+        (ROOT / "README.md").read_text().replace("\n  ", " ")

@@ -754,6 +754,11 @@ def test_the_more_updates_notes_quote_the_committed_runs():
     assert [round(x, 2) for x in fixed] == [0.91, 0.89, 0.93] and round(sum(fixed) / 3, 2) == 0.91
     assert [round(x, 2) for x in held] == [0.9, 0.83, 0.85] and round(sum(held) / 3, 2) == 0.86
     assert [esc[run.format(s, "heldout_plain")] for s in range(3)] == [0.76, 0.75, 0.82]
+    ddpg_fixed = [sum(esc[f"ddpg+her-seed{s}_fixed_draw{d}"] for d in range(3)) / 3 for s in range(2)]
+    ddpg_held = [sum(esc[f"ddpg+her-seed{s}_heldout_draw{d}"] for d in range(3)) / 3 for s in range(2)]
+    assert [round(x, 2) for x in ddpg_fixed] == [0.83, 0.76] and round(sum(ddpg_fixed) / 2, 2) == 0.79
+    assert [round(x, 2) for x in ddpg_held] == [0.77, 0.7] and round(sum(ddpg_held) / 2, 2) == 0.73
+    assert [esc[f"ddpg+her-seed{s}_heldout_plain"] for s in range(2)] == [0.65, 0.54]
     notes = (ROOT / "docs" / "lab-notes.md").read_text()
     assert "| COE's best form | 1 | 3 | 0.78, 0.76, 0.88 | 0.81 | 0.81 | 0.66 |" in notes
     assert "| DDPG+HER | 1 | 2 | 0.68, 0.58 | 0.63 | 0.62 | 0.40 |" in notes

@@ -184,13 +184,14 @@ def resolve_policy(spec: str, adapter, seed: int = 0, trusted: bool = False) -> 
                       f"straight, oracle, package.module:name")
 
 
-def planned_policy(spec: str, adapter, sets: list[str]) -> tuple[Act, Act, dict[str, Any], Any]:
+def planned_policy(spec: str, adapter, sets: list[str]) -> tuple[Act, Act, dict[str, Any], Any, Any]:
     """A run's agent acting through the landmark planner, and alone: ``(planned, actor, settings,
-    planner)``. The planner is the trainer's (:func:`coe_mj.training.trainer.make_planner`) on the run's
-    config with ``planner=landmarks`` and ``sets`` (``planner_*`` fields only) on top; its landmarks come
-    from the checkpoint's replay buffer, drawn as the run's own evaluation at its last env step draws
-    them (:func:`coe_mj.training.trainer.draw_landmarks`, draw 0)."""
-    from coe_mj.training.checkpoint import agent_from_checkpoint, load_checkpoint
+    planner, cfg)``, the checkpoint read once. The planner is the trainer's
+    (:func:`coe_mj.training.trainer.make_planner`) on the run's config with ``planner=landmarks`` and
+    ``sets`` (``planner_*`` fields only) on top; its landmarks come from the checkpoint's replay buffer,
+    drawn as the run's own evaluation at its last env step draws them
+    (:func:`coe_mj.training.trainer.draw_landmarks`, draw 0)."""
+    from coe_mj.training.checkpoint import agent_from_state, load_checkpoint
     from coe_mj.training.config import apply_overrides
     from coe_mj.training.trainer import draw_landmarks, make_planner
 
@@ -204,9 +205,9 @@ def planned_policy(spec: str, adapter, sets: list[str]) -> tuple[Act, Act, dict[
         raise ConfigError(f"--set {bad[0]!r}: with --planner only the planner's act-time fields may be set "
                           f"(planner_landmarks, planner_max_steps, planner_selection, planner_tolerance, "
                           f"planner_replan)")
-    agent, cfg = agent_from_checkpoint(path, adapter)
-    cfg = apply_overrides(cfg, ["planner=landmarks", *sets]).validate()
     ckpt = load_checkpoint(path)
+    agent, cfg = agent_from_state(ckpt, path, adapter)
+    cfg = apply_overrides(cfg, ["planner=landmarks", *sets]).validate()
     replay = ckpt["replay"]
     planner = make_planner(cfg, agent)
     draw_landmarks(planner, replay, int(replay["size"]), cfg.seed, int(ckpt["progress"]["env_steps"]))
@@ -215,7 +216,7 @@ def planned_policy(spec: str, adapter, sets: list[str]) -> tuple[Act, Act, dict[
                 "planner_selection": p.planner_selection, "planner_tolerance": p.planner_tolerance,
                 "planner_replan": p.planner_replan,
                 "landmarks_from_env_steps": int(ckpt["progress"]["env_steps"])}
-    return planner.policy(agent.act), agent.act, settings, planner
+    return planner.policy(agent.act), agent.act, settings, planner, cfg
 
 
 def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset: str = "fast",
@@ -253,10 +254,11 @@ def evaluate_policy(env_id: str, spec: str, episodes: int | None = None, preset:
         raise ConfigError(f"--pairs must be fixed or detour, got {pairs!r}")
     if pairs == "detour" and adapter.free_cells is None:
         raise ConfigError(f"--pairs detour is a maze's around-the-wall set; {env_id} has no maze")
-    act, kind, own = resolve_policy(spec, adapter, seed, trusted)
     if planner is not None:
-        act, actor, settings, the_planner = planned_policy(spec, adapter, planner)
-        kind += ", through the landmark planner"
+        act, actor, settings, the_planner, run_cfg = planned_policy(spec, adapter, planner)
+        kind, own = f"run ({run_cfg.algo}), through the landmark planner", run_cfg.eval_episodes
+    else:
+        act, kind, own = resolve_policy(spec, adapter, seed, trusted)
     if pairs == "detour":
         own = cfg.detour_set_pairs
     n = episodes or own or cfg.eval_episodes

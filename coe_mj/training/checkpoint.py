@@ -244,11 +244,16 @@ def check_config(ckpt_config: dict[str, Any], folder_config: dict[str, Any], whe
 def agent_from_checkpoint(path: Path, adapter=None, device: str = "cpu"):
     """The trained agent of a run folder (or checkpoint file) and its config; ``adapter`` defaults to
     the run's env's."""
+    return agent_from_state(load_checkpoint(path, keys=POLICY_KEYS), path, adapter, device)
+
+
+def agent_from_state(ckpt: dict[str, Any], path: Path, adapter=None, device: str = "cpu"):
+    """:func:`agent_from_checkpoint` on a checkpoint already read from ``path`` (by
+    :func:`load_checkpoint`), for a caller that needs more of it than the agent."""
     from agents import make_agent
     from coe_mj.training.config import TrainConfig
     from envs.adapter import make_adapter
 
-    ckpt = load_checkpoint(path, keys=POLICY_KEYS)
     if not isinstance(ckpt["config"], dict):
         raise ConfigError(f"checkpoint {str(path)!r}: its config is not a dict")
     cfg = TrainConfig.from_dict({**ckpt["config"], "device": device})

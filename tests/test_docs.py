@@ -737,32 +737,41 @@ def test_the_more_updates_notes_quote_the_committed_runs():
     folder = ROOT / "results" / "her_large_utd"
     s = json.loads((folder / "her.json").read_text())["summary"]
     coe, ddpg = s["coe-ddpg-insample-twin-junction+her"], s["ddpg+her"]
-    assert coe["final_success_per_seed"] == [0.78, 0.76, 0.88]
-    assert ddpg["final_success_per_seed"] == [0.68, 0.58]
-    assert [f"{x['final_success_mean']:.2f}" for x in (coe, ddpg)] == ["0.81", "0.63"]
-    assert round(coe["detour_set_last3_mean"], 2) == 0.66 and round(ddpg["detour_set_last3_mean"], 2) == 0.4
+    assert coe["final_success_per_seed"] == [0.78, 0.76, 0.88, 0.74, 0.76]
+    assert ddpg["final_success_per_seed"] == [0.68, 0.58, 0.6, 0.6, 0.06]
+    assert [f"{x['final_success_mean']:.2f}" for x in (coe, ddpg)] == ["0.78", "0.50"]
+    assert [f"{x['final_last3_mean']:.2f}" for x in (coe, ddpg)] == ["0.79", "0.50"]
+    assert round(coe["detour_set_last3_mean"], 2) == 0.65 and round(ddpg["detour_set_last3_mean"], 2) == 0.31
     pi = json.loads((folder / "vs_replay" / "report.json").read_text())["envs"]["PointMaze_Large-v3"]
     over = improvement_by_baseline(pi)
-    assert over["coe-ddpg-insample-twin-junction+her@replay"]["coe-ddpg-insample-twin-junction+her@utd"][
-        "final_success"] == {"p": 1.0, "ci": [1.0, 1.0]}
-    assert over["ddpg+her@replay"]["ddpg+her@utd"]["final_success"] == {"p": 0.55, "ci": [0.1, 1.0]}
+    coe_over = over["coe-ddpg-insample-twin-junction+her@replay"]["coe-ddpg-insample-twin-junction+her@utd"]
+    assert coe_over["final_success"] == {"p": 1.0, "ci": [1.0, 1.0]}
+    ddpg_over = over["ddpg+her@replay"]["ddpg+her@utd"]["final_success"]
+    assert ddpg_over["p"] == 0.38 and [round(x, 2) for x in ddpg_over["ci"]] == [0.0, 0.78]
+    # the DDPG+HER run that never learned (seed 4): at 0.06-0.08 at every evaluation, under the straight push
+    never = json.loads((folder / "her.json").read_text())["curves"]["ddpg+her"][4]
+    assert len(never) == 49 and max(x for _, x in never) <= 0.08
     esc = {p.stem: json.loads(p.read_text())["eval_success_rate"]
            for p in (folder / "escapes").glob("*.json")}
-    run = "coe-ddpg-insample-twin-junction+her-seed{}_{}"
-    fixed = [sum(esc[run.format(s, f"fixed_draw{d}")] for d in range(3)) / 3 for s in range(3)]
-    held = [sum(esc[run.format(s, f"heldout_draw{d}")] for d in range(3)) / 3 for s in range(3)]
-    assert [round(x, 2) for x in fixed] == [0.91, 0.89, 0.93] and round(sum(fixed) / 3, 2) == 0.91
-    assert [round(x, 2) for x in held] == [0.9, 0.83, 0.85] and round(sum(held) / 3, 2) == 0.86
-    assert [esc[run.format(s, "heldout_plain")] for s in range(3)] == [0.76, 0.75, 0.82]
-    ddpg_fixed = [sum(esc[f"ddpg+her-seed{s}_fixed_draw{d}"] for d in range(3)) / 3 for s in range(2)]
-    ddpg_held = [sum(esc[f"ddpg+her-seed{s}_heldout_draw{d}"] for d in range(3)) / 3 for s in range(2)]
-    assert [round(x, 2) for x in ddpg_fixed] == [0.83, 0.76] and round(sum(ddpg_fixed) / 2, 2) == 0.79
-    assert [round(x, 2) for x in ddpg_held] == [0.77, 0.7] and round(sum(ddpg_held) / 2, 2) == 0.73
-    assert [esc[f"ddpg+her-seed{s}_heldout_plain"] for s in range(2)] == [0.65, 0.54]
+
+    def per_seed(run: str, kind: str) -> list[float]:
+        return [sum(esc[f"{run}-seed{s}_{kind}_draw{d}"] for d in range(3)) / 3 for s in range(5)]
+
+    fixed, held = (per_seed("coe-ddpg-insample-twin-junction+her", k) for k in ("fixed", "heldout"))
+    assert [round(x, 2) for x in fixed] == [0.91, 0.89, 0.93, 0.81, 0.89] and round(sum(fixed) / 5, 2) == 0.88
+    assert [round(x, 2) for x in held] == [0.9, 0.83, 0.85, 0.76, 0.88] and round(sum(held) / 5, 2) == 0.84
+    assert [esc[f"coe-ddpg-insample-twin-junction+her-seed{s}_heldout_plain"] for s in range(5)] == \
+        [0.76, 0.75, 0.82, 0.7, 0.79]
+    ddpg_fixed, ddpg_held = (per_seed("ddpg+her", k) for k in ("fixed", "heldout"))
+    assert [round(x, 2) for x in ddpg_fixed] == [0.83, 0.76, 0.83, 0.78, 0.09]
+    assert round(sum(ddpg_fixed) / 5, 2) == 0.66
+    assert [round(x, 2) for x in ddpg_held] == [0.77, 0.7, 0.78, 0.75, 0.08]
+    assert round(sum(ddpg_held) / 5, 2) == 0.62
+    assert [esc[f"ddpg+her-seed{s}_heldout_plain"] for s in range(5)] == [0.65, 0.54, 0.6, 0.47, 0.05]
     notes = (ROOT / "docs" / "lab-notes.md").read_text()
-    assert "| COE's best form | 1 | 3 | 0.78, 0.76, 0.88 | 0.81 | 0.81 | 0.66 |" in notes
-    assert "| DDPG+HER | 1 | 2 | 0.68, 0.58 | 0.63 | 0.62 | 0.40 |" in notes
-    assert "COE's three checkpoints score 0.91, 0.89 and 0.93 on the fixed set (mean 0.91)" in \
+    assert "| COE's best form | 1 | 5 | 0.78, 0.76, 0.88, 0.74, 0.76 | 0.78 | 0.79 | 0.65 |" in notes
+    assert "| DDPG+HER | 1 | 5 | 0.68, 0.58, 0.60, 0.60, 0.06 | 0.50 | 0.50 | 0.31 |" in notes
+    assert "COE's five checkpoints score 0.91, 0.89, 0.93, 0.81 and 0.89 on the fixed set (mean 0.88)" in \
         notes.replace("\n  ", " ")
-    assert "with the escapes COE reaches 0.91 on the fixed set and 0.86 on held-out pairs" in \
+    assert "with the escapes COE reaches 0.88 on the fixed set and 0.84 on held-out pairs" in \
         (ROOT / "README.md").read_text().replace("\n  ", " ")

@@ -358,6 +358,11 @@ def _escape_draw(d: dict[str, Any]) -> int:
     return int(m.group(1)) if m else 0
 
 
+def _file_commands(rows: list[tuple[Path, dict[str, Any]]]) -> str:
+    """The line under an evaluations table that gives each file's command, in the table's order."""
+    return "Each file's command: " + "; ".join(f"`{modern(d.get('command', '—'))}`" for _, d in rows)
+
+
 def _run_evaluations(entry: Entry, runs: list[tuple[Path, dict[str, Any]]]) -> None:
     """``coe-mj evaluate --json`` files of a comparison's runs (act-time switches, held-out pairs): a row
     per file and, per run, pair set and switch, the mean over the escapes' draws. The comparison keeps
@@ -392,8 +397,7 @@ def _run_evaluations(entry: Entry, runs: list[tuple[Path, dict[str, Any]]]) -> N
     lines += ["", "| run | pairs | stall escapes | files | success, mean |",
               "| --- | --- | --- | ---: | ---: |"]
     lines += [f"| {r} | {s} | {x} | {len(v)} | {_fmt(sum(v) / len(v))} |" for (r, s, x), v in groups.items()]
-    commands = "; ".join(f"`{modern(d.get('command', '—'))}`" for _, d in rows)
-    entry.sections += lines + ["", f"Each file's command: {commands}", ""]
+    entry.sections += lines + ["", _file_commands(rows), ""]
 
 
 def _planned_evaluations(entry: Entry, runs: list[tuple[Path, dict[str, Any]]]) -> None:
@@ -436,8 +440,7 @@ def _planned_evaluations(entry: Entry, runs: list[tuple[Path, dict[str, Any]]]) 
         summary.append(f"{s} ({pairs}, {len(vals)} run{'s' * (len(vals) > 1)}): actor {actor}, "
                        f"planner {planner}")
     entry.headline = "; ".join(summary)
-    commands = "; ".join(f"`{modern(d.get('command', '—'))}`" for _, d in rows)
-    entry.sections += lines + ["", f"Each file's command: {commands}", ""]
+    entry.sections += lines + ["", _file_commands(rows), ""]
 
 
 def _evaluations(entry: Entry, runs: list[tuple[Path, dict[str, Any]]]) -> None:

@@ -735,8 +735,8 @@ def test_the_more_updates_notes_quote_the_committed_runs():
     """The lab notes', findings' and README's numbers of one update per env step in the large maze
     against results/her_large_utd (its comparison, its report against her_large_replay, the escapes)."""
     folder = ROOT / "results" / "her_large_utd"
-    s = json.loads((folder / "her.json").read_text())["summary"]
-    coe, ddpg = s["coe-ddpg-insample-twin-junction+her"], s["ddpg+her"]
+    her = json.loads((folder / "her.json").read_text())
+    coe, ddpg = her["summary"]["coe-ddpg-insample-twin-junction+her"], her["summary"]["ddpg+her"]
     assert coe["final_success_per_seed"] == [0.78, 0.76, 0.88, 0.74, 0.76]
     assert ddpg["final_success_per_seed"] == [0.68, 0.58, 0.6, 0.6, 0.06]
     assert [f"{x['final_success_mean']:.2f}" for x in (coe, ddpg)] == ["0.78", "0.50"]
@@ -749,7 +749,7 @@ def test_the_more_updates_notes_quote_the_committed_runs():
     ddpg_over = over["ddpg+her@replay"]["ddpg+her@utd"]["final_success"]
     assert ddpg_over["p"] == 0.38 and [round(x, 2) for x in ddpg_over["ci"]] == [0.0, 0.78]
     # the DDPG+HER run that never learned (seed 4): at 0.06-0.08 at every evaluation, under the straight push
-    never = json.loads((folder / "her.json").read_text())["curves"]["ddpg+her"][4]
+    never = her["curves"]["ddpg+her"][4]
     assert len(never) == 49 and max(x for _, x in never) <= 0.08
     esc = {p.stem: json.loads(p.read_text())["eval_success_rate"]
            for p in (folder / "escapes").glob("*.json")}

@@ -731,6 +731,56 @@ def test_the_planner_on_qrl_notes_quote_the_committed_scores():
         "(0.65)" in findings.replace("\n  ", " ")
 
 
+def test_the_two_updates_notes_quote_the_committed_runs():
+    """The lab notes' numbers of two updates per env step in the large maze against results/her_large_utd2
+    (its comparison, its report against her_large_utd, the escapes) and the 500 held-out pairs of both
+    folders' final checkpoints."""
+    coe = "coe-ddpg-insample-twin-junction+her"
+    utd, utd2 = (ROOT / "results" / f for f in ("her_large_utd", "her_large_utd2"))
+    one, two = (json.loads((f / "her.json").read_text()) for f in (utd, utd2))
+    s2 = two["summary"][coe]
+    assert two["updates_per_step"] == 2 and s2["final_success_per_seed"] == [0.74, 0.78]
+    assert [f"{s2[k]:.2f}" for k in ("final_success_mean", "final_last3_mean", "mean_over_evals")] == \
+        ["0.76", "0.80", "0.73"]
+    same = one["curves"][coe][:2]  # seeds 0 and 1 at one update per env step
+    assert f"{sum(c[-1][1] for c in same) / 2:.2f}" == "0.77"
+    assert f"{sum(sum(y for _, y in c) / len(c) for c in same) / 2:.2f}" == "0.72"
+    assert [max(y for _, y in c) for c in two["curves"][coe]] == [0.88, 0.86]
+    pi = json.loads((utd2 / "vs_utd" / "report.json").read_text())["envs"]["PointMaze_Large-v3"]
+    over = improvement_by_baseline(pi)[f"{coe}@utd"][f"{coe}@utd2"]["final_success"]
+    assert over["p"] == 0.4 and [round(x, 2) for x in over["ci"]] == [0.0, 0.9]
+
+    def escapes(folder: Path, kind: str) -> str:
+        per_seed = [sum(json.loads((folder / "escapes" / f"{coe}-seed{s}_{kind}_draw{d}.json").read_text())
+                        ["eval_success_rate"] for d in range(3)) / 3 for s in (0, 1)]
+        return f"{sum(per_seed) / 2:.2f}"
+
+    assert [escapes(utd2, k) for k in ("fixed", "heldout")] == ["0.87", "0.88"]
+    assert [escapes(utd, k) for k in ("fixed", "heldout")] == ["0.90", "0.86"]
+
+    def heldout500(folder: Path, run: str, seeds: range) -> list[float]:
+        files = [json.loads((folder / "heldout500" / f"{run}-seed{s}_heldout500.json").read_text())
+                 for s in seeds]
+        assert all(d["episodes"] == 500 and d["pairs_seed"] == 1_200_003 and not d["stall_escape_steps"]
+                   for d in files)
+        return [d["eval_success_rate"] for d in files]
+
+    assert heldout500(utd2, coe, range(2)) == [0.812, 0.764]
+    coe500, ddpg500 = heldout500(utd, coe, range(5)), heldout500(utd, "ddpg+her", range(5))
+    assert [f"{x:.2f}" for x in coe500] == ["0.85", "0.84", "0.86", "0.75", "0.82"]
+    assert [f"{x:.2f}" for x in ddpg500] == ["0.68", "0.57", "0.62", "0.64", "0.08"]
+    assert [f"{sum(x) / len(x):.2f}" for x in (coe500, ddpg500)] == ["0.82", "0.52"]
+    assert max(coe500) < 0.9
+    notes = (ROOT / "docs" / "lab-notes.md").read_text()
+    assert "| 2 updates per env step | 2 | 0.74, 0.78 | 0.76 | 0.80 | 0.73 | 0.87 / 0.88 | " \
+        "0.81, 0.76 (0.79) |" in notes
+    assert "| 1 update per env step, the same seeds | 2 | 0.78, 0.76 | 0.77 | 0.79 | 0.72 | 0.90 / 0.86 | " \
+        "0.85, 0.84 (0.84) |" in notes
+    assert f"{one['summary'][coe]['mean_over_evals']:.2f}" == "0.68"
+    assert "| 1 update per env step | 5 | 0.78, 0.76, 0.88, 0.74, 0.76 | 0.78 | 0.79 | 0.68 | " \
+        "0.88 / 0.84 | 0.85, 0.84, 0.86, 0.75, 0.82 (0.82) |" in notes
+
+
 def test_the_more_updates_notes_quote_the_committed_runs():
     """The lab notes', findings' and README's numbers of one update per env step in the large maze
     against results/her_large_utd (its comparison, its report against her_large_replay, the escapes)."""

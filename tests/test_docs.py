@@ -731,6 +731,24 @@ def test_the_planner_on_qrl_notes_quote_the_committed_scores():
         "(0.65)" in findings.replace("\n  ", " ")
 
 
+def test_the_collapse_notes_quote_the_penalised_run():
+    """DDPG+HER's seed 4 at one update per env step: dead without the input penalty (her_large_utd),
+    learning with it (her_large_utd_ddpg4_preact), as the lab notes say."""
+    res = ROOT / "results"
+    dead = json.loads((res / "her_large_utd" / "her.json").read_text())["curves"]["ddpg+her"]
+    pen = json.loads((res / "her_large_utd_ddpg4_preact" / "her.json").read_text())
+    assert "--set preact_l2=0.001" in pen["command"] and pen["updates_per_step"] == 1
+    curve = pen["curves"]["ddpg+her"][0]
+    assert curve[0] == [14000, 0.16] and curve[-1] == [62000, 0.54]
+    assert [x for x, _ in curve] == [x for x, _ in dead[4][:len(curve)]]
+    assert max(y for _, y in dead[4][:len(curve)]) <= 0.08
+    others = [dict(c)[62000] for c in dead[:4]]
+    assert (min(others), max(others)) == (0.44, 0.56)
+    notes = (ROOT / "docs" / "lab-notes.md").read_text().replace("\n  ", " ")
+    assert "0.16 at 14k and 0.54 at 62k env steps, level with seeds 0–3 without the penalty there " \
+        "(0.44–0.56)" in notes
+
+
 def test_the_two_updates_notes_quote_the_committed_runs():
     """The lab notes' numbers of two updates per env step in the large maze against results/her_large_utd2
     (its comparison, its report against her_large_utd, the escapes) and the 500 held-out pairs of both

@@ -731,6 +731,12 @@ def test_the_planner_on_qrl_notes_quote_the_committed_scores():
         "(0.65)" in findings.replace("\n  ", " ")
 
 
+def escape_draw_means(folder: Path, run: str, kind: str, seeds) -> list[float]:
+    """Per seed, the mean success of a run's three escape draws (``escapes/RUN-seedS_KIND_drawD.json``)."""
+    return [sum(json.loads((folder / "escapes" / f"{run}-seed{s}_{kind}_draw{d}.json").read_text())
+                ["eval_success_rate"] for d in range(3)) / 3 for s in seeds]
+
+
 def test_the_collapse_notes_quote_the_penalised_run():
     """DDPG+HER's seed 4 at one update per env step: dead without the input penalty (her_large_utd),
     learning with it (her_large_utd_ddpg4_preact), as the lab notes say."""
@@ -769,9 +775,7 @@ def test_the_two_updates_notes_quote_the_committed_runs():
     assert over["p"] == 0.4 and [round(x, 2) for x in over["ci"]] == [0.0, 0.9]
 
     def escapes(folder: Path, kind: str) -> str:
-        per_seed = [sum(json.loads((folder / "escapes" / f"{coe}-seed{s}_{kind}_draw{d}.json").read_text())
-                        ["eval_success_rate"] for d in range(3)) / 3 for s in (0, 1)]
-        return f"{sum(per_seed) / 2:.2f}"
+        return f"{sum(escape_draw_means(folder, coe, kind, (0, 1))) / 2:.2f}"
 
     assert [escapes(utd2, k) for k in ("fixed", "heldout")] == ["0.87", "0.88"]
     assert [escapes(utd, k) for k in ("fixed", "heldout")] == ["0.90", "0.86"]
@@ -823,7 +827,7 @@ def test_the_more_updates_notes_quote_the_committed_runs():
            for p in (folder / "escapes").glob("*.json")}
 
     def per_seed(run: str, kind: str) -> list[float]:
-        return [sum(esc[f"{run}-seed{s}_{kind}_draw{d}"] for d in range(3)) / 3 for s in range(5)]
+        return escape_draw_means(folder, run, kind, range(5))
 
     fixed, held = (per_seed("coe-ddpg-insample-twin-junction+her", k) for k in ("fixed", "heldout"))
     assert [round(x, 2) for x in fixed] == [0.91, 0.89, 0.93, 0.81, 0.89] and round(sum(fixed) / 5, 2) == 0.88

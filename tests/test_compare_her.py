@@ -78,8 +78,11 @@ def test_comparison_on_a_tiny_budget_writes_its_outputs_and_resumes(compare_her,
     metrics_stamp = (ours / "metrics.jsonl").stat().st_mtime_ns
     assert compare(argv) == 0
     assert (ours / "metrics.jsonl").stat().st_mtime_ns == metrics_stamp
-    curve = json.loads((ours / "curve.json").read_text())["curve"]
-    assert curve == [list(p) for p in data["curves"]["ddpg+her"][0]]
+    resumed = json.loads((ours / "curve.json").read_text())
+    assert resumed["curve"] == [list(p) for p in data["curves"]["ddpg+her"][0]]
+    # its minutes are the whole run's, not the resuming process's (which trained nothing)
+    epochs_wall = sum(json.loads(line)["wall_seconds"] for line in (ours / "metrics.jsonl").open())
+    assert resumed["wall_seconds"] >= epochs_wall > 0
     # so does SB3's: its checkpoint after the last evaluation holds the whole curve, nothing is trained
     sb3 = out / "runs" / "sb3-td3+her-seed0"
     (sb3 / "curve.json").unlink()

@@ -125,17 +125,21 @@ def our_config(variant: str, args, seed: int):
 
 
 def run_ours(variant: str, args, seed: int, run_dir: Path) -> dict[str, Any]:
+    start = time.perf_counter()
     cfg = our_config(variant, args, seed)
     tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
+    earlier = 0.0  # the epochs' wall time before this process (a resumed or extended run)
     if (run_dir / CHECKPOINT).is_file():
         try:  # a run interrupted mid-way (a killed sweep worker) resumes from its checkpoint ...
             tr.restore()
+            earlier = float(sum(r["wall_seconds"] for r in tr.state.metrics))
         except ConfigError:  # ... unless it was made with other settings: then it starts again
             clear_folder(run_dir)
             tr = Trainer(cfg, run_dir, progress_bar=sys.stderr.isatty())
     tr.run()
     m = tr.state.metrics
-    out = {"curve": [(r["env_steps"], r["eval_success_rate"]) for r in m],
+    out = {"wall_seconds": earlier + time.perf_counter() - start,
+           "curve": [(r["env_steps"], r["eval_success_rate"]) for r in m],
            "detour_curve": [(r["env_steps"], r.get("eval_success_detour")) for r in m],
            "values": [{"env_steps": r["env_steps"], "values": r.get("values")} for r in m]}
     if cfg.experimental.eval_stall_escape_steps:  # the same evaluations with act-time stall escapes
@@ -254,7 +258,7 @@ def run_or_reuse(v: str, args, seed: int, settings: dict[str, Any]) -> dict[str,
     with folder_lock(run_dir, f"coe-mj compare's run {run_dir.name}"):  # one writer per run folder
         start = time.perf_counter()
         result = (run_sb3(v, args, seed, run_dir, settings) if v in SB3 else run_ours(v, args, seed, run_dir))
-        # SB3's runs resume, and count their wall time across the resumes themselves
+        # a resumed run counts its wall time across the resumes (ours from its epochs' record, SB3's itself)
         wall = result.pop("wall_seconds", time.perf_counter() - start)
         record = {"settings": settings, "wall_seconds": wall, **result, **provenance()}
         atomic_write_json(path, record)

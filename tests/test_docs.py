@@ -770,6 +770,8 @@ def test_the_two_updates_notes_quote_the_committed_runs():
     assert f"{sum(c[-1][1] for c in same) / 2:.2f}" == "0.77"
     assert f"{sum(sum(y for _, y in c) / len(c) for c in same) / 2:.2f}" == "0.72"
     assert [max(y for _, y in c) for c in two["curves"][coe]] == [0.88, 0.86]
+    # minutes per run, both parts of the resumed runs, against one update per env step
+    assert [round(x["wall_seconds_mean"] / 60) for x in (s2, one["summary"][coe])] == [136, 45]
     pi = json.loads((utd2 / "vs_utd" / "report.json").read_text())["envs"]["PointMaze_Large-v3"]
     over = improvement_by_baseline(pi)[f"{coe}@utd"][f"{coe}@utd2"]["final_success"]
     assert over["p"] == 0.4 and [round(x, 2) for x in over["ci"]] == [0.0, 0.9]
@@ -794,6 +796,7 @@ def test_the_two_updates_notes_quote_the_committed_runs():
     assert [f"{sum(x) / len(x):.2f}" for x in (coe500, ddpg500)] == ["0.82", "0.52"]
     assert max(coe500) < 0.9
     notes = (ROOT / "docs" / "lab-notes.md").read_text()
+    assert "A run costs about 136 minutes here against 45" in notes
     assert "| 2 updates per env step | 2 | 0.74, 0.78 | 0.76 | 0.80 | 0.73 | 0.87 / 0.88 | " \
         "0.81, 0.76 (0.79) |" in notes
     assert "| 1 update per env step, the same seeds | 2 | 0.78, 0.76 | 0.77 | 0.79 | 0.72 | 0.90 / 0.86 | " \

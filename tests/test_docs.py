@@ -753,6 +753,19 @@ def test_the_collapse_notes_quote_the_penalised_run():
     notes = (ROOT / "docs" / "lab-notes.md").read_text().replace("\n  ", " ")
     assert "0.16 at 14k and 0.54 at 62k env steps, level with seeds 0–3 without the penalty there " \
         "(0.44–0.56)" in notes
+    # run on to 400k from the 62k checkpoint: the same curve, then level with seeds 0-3 without it
+    far = json.loads((res / "her_large_utd_ddpg4_preact400" / "her.json").read_text())
+    s = far["summary"]["ddpg+her"]
+    assert far["curves"]["ddpg+her"][0][:len(curve)] == curve and far["steps"] == 400_000
+    assert [f"{s[k]:.2f}" for k in ("final_success_mean", "final_last3_mean", "detour_set_last3_mean")] == \
+        ["0.74", "0.67", "0.37"] and round(s["wall_seconds_mean"] / 60, 1) == 43.5
+    base = json.loads((res / "her_large_utd" / "her.json").read_text())["summary"]["ddpg+her"]
+    span = [f"{min(x[:4]):.2f}–{max(x[:4]):.2f}" for x in (
+        base["final_success_per_seed"], base["final_last3_per_seed"], base["detour_set_last3_per_seed"])]
+    assert span == ["0.58–0.68", "0.57–0.68", "0.30–0.50"]
+    assert "it ends at 0.74 (last three 0.67; around the wall, last three 0.37), where seeds 0–3 " \
+        "without the penalty end at 0.58–0.68 (last three 0.57–0.68; around the wall 0.30–0.50); " \
+        "43.5 minutes" in notes
 
 
 def test_the_two_updates_notes_quote_the_committed_runs():

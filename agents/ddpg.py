@@ -38,15 +38,16 @@ def noisy_action(actor, adapter, device, state: np.ndarray, goal: np.ndarray, no
 
 
 def make_critic(cfg, scales: InputScales, bound: float):
-    """The critic ``critic_arch`` names (``mlp``: the paper's dense network; ``mrn``: the Metric Residual
-    Network, :class:`agents.quasimetric.MRNCritic`), one or a clipped twin pair (``critics``)."""
+    """The critic ``critic_arch`` names (``mlp``: the paper's dense network, layer-normalised with
+    ``critic_layer_norm``; ``mrn``: the Metric Residual Network, :class:`agents.quasimetric.MRNCritic`),
+    one or a clipped twin pair (``critics``)."""
     net = cfg.net
     if net.critic_arch == "mrn":
         def member():
             return MRNCritic(scales, net.hidden, net.critic_layers, bound, cfg.gamma)
     else:
         def member():
-            return Critic(scales, net.hidden, net.critic_layers, bound)
+            return Critic(scales, net.hidden, net.critic_layers, bound, net.critic_layer_norm)
     return TwinCritic(scales, net.hidden, net.critic_layers, bound, member) if net.critics == 2 else member()
 
 

@@ -27,14 +27,19 @@ class InputScale(nn.Module):
         return (x - self.center) * self.inv_scale
 
 
-def mlp(inputs: int, hidden: int, layers: int, outputs: int, norm: InputScale | None = None) -> nn.Sequential:
+def mlp(inputs: int, hidden: int, layers: int, outputs: int, norm: InputScale | None = None,
+        layer_norm: bool = False) -> nn.Sequential:
     """``layers`` hidden ReLU layers of width ``hidden``, then a linear output. The ReLUs work in place
     on their linear layer's output (which no backward pass reads): the same values and gradients,
-    bit for bit, one allocation fewer per layer (~5% of a ``fast`` COE-DDPG update on this CPU)."""
+    bit for bit, one allocation fewer per layer (~5% of a ``fast`` COE-DDPG update on this CPU).
+    ``layer_norm``: a layer normalisation (Ba et al. 2016; learned gain and bias) after each hidden
+    layer's ReLU, the place OGBench's MLP gives it."""
     mods: list[nn.Module] = [norm] if norm is not None else []
     width = inputs
     for _ in range(layers):
         mods += [nn.Linear(width, hidden), nn.ReLU(inplace=True)]
+        if layer_norm:
+            mods.append(nn.LayerNorm(hidden))
         width = hidden
     mods.append(nn.Linear(width, outputs))
     return nn.Sequential(*mods)
@@ -71,11 +76,12 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """Q(s, a, g) ∈ (0, bound) through a scaled sigmoid."""
+    """Q(s, a, g) ∈ (0, bound) through a scaled sigmoid; ``layer_norm``: see :func:`mlp`."""
 
-    def __init__(self, scales: InputScales, hidden: int, layers: int, bound: float = 1.0):
+    def __init__(self, scales: InputScales, hidden: int, layers: int, bound: float = 1.0,
+                 layer_norm: bool = False):
         super().__init__()
-        self.net = mlp(scales.dims("s", "a", "g"), hidden, layers, 1, scales.norm("s", "a", "g"))
+        self.net = mlp(scales.dims("s", "a", "g"), hidden, layers, 1, scales.norm("s", "a", "g"), layer_norm)
         self.bound = float(bound)
 
     def forward(self, s: torch.Tensor, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:

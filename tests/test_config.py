@@ -25,7 +25,8 @@ from coe_mj.training.config import (
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: every field name a config.json has held since the groups (63, the same as before them)
+#: every field name a config.json has held since the groups (63, the same as before them; 64 with
+#: critic_layer_norm, added after)
 FLAT = set(FIELD_TYPES)
 
 
@@ -33,9 +34,9 @@ def test_the_top_level_is_the_protocol_and_at_most_thirty_fields():
     top = [f.name for f in dataclasses.fields(TrainConfig)]
     assert len(top) <= 30
     assert set(GROUPS) <= set(top)
-    assert len(FLAT) == 63  # no field was lost or added by the regrouping
+    assert len(FLAT) == 64  # the regrouping's 63 (none lost or added by it) and critic_layer_norm
     grouped = [f.name for g in GROUPS.values() for f in dataclasses.fields(g)]
-    assert len(set(top) - set(GROUPS)) + len(grouped) == 63  # no flat name in two places
+    assert len(set(top) - set(GROUPS)) + len(grouped) == 64  # no flat name in two places
     assert FIELD_TYPES["hidden"] == "int" and FIELD_TYPES["agent_kwargs"].startswith("dict")
     for group in GROUPS.values():
         assert dataclasses.is_dataclass(group) and callable(group.validate)

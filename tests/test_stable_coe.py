@@ -432,3 +432,38 @@ def test_the_one_pass_composition_is_the_plain_one_bit_for_bit(tmp_path, extra):
                     assert (x is None and y is None) or torch.equal(x, y)
             y = ag.critic_target(b)
         assert y.shape == (cfg.batch_size,) and torch.all((y > 0) & (y <= cfg.gamma))
+
+
+# ---- the layer-normalised critic (critic_layer_norm) ----------------------------------------------------
+def test_layer_normalised_critic_normalises_every_hidden_layer_of_both_twins(tmp_path):
+    tr = _filled(tmp_path, critics=2, subgoals="in-sample", composition="max", critic_layer_norm=True)
+    b = tr.sample()
+    x = torch.cat([b["state"], b["action"], b["goal"]], -1)
+    for critic in tr.agent.critic.members:
+        norms = [m for m in critic.net if isinstance(m, torch.nn.LayerNorm)]
+        assert len(norms) == tr.cfg.net.critic_layers  # one after each hidden layer's ReLU
+        h = x
+        for m in critic.net[:-1]:  # the layers before the output: each LayerNorm's output is unit-scaled
+            h = m(h)
+            if isinstance(m, torch.nn.LayerNorm):  # gain 1, bias 0 at initialisation
+                torch.testing.assert_close(h.mean(-1), torch.zeros(len(h)), atol=1e-5, rtol=0)
+                torch.testing.assert_close(h.var(-1, unbiased=False), torch.ones(len(h)), atol=1e-3, rtol=0)
+    plain = _filled(tmp_path / "plain", critics=2, subgoals="in-sample", composition="max")
+    assert not any(isinstance(m, torch.nn.LayerNorm) for m in plain.agent.critic.modules())  # the default
+    for _ in range(5):  # it trains, both twins and the target copy, and stays inside (0, γ)
+        tr.update()
+    q = tr.agent.critic.each(b["state"], b["action"], b["goal"])
+    assert torch.isfinite(q).all() and (q > 0).all() and (q < 1).all()
+    assert any(isinstance(m, torch.nn.LayerNorm) for m in tr.agent.critic_t.modules())
+
+
+def test_critic_layer_norm_is_checked():
+    assert preset_config("fast").net.critic_layer_norm is False  # the paper's network by default
+    with pytest.raises(ConfigError, match="for the dense critic .* critic_arch 'mrn'"):
+        preset_config("smoke", critic_layer_norm=True, critic_arch="mrn").validate()
+    with pytest.raises(ConfigError, match="critic_layer_norm=true .* algo 'qrl'"):
+        preset_config("smoke", algo="qrl", critic_layer_norm=True).validate()
+    with pytest.raises(ConfigError, match="critic_layer_norm must be true or false, got 'yes'"):
+        preset_config("smoke", critic_layer_norm="yes").validate()
+    cfg = apply_overrides(preset_config("smoke"), ["critic_layer_norm=true"])
+    assert cfg.net.critic_layer_norm is True

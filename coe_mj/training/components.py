@@ -69,6 +69,11 @@ class Networks:
     the smaller estimate: the Bellman target, the actor's objective and, under COE, both factors of
     ``Q_t(s, a, m)·V_t(m, g)`` and the Generator's objective. Against the maximisation bias that the
     composition audit measures (docs/findings.md, "where the in-sample over-estimation comes from")."""
+    critic_layer_norm: bool = False
+    """DDPG and COE-DDPG with ``critic_arch=mlp``: a layer normalisation after each hidden layer's ReLU
+    in the critic (and in both of a twin pair). Not the paper's: OGBench's value networks are
+    layer-normalised (``layer_norm=True`` in its agents' configs, e.g. ``impls/agents/qrl.py``), which
+    keeps the features bounded whatever the input; ``false`` (the default) is the paper's network."""
     fused_adam: bool = True
     """PyTorch's fused Adam: the same algorithm as its per-tensor loop (the default on CPU, and what
     runs made before this field used: set false to repeat them bit for bit), ~5x faster per optimiser
@@ -86,6 +91,12 @@ class Networks:
         if self.critic_arch != "mlp" and algo not in ("ddpg", "coe-ddpg", "trl"):
             raise ConfigError(f"critic_arch={self.critic_arch!r} is a critic for the DDPG family (ddpg, "
                               f"coe-ddpg, trl); algo {algo!r} takes critic_arch='mlp'")
+        if self.critic_layer_norm not in (False, True):
+            raise ConfigError(f"critic_layer_norm must be true or false, got {self.critic_layer_norm!r}")
+        if self.critic_layer_norm and (self.critic_arch != "mlp" or algo not in ("ddpg", "coe-ddpg", "trl")):
+            raise ConfigError(f"critic_layer_norm=true is for the dense critic of the DDPG family (ddpg, "
+                              f"coe-ddpg, trl with critic_arch='mlp'); got algo {algo!r}, critic_arch "
+                              f"{self.critic_arch!r}")
         if self.critics not in (1, 2):
             raise ConfigError(f"critics must be 1 or 2, got {self.critics!r}")
         if self.critics == 2 and discrete:

@@ -33,7 +33,7 @@ def mlp(inputs: int, hidden: int, layers: int, outputs: int, norm: InputScale | 
     on their linear layer's output (which no backward pass reads): the same values and gradients,
     bit for bit, one allocation fewer per layer (~5% of a ``fast`` COE-DDPG update on this CPU).
     ``layer_norm``: a layer normalisation (Ba et al. 2016; learned gain and bias) after each hidden
-    layer's ReLU, the place OGBench's MLP gives it."""
+    layer's ReLU (OGBench's value networks are layer-normalised; the place after the ReLU is our choice)."""
     mods: list[nn.Module] = [norm] if norm is not None else []
     width = inputs
     for _ in range(layers):

@@ -256,11 +256,9 @@ def run_or_reuse(v: str, args, seed: int, settings: dict[str, Any]) -> dict[str,
             print(f"  {run_dir.name}: finished earlier, reusing {path}", flush=True)
             return saved
     with folder_lock(run_dir, f"coe-mj compare's run {run_dir.name}"):  # one writer per run folder
-        start = time.perf_counter()
         result = (run_sb3(v, args, seed, run_dir, settings) if v in SB3 else run_ours(v, args, seed, run_dir))
-        # a resumed run counts its wall time across the resumes (ours from its epochs' record, SB3's itself)
-        wall = result.pop("wall_seconds", time.perf_counter() - start)
-        record = {"settings": settings, "wall_seconds": wall, **result, **provenance()}
+        # both count a resumed run's wall time across its resumes (ours from its epochs' record)
+        record = {"settings": settings, "wall_seconds": result.pop("wall_seconds"), **result, **provenance()}
         atomic_write_json(path, record)
     return record
 

@@ -24,6 +24,8 @@ PLANNER_REPLANS = ("step", "reach")
 GROUNDING_MODES = ("separate", "joint", "none")
 CRITIC_BOUNDS = ("one", "gamma")
 CRITIC_ARCHS = ("mlp", "mrn")
+#: the algos whose critic is :func:`agents.ddpg.make_critic`'s (``critic_arch``, ``critic_layer_norm``)
+DDPG_FAMILY = ("ddpg", "coe-ddpg", "trl")
 SUBGOAL_SOURCES = ("generator", "in-sample", "mixed")
 COMPOSITIONS = ("replace", "max", "expectile")
 JUNCTIONS = ("free", "radius")
@@ -88,12 +90,12 @@ class Networks:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
         choice("critic_bound", self.critic_bound, CRITIC_BOUNDS)
         choice("critic_arch", self.critic_arch, CRITIC_ARCHS)
-        if self.critic_arch != "mlp" and algo not in ("ddpg", "coe-ddpg", "trl"):
+        if self.critic_arch != "mlp" and algo not in DDPG_FAMILY:
             raise ConfigError(f"critic_arch={self.critic_arch!r} is a critic for the DDPG family (ddpg, "
                               f"coe-ddpg, trl); algo {algo!r} takes critic_arch='mlp'")
         if self.critic_layer_norm not in (False, True):
             raise ConfigError(f"critic_layer_norm must be true or false, got {self.critic_layer_norm!r}")
-        if self.critic_layer_norm and (self.critic_arch != "mlp" or algo not in ("ddpg", "coe-ddpg", "trl")):
+        if self.critic_layer_norm and (self.critic_arch != "mlp" or algo not in DDPG_FAMILY):
             raise ConfigError(f"critic_layer_norm=true is for the dense critic of the DDPG family (ddpg, "
                               f"coe-ddpg, trl with critic_arch='mlp'); got algo {algo!r}, critic_arch "
                               f"{self.critic_arch!r}")

@@ -737,11 +737,27 @@ def escape_draw_means(folder: Path, run: str, kind: str, seeds) -> list[float]:
                 ["eval_success_rate"] for d in range(3)) / 3 for s in seeds]
 
 
+def heldout500(folder: Path, run: str, seeds) -> list[float]:
+    """Per seed, a run's success on the 500 fresh pairs (``heldout500/RUN-seedS_heldout500.json``), each
+    file checked to be that evaluation: 500 episodes, reset seed 1,200,003, no escapes."""
+    files = [json.loads((folder / "heldout500" / f"{run}-seed{s}_heldout500.json").read_text())
+             for s in seeds]
+    assert all(d["episodes"] == 500 and d["pairs_seed"] == 1_200_003 and not d["stall_escape_steps"]
+               for d in files)
+    return [d["eval_success_rate"] for d in files]
+
+
+def mean_over_run(curves) -> float:
+    """The mean over runs of each run's mean success over its evaluations."""
+    return sum(sum(y for _, y in c) / len(c) for c in curves) / len(curves)
+
+
 def test_the_collapse_notes_quote_the_penalised_run():
     """DDPG+HER's seed 4 at one update per env step: dead without the input penalty (her_large_utd),
     learning with it (her_large_utd_ddpg4_preact), as the lab notes say."""
     res = ROOT / "results"
-    dead = json.loads((res / "her_large_utd" / "her.json").read_text())["curves"]["ddpg+her"]
+    utd = json.loads((res / "her_large_utd" / "her.json").read_text())
+    dead = utd["curves"]["ddpg+her"]
     pen = json.loads((res / "her_large_utd_ddpg4_preact" / "her.json").read_text())
     assert "--set preact_l2=0.001" in pen["command"] and pen["updates_per_step"] == 1
     curve = pen["curves"]["ddpg+her"][0]
@@ -759,7 +775,7 @@ def test_the_collapse_notes_quote_the_penalised_run():
     assert far["curves"]["ddpg+her"][0][:len(curve)] == curve and far["steps"] == 400_000
     assert [f"{s[k]:.2f}" for k in ("final_success_mean", "final_last3_mean", "detour_set_last3_mean")] == \
         ["0.74", "0.67", "0.37"] and round(s["wall_seconds_mean"] / 60, 1) == 43.5
-    base = json.loads((res / "her_large_utd" / "her.json").read_text())["summary"]["ddpg+her"]
+    base = utd["summary"]["ddpg+her"]
     span = [f"{min(x[:4]):.2f}–{max(x[:4]):.2f}" for x in (
         base["final_success_per_seed"], base["final_last3_per_seed"], base["detour_set_last3_per_seed"])]
     assert span == ["0.58–0.68", "0.57–0.68", "0.30–0.50"]
@@ -792,14 +808,11 @@ def test_the_layer_norm_notes_quote_the_committed_runs():
                                       "detour_set_last3_per_seed")}
     assert [f"{sum(v) / 2:.2f}" for v in same.values()] == ["0.77", "0.79", "0.62"]
     assert f"{sum(r['wall_seconds'] for r in one['runs'][coe][:2]) / 120:.0f}" == "54"
-    assert f"{sum(sum(y for _, y in c) / len(c) for c in one['curves'][coe][:2]) / 2:.2f}" == "0.72"
+    assert f"{mean_over_run(one['curves'][coe][:2]):.2f}" == "0.72"
     pi = json.loads((ln / "vs_utd" / "report.json").read_text())["envs"]["PointMaze_Large-v3"]
     over = improvement_by_baseline(pi)[f"{coe}@utd"][f"{coe}@ln"]["final_success"]
     assert over["p"] == 0.9 and [round(x, 2) for x in over["ci"]] == [0.6, 1.0]
-    fresh = [json.loads((ln / "heldout500" / f"{coe}-seed{k}_heldout500.json").read_text()) for k in (0, 1)]
-    assert all(d["episodes"] == 500 and d["pairs_seed"] == 1_200_003 and not d["stall_escape_steps"]
-               for d in fresh)
-    assert [d["eval_success_rate"] for d in fresh] == [0.858, 0.882]
+    assert heldout500(ln, coe, (0, 1)) == [0.858, 0.882]
     notes = (ROOT / "docs" / "lab-notes.md").read_text()
     assert "| with the layer-normalised critic | 2 | 0.84, 0.90 | 0.87 | 0.86 | 0.77 | 0.76 | " \
         "0.86, 0.88 (0.87) | 89 |" in notes
@@ -825,7 +838,7 @@ def test_the_two_updates_notes_quote_the_committed_runs():
         ["0.76", "0.80", "0.73"]
     same = one["curves"][coe][:2]  # seeds 0 and 1 at one update per env step
     assert f"{sum(c[-1][1] for c in same) / 2:.2f}" == "0.77"
-    assert f"{sum(sum(y for _, y in c) / len(c) for c in same) / 2:.2f}" == "0.72"
+    assert f"{mean_over_run(same):.2f}" == "0.72"
     assert [max(y for _, y in c) for c in two["curves"][coe]] == [0.88, 0.86]
     # minutes per run, both parts of the resumed runs, against one update per env step
     assert [round(x["wall_seconds_mean"] / 60) for x in (s2, one["summary"][coe])] == [136, 45]
@@ -838,13 +851,6 @@ def test_the_two_updates_notes_quote_the_committed_runs():
 
     assert [escapes(utd2, k) for k in ("fixed", "heldout")] == ["0.87", "0.88"]
     assert [escapes(utd, k) for k in ("fixed", "heldout")] == ["0.90", "0.86"]
-
-    def heldout500(folder: Path, run: str, seeds: range) -> list[float]:
-        files = [json.loads((folder / "heldout500" / f"{run}-seed{s}_heldout500.json").read_text())
-                 for s in seeds]
-        assert all(d["episodes"] == 500 and d["pairs_seed"] == 1_200_003 and not d["stall_escape_steps"]
-                   for d in files)
-        return [d["eval_success_rate"] for d in files]
 
     assert heldout500(utd2, coe, range(2)) == [0.812, 0.764]
     coe500, ddpg500 = heldout500(utd, coe, range(5)), heldout500(utd, "ddpg+her", range(5))

@@ -450,7 +450,7 @@ def test_layer_normalised_critic_normalises_every_hidden_layer_of_both_twins(tmp
                 torch.testing.assert_close(h.var(-1, unbiased=False), torch.ones(len(h)), atol=1e-3, rtol=0)
     plain = _filled(tmp_path / "plain", critics=2, subgoals="in-sample", composition="max")
     assert not any(isinstance(m, torch.nn.LayerNorm) for m in plain.agent.critic.modules())  # the default
-    for _ in range(5):  # it trains, both twins and the target copy, and stays inside (0, γ)
+    for _ in range(5):  # it trains, both twins and the target copy, and stays inside (0, 1) (smoke's bound)
         tr.update()
     q = tr.agent.critic.each(b["state"], b["action"], b["goal"])
     assert torch.isfinite(q).all() and (q > 0).all() and (q < 1).all()

@@ -786,42 +786,45 @@ def test_the_collapse_notes_quote_the_penalised_run():
 
 def test_the_layer_norm_notes_quote_the_committed_runs():
     """The lab notes', findings', status and README's numbers of the layer-normalised critic in the large
-    maze against results/her_large_ln (its comparison, its report against her_large_utd, 500 held-out
-    pairs) and her_large_utd's same seeds."""
+    maze against results/her_large_ln (five seeds: its comparison, its report against her_large_utd, 500
+    held-out pairs) and her_large_utd's five runs without it."""
     coe = "coe-ddpg-insample-twin-junction+her"
     utd, ln = (ROOT / "results" / f for f in ("her_large_utd", "her_large_ln"))
     one, her = (json.loads((f / "her.json").read_text()) for f in (utd, ln))
     assert "--set critic_layer_norm=true" in her["command"] and her["updates_per_step"] == 1
     s, base = her["summary"][coe], one["summary"][coe]
-    assert s["final_success_per_seed"] == [0.84, 0.9]
+    assert s["final_success_per_seed"] == [0.84, 0.9, 0.84, 0.92, 0.86]
     assert [f"{s[k]:.2f}" for k in ("final_success_mean", "final_last3_mean", "detour_set_last3_mean",
-                                    "mean_over_evals")] == ["0.87", "0.86", "0.77", "0.76"]
-    assert round(s["wall_seconds_mean"] / 60) == 89
+                                    "mean_over_evals")] == ["0.87", "0.87", "0.79", "0.76"]
+    assert round(s["wall_seconds_mean"] / 60) == 93
     curves = her["curves"][coe]
-    assert [next(x for x, y in c if y >= 0.9) for c in curves] == [326_000, 294_000]
-    assert [max(y for _, y in c) for c in curves] == [0.94, 0.9]
-    # without: the same seeds, and the five runs (only seed 0 ever reached 0.90, at 342k)
-    assert sorted(base["final_success_per_seed"]) == [0.74, 0.76, 0.76, 0.78, 0.88]
-    assert sum(x > 0.84 for x in base["final_success_per_seed"]) == 1
+    assert [next((x for x, y in c if y >= 0.9), None) for c in curves] == \
+        [326_000, 294_000, 238_000, 206_000, None]
+    assert [max(y for _, y in c) for c in curves] == [0.94, 0.9, 0.94, 0.98, 0.86]
+    # without: the five runs (only seed 0 ever reached 0.90, at 342k); four of five seeds end higher with it
+    assert base["final_success_per_seed"] == [0.78, 0.76, 0.88, 0.74, 0.76]
+    finals = zip(s["final_success_per_seed"], base["final_success_per_seed"], strict=True)
+    assert sum(a > b for a, b in finals) == 4
     assert [next((x for x, y in c if y >= 0.9), None) for c in one["curves"][coe]] == [342_000] + [None] * 4
-    same = {k: base[k][:2] for k in ("final_success_per_seed", "final_last3_per_seed",
-                                      "detour_set_last3_per_seed")}
-    assert [f"{sum(v) / 2:.2f}" for v in same.values()] == ["0.77", "0.79", "0.62"]
-    assert f"{sum(r['wall_seconds'] for r in one['runs'][coe][:2]) / 120:.0f}" == "54"
-    assert f"{mean_over_run(one['curves'][coe][:2]):.2f}" == "0.72"
+    assert [f"{base[k]:.2f}" for k in ("final_success_mean", "final_last3_mean", "detour_set_last3_mean")] \
+        == ["0.78", "0.79", "0.65"]
+    assert round(base["wall_seconds_mean"] / 60) == 45
+    assert f"{mean_over_run(one['curves'][coe]):.2f}" == "0.68"
     pi = json.loads((ln / "vs_utd" / "report.json").read_text())["envs"]["PointMaze_Large-v3"]
     over = improvement_by_baseline(pi)[f"{coe}@utd"][f"{coe}@ln"]["final_success"]
-    assert over["p"] == 0.9 and [round(x, 2) for x in over["ci"]] == [0.6, 1.0]
-    assert heldout500(ln, coe, (0, 1)) == [0.858, 0.882]
+    assert over["p"] == 0.88 and [round(x, 2) for x in over["ci"]] == [0.6, 1.0]
+    fresh, without = heldout500(ln, coe, range(5)), heldout500(utd, coe, range(5))
+    assert fresh == [0.858, 0.882, 0.912, 0.936, 0.886] and f"{sum(fresh) / 5:.3f}" == "0.895"
+    assert all(a > b for a, b in zip(fresh, without, strict=True)) and f"{sum(without) / 5:.2f}" == "0.82"
     notes = (ROOT / "docs" / "lab-notes.md").read_text()
-    assert "| with the layer-normalised critic | 2 | 0.84, 0.90 | 0.87 | 0.86 | 0.77 | 0.76 | " \
-        "0.86, 0.88 (0.87) | 89 |" in notes
-    assert "| without, the same seeds | 2 | 0.78, 0.76 | 0.77 | 0.79 | 0.62 | 0.72 | " \
-        "0.85, 0.84 (0.84) | 54 |" in notes
-    assert "0.90 [0.60, 1.00]" in notes and "at 326k and 294k" in notes.replace("\n  ", " ")
+    assert "| with the layer-normalised critic | 5 | 0.84, 0.90, 0.84, 0.92, 0.86 | 0.87 | 0.87 | 0.79 | " \
+        "0.76 | 0.86, 0.88, 0.91, 0.94, 0.89 (0.895) | 93 |" in notes
+    assert "| without | 5 | 0.78, 0.76, 0.88, 0.74, 0.76 | 0.78 | 0.79 | 0.65 | 0.68 | " \
+        "0.85, 0.84, 0.86, 0.75, 0.82 (0.82) | 45 |" in notes
+    assert "0.88 [0.60, 1.00]" in notes and "at 326k, 294k, 238k and 206k" in notes.replace("\n  ", " ")
     for page in ("findings.md", "status.md"):
-        assert "0.84 and 0.90" in (ROOT / "docs" / page).read_text().replace("\n  ", " ")
-    assert "0.84 and 0.90 on the first two seeds of five (mean 0.87)" in \
+        assert "0.87 on five seeds" in (ROOT / "docs" / page).read_text().replace("\n  ", " ")
+    assert "0.87 on five seeds (0.895 on 500 fresh pairs)" in \
         (ROOT / "README.md").read_text().replace("\n  ", " ")
 
 

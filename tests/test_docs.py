@@ -797,15 +797,13 @@ def test_the_layer_norm_notes_quote_the_committed_runs():
     assert [f"{s[k]:.2f}" for k in ("final_success_mean", "final_last3_mean", "detour_set_last3_mean",
                                     "mean_over_evals")] == ["0.87", "0.87", "0.79", "0.76"]
     assert round(s["wall_seconds_mean"] / 60) == 93
-    curves = her["curves"][coe]
-    assert [next((x for x, y in c if y >= 0.9), None) for c in curves] == \
-        [326_000, 294_000, 238_000, 206_000, None]
-    assert [max(y for _, y in c) for c in curves] == [0.94, 0.9, 0.94, 0.98, 0.86]
+    assert s["steps_to_90"] == [326_000, 294_000, 238_000, 206_000, None]
+    assert [max(y for _, y in c) for c in her["curves"][coe]] == [0.94, 0.9, 0.94, 0.98, 0.86]
     # without: the five runs (only seed 0 ever reached 0.90, at 342k); four of five seeds end higher with it
     assert base["final_success_per_seed"] == [0.78, 0.76, 0.88, 0.74, 0.76]
     finals = zip(s["final_success_per_seed"], base["final_success_per_seed"], strict=True)
     assert sum(a > b for a, b in finals) == 4
-    assert [next((x for x, y in c if y >= 0.9), None) for c in one["curves"][coe]] == [342_000] + [None] * 4
+    assert base["steps_to_90"] == [342_000] + [None] * 4
     assert [f"{base[k]:.2f}" for k in ("final_success_mean", "final_last3_mean", "detour_set_last3_mean")] \
         == ["0.78", "0.79", "0.65"]
     assert round(base["wall_seconds_mean"] / 60) == 45

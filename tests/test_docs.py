@@ -620,6 +620,16 @@ def test_the_large_field_findings_quote_the_committed_comparison():
                for v in ("ddpg+her", "trl+her", "crl+her", "ddpg-mrn+her"))
     assert fetch["qrl+her"]["final_success_per_seed"] == [0.54, 1.0, 0.66, 0.8, 1.0]
     assert sum(x is not None for x in fetch["qrl+her"]["steps_to_90"]) == 2
+    # COE's best form and COE on the MRN critic, added later: every seed at 1.00, as the lab notes say
+    coe, mrn = (fetch[f"coe-ddpg-insample-twin-junction{x}+her"] for x in ("", "-mrn"))
+    assert coe["final_success_per_seed"] == mrn["final_success_per_seed"] == [1.0] * 5
+    spans = [f"{min(r['steps_to_90']) // 1000}k–{max(r['steps_to_90']) // 1000}k"
+             for r in (coe, fetch["ddpg+her"], mrn)]
+    assert spans == ["2k–4k", "3k–9k", "4k–6k"]
+    assert [round(r["wall_seconds_mean"] / 60, 1) for r in (coe, mrn)] == [1.5, 3.0]
+    notes = (ROOT / "docs" / "lab-notes.md").read_text().replace("\n", " ")
+    assert "COE's best form reaches 90% at 2k–4k env steps (DDPG+HER 3k–9k) in 1.5 minutes a run; " \
+        "on the MRN critic it reaches 90% at 4k–6k in 3.0 minutes" in notes
 
 
 def test_the_medium_field_notes_quote_the_committed_comparison():

@@ -836,6 +836,52 @@ def test_the_layer_norm_notes_quote_the_committed_runs():
         (ROOT / "README.md").read_text().replace("\n  ", " ")
 
 
+def test_the_layer_norm_ddpg_notes_quote_the_committed_runs():
+    """The lab notes', findings', status and README's numbers of the layer-normalised critic on DDPG+HER in
+    the large maze against results/her_large_ln (five seeds beside COE's, its report with three
+    baselines, 500 held-out pairs) and her_large_utd's DDPG+HER runs without it."""
+    coe, ddpg = "coe-ddpg-insample-twin-junction+her", "ddpg+her"
+    utd, ln = (ROOT / "results" / f for f in ("her_large_utd", "her_large_ln"))
+    one, her = (json.loads((f / "her.json").read_text()) for f in (utd, ln))
+    assert her["missing_runs"] == [] and len(her["recorded_runs"]) == 5
+    s, base = her["summary"][ddpg], one["summary"][ddpg]
+    assert s["final_success_per_seed"] == [0.86, 0.88, 0.74, 0.76, 0.74]
+    assert base["final_success_per_seed"] == [0.68, 0.58, 0.6, 0.6, 0.06]
+    assert min(s["final_success_per_seed"]) > max(base["final_success_per_seed"])
+    row = [f"{x[k]:.2f}" for x in (s, base) for k in ("final_success_mean", "final_last3_mean",
+                                                       "detour_set_last3_mean")]
+    assert row == ["0.80", "0.76", "0.55", "0.50", "0.50", "0.31"]
+    assert [f"{mean_over_run(d['curves'][ddpg]):.2f}" for d in (her, one)] == ["0.69", "0.47"]
+    assert [round(x["wall_seconds_mean"] / 60) for x in (s, base)] == [34, 22]
+    assert s["steps_to_90"] == [None] * 5  # no DDPG+HER run reaches 0.90; four COE runs do
+    assert [max(y for _, y in c) for c in her["curves"][ddpg]] == [0.88, 0.88, 0.84, 0.86, 0.88]
+    assert sum(x is not None for x in her["summary"][coe]["steps_to_90"]) == 4
+    fresh, without, coe500 = heldout500(ln, ddpg, range(5)), heldout500(utd, ddpg, range(5)), \
+        heldout500(ln, coe, range(5))
+    assert [f"{x:.2f}" for x in fresh] == ["0.81", "0.84", "0.69", "0.73", "0.72"]
+    assert [f"{sum(x) / 5:.2f}" for x in (fresh, without)] == ["0.76", "0.52"]
+    assert min(coe500) == 0.858 and max(fresh) == 0.844
+    pi = improvement_by_baseline(json.loads((ln / "vs_utd" / "report.json").read_text())
+                                 ["envs"]["PointMaze_Large-v3"])
+    assert pi[f"{ddpg}@ln"][f"{coe}@ln"]["final_success"] == {"p": 0.78, "ci": [0.4, 1.0]}
+    assert pi[f"{ddpg}@ln"][f"{coe}@ln"]["env_steps_to_90"] == {"p": 0.9, "ci": [0.7, 1.0]}
+    assert pi[f"{ddpg}@utd"][f"{ddpg}@ln"]["final_success"] == {"p": 1.0, "ci": [1.0, 1.0]}
+    notes = (ROOT / "docs" / "lab-notes.md").read_text()
+    assert "| DDPG+HER, with the layer-normalised critic | 5 | 0.86, 0.88, 0.74, 0.76, 0.74 | 0.80 | " \
+        "0.76 | 0.55 | 0.69 | 0.81, 0.84, 0.69, 0.73, 0.72 (0.76) | 34 |" in notes
+    assert "| DDPG+HER, without | 5 | 0.68, 0.58, 0.60, 0.60, 0.06 | 0.50 | 0.50 | 0.31 | 0.47 | " \
+        "0.68, 0.57, 0.62, 0.64, 0.08 (0.52) | 22 |" in notes
+    flat = notes.replace("\n  ", " ")
+    assert "0.78 [0.40, 1.00]" in flat and "0.90 [0.70, 1.00]" in flat and "1.00 [1.00, 1.00]" in flat
+    assert "(0.86 the lowest against 0.84 the highest; means 0.895 and 0.76)" in flat
+    findings = (ROOT / "docs" / "findings.md").read_text().replace("\n   ", " ")
+    assert "from 0.50 to 0.80 on five seeds" in findings
+    assert "0.80 on five seeds (from 0.50; 0.76 on the fresh pairs; COE over it 0.78 [0.40, 1.00])" in \
+        (ROOT / "docs" / "status.md").read_text().replace("\n  ", " ")
+    assert "and DDPG+HER more, to 0.80 (0.76 on the fresh pairs)" in \
+        (ROOT / "README.md").read_text().replace("\n  ", " ")
+
+
 def test_the_two_updates_notes_quote_the_committed_runs():
     """The lab notes' numbers of two updates per env step in the large maze against results/her_large_utd2
     (its comparison, its report against her_large_utd, the escapes) and the 500 held-out pairs of both

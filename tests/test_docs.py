@@ -677,6 +677,38 @@ def test_the_medium_field_notes_quote_the_committed_comparison():
     assert "**QRL ends at 0.82, 0.76 and 0.82**" in text and "QRL over TRL is 0.78 [0.33, 1.00]" in text
 
 
+def test_the_medium_coe_mrn_notes_quote_the_committed_runs():
+    """The lab notes', findings' and status numbers of COE on the MRN critic in the medium maze against
+    results/her_medium_field (three seeds), its value truth and the folder's rliable report."""
+    res = ROOT / "results"
+    d = json.loads((res / "her_medium_field" / "her.json").read_text())
+    v = "coe-ddpg-insample-twin-junction-mrn+her"
+    s = d["summary"][v]
+    assert d["missing_runs"] == [] and s["final_success_per_seed"] == [0.1, 0.18, 0.34]
+    assert [round(x, 2) for x in s["final_last3_per_seed"]] == [0.11, 0.23, 0.30]
+    assert f"{s['detour_set_last3_mean']:.2f}" == "0.05" and d["straight_line_success"] == 0.72
+    assert [max(c, key=lambda p: p[1]) for c in d["curves"][v]] == [[30000, 0.36], [54000, 0.42],
+                                                                   [54000, 0.5]]
+    others = [x for a, r in d["summary"].items() if a != v for x in r["final_success_per_seed"]]
+    assert max(s["final_success_per_seed"]) < min(others)
+    assert [round(r["wall_seconds"] / 60, 1) for r in d["runs"][v]] == [35.5, 35.6, 36.9]
+    rows = json.loads((res / "her_medium_field" / "values_medium_field_coemrn.json").read_text())
+    by_low = {}
+    for r in rows:
+        by_low.setdefault(r["distance_low"], []).append(r["mean_error_steps"])
+    assert [round(sum(x) / len(x)) for _, x in sorted(by_low.items())] == [10, 116, 284, 585]
+    pi = json.loads((res / "her_medium_field" / "vs_coe" / "report.json").read_text())["envs"][
+        "PointMaze_Medium-v3"]
+    over = improvement_by_baseline(pi)
+    for base in ("qrl+her@field", "trl+her@field", "crl+her@field", "ddpg-mrn+her@field", "ddpg+her@replay"):
+        assert over[base][f"{v}@field"]["final_success"] == {"p": 0.0, "ci": [0.0, 0.0]}, base
+    notes = (ROOT / "docs" / "lab-notes.md").read_text().replace("\n  ", " ")
+    assert "Finals 0.10, 0.18 and 0.34 (mean 0.21; the last three evaluations 0.11, 0.23 and 0.30)" in notes
+    assert "10, 116, 284 and 585 steps too long" in notes and "35.5, 35.6 and 36.9 minutes" in notes
+    assert "(0.10, 0.18 and 0.34; mean 0.21, below the straight push's 0.72)" in \
+        (ROOT / "docs" / "findings.md").read_text().replace("\n  ", " ")
+
+
 def test_findings_is_a_report_by_claim():
     """docs/findings.md: at most ~6,000 words; its summary links each claim's section, and each section
     states its claim and has a figure, a table and the results folders behind it; the chronology is on

@@ -914,6 +914,48 @@ def test_the_layer_norm_ddpg_notes_quote_the_committed_runs():
         (ROOT / "README.md").read_text().replace("\n  ", " ")
 
 
+def test_the_layer_norm_trl_notes_quote_the_committed_runs():
+    """The lab notes', findings' and status numbers of TRL with the layer-normalised critic in the large
+    maze against results/her_large_field_ln (five seeds), its 500 held-out pairs, its value truth and its
+    rliable report against her_large_field's TRL and her_large_replay's COE and DDPG+HER."""
+    res = ROOT / "results"
+    d = json.loads((res / "her_large_field_ln" / "her.json").read_text())
+    assert d["missing_runs"] == [] and d["updates_per_step"] == 0.25
+    s = d["summary"]["trl+her"]
+    assert s["final_success_per_seed"] == [0.6, 0.56, 0.7, 0.74, 0.7]
+    assert f"{s['final_success_mean']:.2f} {s['final_last3_mean']:.2f} {s['detour_set_last3_mean']:.2f}" == \
+        "0.66 0.66 0.44"
+    assert all(x is None for x in s["steps_to_90"])
+    assert [round(r["wall_seconds"] / 60, 1) for r in d["runs"]["trl+her"]] == [27.3, 28.8, 26.9, 22.0, 21.4]
+    plain = json.loads((res / "her_large_field" / "her.json").read_text())["summary"]["trl+her"]
+    assert plain["final_success_per_seed"] == [0.56, 0.5, 0.54, 0.4, 0.32]
+    assert [f"{plain[k]:.2f}" for k in ("final_success_mean", "final_last3_mean", "detour_set_last3_mean")] \
+        == ["0.46", "0.45", "0.29"]
+    held = [json.loads((res / "her_large_field_ln" / "heldout500" / f"trl+her-seed{i}_heldout500.json")
+                       .read_text()) for i in range(5)]
+    assert all(h["pairs_seed"] == 1_200_003 and h["episodes"] == 500 for h in held)
+    assert [f"{h['eval_success_rate']:.2f}" for h in held] == ["0.55", "0.61", "0.67", "0.69", "0.75"]
+    far = [r["mean_abs_error_steps"] for r in results("her_large_field_ln/values_large_field_ln.json")
+           if r["distance_low"] == 160]
+    assert round(sum(far) / len(far)) == 199
+    pi = json.loads((res / "her_large_field_ln" / "vs_field" / "report.json").read_text())["envs"][
+        "PointMaze_Large-v3"]
+    over = improvement_by_baseline(pi)
+    assert over["trl+her@field"]["trl+her@ln"]["final_success"] == {"p": 0.98, "ci": [0.92, 1.0]}
+    for base, text in (("coe-ddpg-insample-twin-junction+her@replay", "0.24 [0.00, 0.62]"),
+                       ("ddpg+her@replay", "0.64 [0.24, 1.00]")):
+        p = over[base]["trl+her@ln"]["final_success"]
+        assert f"{p['p']:.2f} [{p['ci'][0]:.2f}, {p['ci'][1]:.2f}]" == text and p["ci"][0] < 0.5 < p["ci"][1]
+    notes = (ROOT / "docs" / "lab-notes.md").read_text().replace("\n  ", " ")
+    assert "| TRL, with the layer-normalised critic | 5 | 0.60, 0.56, 0.70, 0.74, 0.70 | 0.66 | 0.66 | " \
+        "0.44 | 25 |" in notes
+    assert "0.98 [0.92, 1.00]" in notes and "0.55, 0.61, 0.67, 0.69 and 0.75 (mean 0.65)" in notes
+    assert "199 steps of mean |error| at 160–199 true steps" in notes
+    findings = (ROOT / "docs" / "findings.md").read_text().replace("\n   ", " ")
+    assert "from 0.46 to 0.66 on five seeds" in findings
+    assert "0.66 on five seeds (from 0.46)" in (ROOT / "docs" / "status.md").read_text()
+
+
 def test_the_two_updates_notes_quote_the_committed_runs():
     """The lab notes' numbers of two updates per env step in the large maze against results/her_large_utd2
     (its comparison, its report against her_large_utd, the escapes) and the 500 held-out pairs of both

@@ -954,6 +954,8 @@ def test_the_layer_norm_trl_notes_quote_the_committed_runs():
     findings = (ROOT / "docs" / "findings.md").read_text().replace("\n   ", " ")
     assert "from 0.46 to 0.66 on five seeds" in findings
     assert "0.66 on five seeds (from 0.46)" in (ROOT / "docs" / "status.md").read_text()
+    assert "with `critic_layer_norm=true` TRL ends at 0.66 in the large maze instead of 0.46" in \
+        (ROOT / "docs" / "field-agents.md").read_text().replace("\n", " ")
 
 
 def test_the_two_updates_notes_quote_the_committed_runs():

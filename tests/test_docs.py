@@ -692,10 +692,10 @@ def test_the_medium_coe_mrn_notes_quote_the_committed_runs():
     others = [x for a, r in d["summary"].items() if a != v for x in r["final_success_per_seed"]]
     assert max(s["final_success_per_seed"]) < min(others)
     assert [round(r["wall_seconds"] / 60, 1) for r in d["runs"][v]] == [35.5, 35.6, 36.9]
-    rows = json.loads((res / "her_medium_field" / "values_medium_field_coemrn.json").read_text())
     by_low = {}
-    for r in rows:
-        by_low.setdefault(r["distance_low"], []).append(r["mean_error_steps"])
+    for r in field_value_rows("her_medium_field"):
+        if r["group"] == v:
+            by_low.setdefault(r["distance_low"], []).append(r["mean_error_steps"])
     assert [round(sum(x) / len(x)) for _, x in sorted(by_low.items())] == [10, 116, 284, 585]
     pi = json.loads((res / "her_medium_field" / "vs_coe" / "report.json").read_text())["envs"][
         "PointMaze_Medium-v3"]
@@ -931,10 +931,8 @@ def test_the_layer_norm_trl_notes_quote_the_committed_runs():
     assert plain["final_success_per_seed"] == [0.56, 0.5, 0.54, 0.4, 0.32]
     assert [f"{plain[k]:.2f}" for k in ("final_success_mean", "final_last3_mean", "detour_set_last3_mean")] \
         == ["0.46", "0.45", "0.29"]
-    held = [json.loads((res / "her_large_field_ln" / "heldout500" / f"trl+her-seed{i}_heldout500.json")
-                       .read_text()) for i in range(5)]
-    assert all(h["pairs_seed"] == 1_200_003 and h["episodes"] == 500 for h in held)
-    assert [f"{h['eval_success_rate']:.2f}" for h in held] == ["0.55", "0.61", "0.67", "0.69", "0.75"]
+    held = heldout500(res / "her_large_field_ln", "trl+her", range(5))
+    assert [f"{x:.2f}" for x in held] == ["0.55", "0.61", "0.67", "0.69", "0.75"]
     far = [r["mean_abs_error_steps"] for r in results("her_large_field_ln/values_large_field_ln.json")
            if r["distance_low"] == 160]
     assert round(sum(far) / len(far)) == 199

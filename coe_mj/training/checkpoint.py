@@ -32,6 +32,8 @@ FORMAT = 2
 #: What a training checkpoint holds; a policy (``coe-mj video``) needs only ``format``, ``config``, ``agent``.
 TRAINING_KEYS = ("format", "config", "progress", "agent", "replay", "rng", "torch_rng")
 POLICY_KEYS = ("format", "config", "agent")
+#: what a training checkpoint may hold beside :data:`TRAINING_KEYS` (``eval_actor_average_updates``)
+OPTIONAL_KEYS = ("actor_average",)
 
 
 def plain(x: Any) -> Any:
@@ -96,7 +98,7 @@ def _refusal(file: Path, error: Exception) -> ConfigError:
 
 
 def load_checkpoint(path: Path, keys: tuple[str, ...] = TRAINING_KEYS,
-                    allowed: tuple[str, ...] = TRAINING_KEYS) -> dict[str, Any]:
+                    allowed: tuple[str, ...] = (*TRAINING_KEYS, *OPTIONAL_KEYS)) -> dict[str, Any]:
     """The checkpoint at ``path`` (a run folder or the file), read as data only; it must hold ``keys``
     and nothing outside ``allowed`` (a training checkpoint's :data:`TRAINING_KEYS`; an SB3 run's
     :data:`coe_mj.experiments.sb3_resume.SB3_KEYS`)."""

@@ -267,8 +267,9 @@ class Planning:
 
 @dataclass(frozen=True)
 class Experimental:
-    """Research switches whose only committed results are negative (stall escapes, the pre-activation
-    penalty): kept so that those results reproduce, off by default, outside the main path."""
+    """Research switches outside the main path, off by default: stall escapes and the pre-activation
+    penalty (their only committed results are negative; kept so that those results reproduce) and the
+    averaged actor of the evaluations."""
 
     stall_escape_steps: int = 0
     """Data collected from stall states (#24; :mod:`coe_mj.training.stall`): when a collecting
@@ -292,6 +293,12 @@ class Experimental:
     ``stall_distance`` and ``stall_escape_action``), logged as ``eval_escape_*``. The escapes draw from
     their own generator (seeded by the run's seed and env steps), so training is bit for bit the same
     as without (0: off, the default)."""
+    eval_actor_average_updates: int = 0
+    """Evaluation only: every evaluation also scores a moving average of the actor's weights over about
+    this many updates (:mod:`coe_mj.training.actor_average`; Polyak–Ruppert averaging, τ = 1/n per
+    update) on the fixed set and the around-the-wall set, logged as ``eval_average_*``, and the run
+    folder keeps it as ``actor_average.pt``. Training never reads it, so the run is bit for bit the
+    same as without (0: off, the default; not the paper's). The DDPG family's actors."""
     preact_l2: float = 0.0
     """Weight of a penalty ``preact_l2·mean(x²)`` on the actor's tanh input ``x``: unlike
     ``action_l2`` its gradient does not vanish once the head is saturated, so it can bring a
@@ -315,6 +322,13 @@ class Experimental:
             if getattr(self, name) and discrete:
                 raise ConfigError(f"{name} is for continuous actions (random escapes from the action "
                                   f"box); {algo} has discrete actions")
+        n = self.eval_actor_average_updates
+        if not isinstance(n, int) or isinstance(n, bool) or n < 0:
+            raise ConfigError(f"eval_actor_average_updates must be an integer >= 0 (updates; 0: off), got "
+                              f"{n!r}")
+        if n and algo not in DDPG_FAMILY:
+            raise ConfigError(f"eval_actor_average_updates averages a deterministic actor (the DDPG "
+                              f"family: {', '.join(DDPG_FAMILY)}); {algo} has none")
         if not self.preact_l2 >= 0:
             raise ConfigError(f"preact_l2 must be >= 0, got {self.preact_l2}")
         if self.preact_l2 and discrete:

@@ -234,9 +234,10 @@ FIELD_TYPES: dict[str, str] = {
 
 
 #: fields that change what a run logs or how fast, never its critic and policy (``generator_training``:
-#: only an unused Generator's weights; ``eval_stall_escape_steps``: an extra evaluation)
+#: only an unused Generator's weights; ``eval_stall_escape_steps``, ``eval_actor_average_updates``: an
+#: extra evaluation)
 LOGGING_FIELDS = ("tensorboard", "generator_training", "planner_eval_every", "eval_stall_escape_steps",
-                  "detour_set_pairs")
+                  "detour_set_pairs", "eval_actor_average_updates")
 
 
 def normalised(config: dict[str, Any]) -> dict[str, Any]:

@@ -37,6 +37,7 @@ from coe_mj.artifacts import (
     provenance,
     writing,
 )
+from coe_mj.training.actor_average import actor_average
 from coe_mj.training.behaviour import behaviour
 from coe_mj.training.checkpoint import (
     CHECKPOINT,
@@ -234,6 +235,7 @@ class Trainer:
         self.detour_set = detour_set(a, cfg.detour_set_pairs)
         self._detour_truth: tuple[np.ndarray, np.ndarray] | None = None
         self.planner = make_planner(cfg, self.agent) if cfg.planning.planner != "none" else None
+        self.average = actor_average(self.agent, cfg.experimental.eval_actor_average_updates)
         #: the epoch of the checkpoint in the run folder (0: exploration done; None: none yet)
         self.saved_epoch: int | None = None
 
@@ -246,6 +248,7 @@ class Trainer:
             "config": plain(self.cfg.to_dict()), "progress": plain(self.state.__dict__),
             "agent": self.agent.state_dict(), "replay": arrays_to_tensors(self.buffer.state_dict()),
             "rng": plain(self.rng.bit_generator.state), "torch_rng": torch.get_rng_state(),
+            **({} if self.average is None else {"actor_average": self.average.state_dict()}),
         })
         self.saved_epoch = self.state.epoch
 
@@ -275,6 +278,8 @@ class Trainer:
         self.state = state
         self.saved_epoch = state.epoch
         self.agent.load_state_dict(ckpt["agent"])
+        if self.average is not None:  # a checkpoint without one (made without it): from the actor now
+            self.average.load_state_dict(ckpt.get("actor_average", self.agent.actor.state_dict()))
         self.buffer.load_state_dict(tensors_to_arrays(ckpt["replay"]))
         self.rng.bit_generator.state = ckpt["rng"]
         torch.set_rng_state(ckpt["torch_rng"])
@@ -428,7 +433,10 @@ class Trainer:
         if self.state.updates == 0:
             self.agent.prepare(self.sample)
         self.state.updates += 1
-        return self.agent.update(self.sample())
+        losses = self.agent.update(self.sample())
+        if self.average is not None:
+            self.average.update()
+        return losses
 
     def evaluate(self) -> float:
         """Success rate of the deterministic policy on the fixed evaluation pairs (no diagnostics)."""
@@ -449,6 +457,8 @@ class Trainer:
             out.update(self.evaluate_detour_set(edges))
         if self.cfg.experimental.eval_stall_escape_steps:
             out.update(self.evaluate_escapes(edges))
+        if self.average is not None:
+            out.update(self.evaluate_average(edges))
         every = self.cfg.planning.planner_eval_every
         planned_now = epoch is None or epoch % every == 0 or epoch == self.cfg.epochs
         if self.planner is not None and planned_now:  # the same pairs, the actor pursuing the waypoints
@@ -473,6 +483,19 @@ class Trainer:
                                                     self._detour_truth, pairs=pairs)
         return {k.replace("eval_", "eval_detour_set_", 1): v for k, v in out.items()
                 if k not in ("eval_success_detour", "eval_detour_pairs")}
+
+    def evaluate_average(self, edges: tuple[int, ...] | None) -> dict[str, Any]:
+        """The fixed set and the around-the-wall set once more with the averaged actor
+        (``eval_actor_average_updates``, :mod:`coe_mj.training.actor_average`), as ``eval_average_*``
+        (``eval_average_success_rate``, ``eval_average_detour_set_success_rate``, ...)."""
+        out, _ = fixed_set_metrics(self.adapter, self.eval_envs, self.average.act, edges, self._eval_truth)
+        if self.detour_set is not None:
+            envs, pairs = self.detour_set
+            detour, _ = fixed_set_metrics(self.adapter, envs, self.average.act, edges, self._detour_truth,
+                                          pairs=pairs)
+            out.update({k.replace("eval_", "eval_detour_set_", 1): v for k, v in detour.items()
+                        if k not in ("eval_success_detour", "eval_detour_pairs")})
+        return {k.replace("eval_", "eval_average_", 1): v for k, v in out.items()}
 
     def evaluate_escapes(self, edges: tuple[int, ...] | None) -> dict[str, Any]:
         """The fixed set once more with act-time stall escapes (``eval_stall_escape_steps``): the
@@ -509,6 +532,9 @@ class Trainer:
             "env_steps": self.state.env_steps, "updates": self.state.updates,
             "wall_seconds": float(sum(r["wall_seconds"] for r in m)),
         }
+        if self.average is not None:
+            self.average.save_policy(self.run_dir, self.cfg.to_dict())
+            summary["final_eval_average_success_rate"] = m[-1].get("eval_average_success_rate") if m else None
         atomic_write_json(self.run_dir / "summary.json", summary)
         if m:
             from coe_mj.training.plots import plot_learning_curve

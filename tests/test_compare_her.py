@@ -165,5 +165,29 @@ def test_escape_curves_are_summarised_and_drawn_only_where_every_run_has_one(com
     assert "act-time stall escapes" in md
     mean = f"{row['escape_final_success_mean']:.2f}"
     assert f"| coe | {mean} | 0.97, 0.86 | 200, 200 | 0.95, 0.86 |" in md
-    compare_her.plot({"coe": plain}, tmp_path / "c.png", "t", 0.5, {"coe": escaped})
+    compare_her.plot({"coe": plain}, tmp_path / "c.png", "t", 0.5, {"escape": {"coe": escaped}})
     assert (tmp_path / "c.png").stat().st_size > 0
+
+
+def test_averaged_actor_curves_get_their_finals_last_three_and_around_the_wall(compare_her, tmp_path):
+    """``eval_actor_average_updates``: a variant whose runs all carry an ``average_curve`` (and an
+    ``average_detour_set_curve``) gets the averaged actor's final, last three and the around-the-wall
+    set's last three beside the plain numbers, in its own table, and a dash-dotted line in the plot."""
+    plain = [[(100, 0.5), (200, 0.92), (300, 0.88)], [(100, 0.2), (200, 0.6), (300, 0.95)]]
+    avg = [[(100, 0.4), (200, 0.9), (300, 0.94)], [(100, 0.1), (200, 0.7), (300, 0.91)]]
+    walled = [[(100, 0.3), (200, 0.6), (300, 0.9)], [(100, 0.0), (200, 0.3), (300, 0.6)]]
+    runs = [{"wall_seconds": 1.0, "average_curve": a, "average_detour_set_curve": w}
+            for a, w in zip(avg, walled, strict=True)]
+    row = compare_her.summarise(plain, runs)
+    assert row["average_final_success_per_seed"] == [0.94, 0.91]
+    assert row["average_final_last3_per_seed"] == pytest.approx([(0.4 + 0.9 + 0.94) / 3,
+                                                                  (0.1 + 0.7 + 0.91) / 3])
+    assert row["average_detour_set_last3_mean"] == pytest.approx((0.6 + 0.3) / 2)
+    assert row["average_steps_to_90"] == [200, 300] and row["average_min_after_90"] == [0.9, 0.91]
+    assert "escape_final_success_mean" not in row and row["final_success_per_seed"] == [0.88, 0.95]
+    md = "\n".join(compare_her.summary_markdown({"coe": row}, None))
+    assert "with the averaged actor" in md and "act-time stall escapes" not in md
+    assert (f"| coe | 0.93 | 0.94, 0.91 | 200, 300 | 0.90, 0.91 | "
+            f"{row['average_final_last3_mean']:.2f} | 0.45 |") in md
+    compare_her.plot({"coe": plain}, tmp_path / "a.png", "t", 0.5, {"average": {"coe": avg}})
+    assert (tmp_path / "a.png").stat().st_size > 0

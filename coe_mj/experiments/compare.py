@@ -142,8 +142,12 @@ def run_ours(variant: str, args, seed: int, run_dir: Path) -> dict[str, Any]:
            "curve": [(r["env_steps"], r["eval_success_rate"]) for r in m],
            "detour_curve": [(r["env_steps"], r.get("eval_success_detour")) for r in m],
            "values": [{"env_steps": r["env_steps"], "values": r.get("values")} for r in m]}
-    if cfg.experimental.eval_stall_escape_steps:  # the same evaluations with act-time stall escapes
-        out["escape_curve"] = [(r["env_steps"], r["eval_escape_success_rate"]) for r in m]
+    for kind, (name, _, _) in ALTERNATES.items():  # the same evaluations another way (escapes, average)
+        if getattr(cfg.experimental, name):
+            out[f"{kind}_curve"] = [(r["env_steps"], r[f"eval_{kind}_success_rate"]) for r in m]
+            if m and f"eval_{kind}_detour_set_success_rate" in m[-1]:
+                out[f"{kind}_detour_set_curve"] = [(r["env_steps"], r[f"eval_{kind}_detour_set_success_rate"])
+                                                   for r in m]
     if m and "eval_detour_set_success_rate" in m[-1]:  # the around-the-wall set, at every evaluation
         out["detour_set_curve"] = [(r["env_steps"], r["eval_detour_set_success_rate"]) for r in m]
     return out
@@ -305,7 +309,7 @@ def summarise(curves: list[list[tuple[int, float]]], runs: list[dict[str, Any]])
             "steps_to_50": [steps_to(c, 0.5) for c in curves],
             "steps_to_90": [steps_to(c, 0.9) for c in curves],
             "wall_seconds_mean": None if None in walls else float(np.mean(walls)),
-            **escape_summary(runs)}
+            **{k: v for kind in ALTERNATES for k, v in alternate_summary(runs, kind).items()}}
 
 
 def recorded_runs(args: argparse.Namespace, settings: dict[str, Any]
@@ -355,24 +359,66 @@ def detour_set_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
             "detour_set_last3_mean": float(np.mean([last_three(c) for c in curves]))}
 
 
-def escape_curves(runs: list[dict[str, Any]]) -> list[list[tuple[int, float]]] | None:
-    """The runs' curves with act-time stall escapes (``eval_stall_escape_steps``), if every run of the
-    variant has one; else None."""
-    if not runs or any("escape_curve" not in r for r in runs):
+#: the same evaluations of a run another way, beside the plain ones: the key prefix of their curves and
+#: numbers → (the experimental field that turns them on, the table's words, the plot's label)
+ALTERNATES = {
+    "escape": ("eval_stall_escape_steps", "with act-time stall escapes", "with stall escapes"),
+    "average": ("eval_actor_average_updates", "with the averaged actor (a moving average of its weights)",
+                "averaged actor"),
+}
+#: the curves a run records of its :data:`ALTERNATES` evaluations
+ALTERNATE_KEYS = tuple(f"{kind}_{c}" for kind in ALTERNATES for c in ("curve", "detour_set_curve"))
+
+
+def alternate_curves(runs: list[dict[str, Any]], kind: str, curve: str = "curve"
+                     ) -> list[list[tuple[int, float]]] | None:
+    """The runs' ``{kind}_{curve}`` (:data:`ALTERNATES`; ``curve`` or ``detour_set_curve``), if every run
+    of the variant has one; else None."""
+    if not runs or any(f"{kind}_{curve}" not in r for r in runs):
         return None
-    return [[tuple(p) for p in r["escape_curve"]] for r in runs]
+    return [[tuple(p) for p in r[f"{kind}_{curve}"]] for r in runs]
 
 
-def escape_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
-    """With ``eval_stall_escape_steps`` (every run of the variant evaluated with act-time stall escapes
-    too): the same evaluations' final success, lowest after 90% and steps to 90% with escapes; else {}."""
-    curves = escape_curves(runs)
+def alternate_summary(runs: list[dict[str, Any]], kind: str) -> dict[str, Any]:
+    """Where every run of the variant was also evaluated the ``kind`` way (:data:`ALTERNATES`): those
+    evaluations' final success, lowest after 90%, steps to 90% and last three, and where they scored
+    the around-the-wall set its last three, as ``{kind}_*``; else {}."""
+    curves = alternate_curves(runs, kind)
     if curves is None:
         return {}
-    return {"escape_final_success_per_seed": [c[-1][1] for c in curves],
-            "escape_final_success_mean": float(np.mean([c[-1][1] for c in curves])),
-            "escape_min_after_90": [min_after(c, 0.9) for c in curves],
-            "escape_steps_to_90": [steps_to(c, 0.9) for c in curves]}
+    out = {f"{kind}_final_success_per_seed": [c[-1][1] for c in curves],
+           f"{kind}_final_success_mean": float(np.mean([c[-1][1] for c in curves])),
+           f"{kind}_min_after_90": [min_after(c, 0.9) for c in curves],
+           f"{kind}_steps_to_90": [steps_to(c, 0.9) for c in curves],
+           f"{kind}_final_last3_per_seed": [last_three(c) for c in curves],
+           f"{kind}_final_last3_mean": float(np.mean([last_three(c) for c in curves]))}
+    walled = alternate_curves(runs, kind, "detour_set_curve")
+    if walled is not None:
+        out[f"{kind}_detour_set_last3_per_seed"] = [last_three(c) for c in walled]
+        out[f"{kind}_detour_set_last3_mean"] = float(np.mean([last_three(c) for c in walled]))
+    return out
+
+
+def alternate_markdown(rows: dict[str, dict[str, Any]], kind: str) -> list[str]:
+    """The table of the variants evaluated the ``kind`` way too (:func:`alternate_summary`); the columns
+    of the last three only where every such row has them; [] where none was."""
+    field, words, _ = ALTERNATES[kind]
+    done = {v: r for v, r in rows.items() if f"{kind}_final_success_mean" in r}
+    if not done:
+        return []
+    extra = [(f"{kind}_final_last3_mean", "last 3 (mean)"),
+             (f"{kind}_detour_set_last3_mean", "around-the-wall set, last 3 (mean)")]
+    extra = [(k, title) for k, title in extra if all(k in r for r in done.values())]
+    md = ["", f"The same evaluations {words} (`{field}`):", "",
+          "| variant | final success (mean) | per seed | env steps to 90% | lowest after 90% |"
+          + "".join(f" {title} |" for _, title in extra),
+          "| --- | ---: | --- | --- | --- |" + " ---: |" * len(extra)]
+    for v, r in done.items():
+        cells = [f"{r[f'{kind}_final_success_mean']:.2f}", per_seed(r[f"{kind}_final_success_per_seed"]),
+                 per_seed(r[f"{kind}_steps_to_90"], "{:,}"), per_seed(r[f"{kind}_min_after_90"]),
+                 *(f"{r[k]:.2f}" for k, _ in extra)]
+        md.append(f"| {v} | " + " | ".join(cells) + " |")
+    return md
 
 
 def per_seed(values: list, spec: str = "{:.2f}") -> str:
@@ -414,15 +460,8 @@ def summary_markdown(rows: dict[str, dict[str, Any]], straight: float | None,
             else:
                 wall_cells = "— | — | —"
             md.append(f"| {v} | {r['final_last3_mean']:.2f} | {per} | {wall_cells} |")
-    escaped = {v: r for v, r in rows.items() if "escape_final_success_mean" in r}
-    if escaped:
-        md += ["", "The same evaluations with act-time stall escapes (`eval_stall_escape_steps`):", "",
-               "| variant | final success (mean) | per seed | env steps to 90% | lowest after 90% |",
-               "| --- | ---: | --- | --- | --- |"]
-        md += [f"| {v} | {r['escape_final_success_mean']:.2f} | "
-               f"{per_seed(r['escape_final_success_per_seed'])} | "
-               f"{per_seed(r['escape_steps_to_90'], '{:,}')} | {per_seed(r['escape_min_after_90'])} |"
-               for v, r in escaped.items()]
+    for kind in ALTERNATES:
+        md += alternate_markdown(rows, kind)
     if straight is not None:
         md += ["", f"Reference, no learning: pushing straight at the goal succeeds on {straight:.2f} of the "
                    f"same evaluation set."]
@@ -503,11 +542,11 @@ def oracle_success(args) -> dict[str, float] | None:
 
 def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: str,
          reference: float | None = None,
-         escapes: dict[str, list[list[tuple[int, float]]]] | None = None,
+         alternates: dict[str, dict[str, list[list[tuple[int, float]]]]] | None = None,
          ceiling: float | None = None) -> None:
     """Mean and min-max over seeds of each variant's evaluation success, with the straight push; a
-    variant in ``escapes`` (its runs' ``escape_curve``) also has its mean with act-time stall escapes,
-    dashed in its colour."""
+    variant in ``alternates[kind]`` (its runs' ``{kind}_curve``, :data:`ALTERNATES`) also has its mean
+    evaluated that way, in its colour (escapes dashed, the averaged actor dash-dotted)."""
     from coe_mj.training.plots import colour, pyplot, save_png
 
     def mean_of(runs):
@@ -522,9 +561,11 @@ def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: st
         x, y = mean_of(runs)
         (line,) = ax.plot(x, y.mean(0), label=f"{name} (n={len(runs)})", color=colour(name))
         ax.fill_between(x, y.min(0), y.max(0), alpha=0.2, color=line.get_color())
-        if (escaped := (escapes or {}).get(name)):
-            x, y = mean_of(escaped)
-            ax.plot(x, y.mean(0), ls="--", color=line.get_color(), label=f"{name}, with stall escapes")
+        for kind, style in (("escape", "--"), ("average", "-.")):
+            if (other := (alternates or {}).get(kind, {}).get(name)):
+                x, y = mean_of(other)
+                ax.plot(x, y.mean(0), ls=style, color=line.get_color(),
+                        label=f"{name}, {ALTERNATES[kind][2]}")
     if reference is not None:
         ax.axhline(reference, color="0.4", ls="--", lw=1, label="straight at the goal (no learning)")
     if ceiling is not None:
@@ -637,7 +678,7 @@ def run(args: argparse.Namespace) -> int:
                 runs[v].append({"seed": seed, "git_revision": record["git_revision"],
                                 "wall_seconds": record.get("wall_seconds"),
                                 "final_detour_success": detour[-1][1],
-                                **{k: record[k] for k in ("escape_curve", "detour_set_curve")
+                                **{k: record[k] for k in ("detour_set_curve", *ALTERNATE_KEYS)
                                    if k in record}})
         rows = {v: summarise(curves[v], runs[v]) for v in variants}
         video = best_video(curves, runs, args) if args.video_episodes > 0 else None
@@ -675,8 +716,9 @@ def run(args: argparse.Namespace) -> int:
         md += ["", "## As the field reports it (rliable)", "", report_markdown(report).split("\nMade by")[0]]
         md += ["", f"Made by `{prov['command']}`."]
         atomic_write_bytes(args.out / "her.md", ("\n".join(md) + "\n").encode())
-        escapes = {v: c for v in variants if (c := escape_curves(runs[v])) is not None}
-        plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps", straight, escapes,
+        others = {kind: {v: c for v in variants if (c := alternate_curves(runs[v], kind)) is not None}
+                  for kind in ALTERNATES}
+        plot(curves, args.out / "her_curves.png", f"{args.env}: success vs env steps", straight, others,
              None if oracle is None else oracle["fixed_set"])
         print("\n".join(md))
         return 0

@@ -196,7 +196,7 @@ def _provenance(entry: Entry, d: dict[str, Any]) -> None:
 
 
 def _compare(entry: Entry, d: dict[str, Any], rel: str) -> None:
-    from coe_mj.experiments.compare import summary_markdown
+    from coe_mj.experiments.compare import ALTERNATES, summary_markdown
 
     entry.env = d["env"]
     entry.seeds = str(max(len(c) for c in d["curves"].values()))
@@ -205,10 +205,11 @@ def _compare(entry: Entry, d: dict[str, Any], rel: str) -> None:
     best = max(finals, key=finals.get)
     parts = [f"{best} {finals[best]:.2f}"] + [f"{v} {finals[v]:.2f}" for v in ("ddpg+her",)
                                                if v in finals and v != best]
-    escaped = {v: r["escape_final_success_mean"] for v, r in d["summary"].items()
-               if "escape_final_success_mean" in r}
-    if escaped:  # eval_stall_escape_steps: the same evaluations with act-time escapes
-        parts.append("with stall escapes " + ", ".join(f"{v} {x:.2f}" for v, x in escaped.items()))
+    for kind, (_, _, label) in ALTERNATES.items():  # the same evaluations another way (escapes, average)
+        other = {v: r[f"{kind}_final_success_mean"] for v, r in d["summary"].items()
+                 if f"{kind}_final_success_mean" in r}
+        if other:
+            parts.append(f"{label} " + ", ".join(f"{v} {x:.2f}" for v, x in other.items()))
     if d.get("straight_line_success") is not None:
         parts.append(f"straight push {d['straight_line_success']:.2f}")
     entry.headline = "final success: " + "; ".join(parts)

@@ -189,5 +189,11 @@ def test_averaged_actor_curves_get_their_finals_last_three_and_around_the_wall(c
     assert "with the averaged actor" in md and "act-time stall escapes" not in md
     assert (f"| coe | 0.93 | 0.94, 0.91 | 200, 300 | 0.90, 0.91 | "
             f"{row['average_final_last3_mean']:.2f} | 0.45 |") in md
+    # the curves come from the epochs' metrics (what a run folder's metrics.jsonl holds), where every
+    # epoch logged them
+    epochs = [{"epoch": i, "env_steps": s, "eval_average_success_rate": a, "eval_escape_success_rate": a}
+              for i, (s, a) in enumerate(avg[0], 1)]
+    epochs[0].pop("eval_escape_success_rate")
+    assert compare_her.alternate_records(epochs) == {"average_curve": avg[0]}
     compare_her.plot({"coe": plain}, tmp_path / "a.png", "t", 0.5, {"average": {"coe": avg}})
     assert (tmp_path / "a.png").stat().st_size > 0

@@ -58,7 +58,7 @@ from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, clear_folder
 from coe_mj.experiments.evaluate import sb3_act
 from coe_mj.experiments.sb3_resume import SB3_CHECKPOINT, resume_sb3, save_sb3
 from coe_mj.experiments.sweep import Job, job_done, run_jobs
-from coe_mj.training.checkpoint import CHECKPOINT
+from coe_mj.training.checkpoint import CHECKPOINT, read_metrics
 from coe_mj.training.config import apply_overrides, preset_config
 from coe_mj.training.trainer import EVAL_SEED, Trainer, evaluate_fixed_set, run_fixed_set
 from coe_mj.training.variants import BEST_COE, FIELD_AGENTS, VARIANTS
@@ -142,12 +142,7 @@ def run_ours(variant: str, args, seed: int, run_dir: Path) -> dict[str, Any]:
            "curve": [(r["env_steps"], r["eval_success_rate"]) for r in m],
            "detour_curve": [(r["env_steps"], r.get("eval_success_detour")) for r in m],
            "values": [{"env_steps": r["env_steps"], "values": r.get("values")} for r in m]}
-    for kind, (name, _, _) in ALTERNATES.items():  # the same evaluations another way (escapes, average)
-        if getattr(cfg.experimental, name):
-            out[f"{kind}_curve"] = [(r["env_steps"], r[f"eval_{kind}_success_rate"]) for r in m]
-            if m and f"eval_{kind}_detour_set_success_rate" in m[-1]:
-                out[f"{kind}_detour_set_curve"] = [(r["env_steps"], r[f"eval_{kind}_detour_set_success_rate"])
-                                                   for r in m]
+    out.update(alternate_records(m))  # the same evaluations another way (escapes, the average)
     if m and "eval_detour_set_success_rate" in m[-1]:  # the around-the-wall set, at every evaluation
         out["detour_set_curve"] = [(r["env_steps"], r["eval_detour_set_success_rate"]) for r in m]
     return out
@@ -368,6 +363,19 @@ ALTERNATES = {
 }
 #: the curves a run records of its :data:`ALTERNATES` evaluations
 ALTERNATE_KEYS = tuple(f"{kind}_{c}" for kind in ALTERNATES for c in ("curve", "detour_set_curve"))
+
+
+def alternate_records(metrics: list[dict[str, Any]]) -> dict[str, list[tuple[int, float]]]:
+    """The :data:`ALTERNATE_KEYS` curves of a run's epochs (its ``metrics.jsonl``), those it logged in
+    every epoch: ``{kind}_curve`` from ``eval_{kind}_success_rate`` and ``{kind}_detour_set_curve`` from
+    ``eval_{kind}_detour_set_success_rate``."""
+    out = {}
+    for kind in ALTERNATES:
+        for curve, key in (("curve", f"eval_{kind}_success_rate"),
+                           ("detour_set_curve", f"eval_{kind}_detour_set_success_rate")):
+            if metrics and all(key in r for r in metrics):
+                out[f"{kind}_{curve}"] = [(r["env_steps"], r[key]) for r in metrics]
+    return out
 
 
 def alternate_curves(runs: list[dict[str, Any]], kind: str, curve: str = "curve"
@@ -673,6 +681,8 @@ def run(args: argparse.Namespace) -> int:
                     runs[v].append(entry)
                     continue
                 record = json.loads((jobs[v, seed].run_dir / "curve.json").read_text())
+                if not any(k in record for k in ALTERNATE_KEYS):  # a record written before compare kept them
+                    record.update(alternate_records(read_metrics(jobs[v, seed].run_dir)))
                 curves[v].append([tuple(p) for p in record["curve"]])
                 detour = record.get("detour_curve") or [(None, None)]
                 runs[v].append({"seed": seed, "git_revision": record["git_revision"],

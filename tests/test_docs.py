@@ -779,10 +779,11 @@ def escape_draw_means(folder: Path, run: str, kind: str, seeds) -> list[float]:
                 ["eval_success_rate"] for d in range(3)) / 3 for s in seeds]
 
 
-def heldout500(folder: Path, run: str, seeds) -> list[float]:
-    """Per seed, a run's success on the 500 fresh pairs (``heldout500/RUN-seedS_heldout500.json``), each
-    file checked to be that evaluation: 500 episodes, reset seed 1,200,003, no escapes."""
-    files = [json.loads((folder / "heldout500" / f"{run}-seed{s}_heldout500.json").read_text())
+def heldout500(folder: Path, run: str, seeds, of: str = "") -> list[float]:
+    """Per seed, a run's success on the 500 fresh pairs (``heldout500/RUN-seedS{of}_heldout500.json``;
+    ``of="_average"``: its averaged actor's), each file checked to be that evaluation: 500 episodes,
+    reset seed 1,200,003, no escapes."""
+    files = [json.loads((folder / "heldout500" / f"{run}-seed{s}{of}_heldout500.json").read_text())
              for s in seeds]
     assert all(d["episodes"] == 500 and d["pairs_seed"] == 1_200_003 and not d["stall_escape_steps"]
                for d in files)
@@ -911,6 +912,61 @@ def test_the_layer_norm_ddpg_notes_quote_the_committed_runs():
     assert "0.80 on five seeds (from 0.50; 0.76 on the fresh pairs; COE over it 0.78 [0.40, 1.00])" in \
         (ROOT / "docs" / "status.md").read_text().replace("\n  ", " ")
     assert "and DDPG+HER more, to 0.80 (0.76 on the fresh pairs)" in \
+        (ROOT / "README.md").read_text().replace("\n  ", " ")
+
+
+def test_the_averaged_actor_notes_quote_the_committed_runs():
+    """The lab notes', findings', status and README's numbers of the averaged actor in the large maze
+    against results/her_large_average (two seeds): its runs train as her_large_ln's first two seeds
+    (the same curves), the averaged actor's finals, last three, around the wall and 500 fresh pairs."""
+    res = ROOT / "results"
+    v = "coe-ddpg-insample-twin-junction+her"
+    d = json.loads((res / "her_large_average" / "her.json").read_text())
+    assert d["missing_runs"] == [] and d["updates_per_step"] == 1
+    assert "eval_actor_average_updates=4000" in d["command"] and "critic_layer_norm=true" in d["command"]
+    ln = json.loads((res / "her_large_ln" / "her.json").read_text())
+    assert d["curves"][v] == ln["curves"][v][:2]  # the same training, bit for bit
+    s = d["summary"][v]
+    assert s["final_success_per_seed"] == [0.84, 0.9] and s["average_final_success_per_seed"] == [0.96, 0.92]
+    assert [f"{s[k]:.2f}" for k in ("average_final_success_mean", "average_final_last3_mean",
+                                    "average_detour_set_last3_mean", "final_last3_mean",
+                                    "detour_set_last3_mean", "mean_over_evals")] == \
+        ["0.94", "0.92", "0.84", "0.86", "0.77", "0.76"]
+    assert [f"{x:.2f}" for x in s["average_final_last3_per_seed"]] == ["0.95", "0.90"]
+    assert s["average_steps_to_90"] == [230_000, 182_000] and s["steps_to_90"] == [326_000, 294_000]
+    runs = d["runs"][v]
+    assert f"{mean_over_run([r['average_curve'] for r in runs]):.2f}" == "0.80"
+    higher = [sum(b[1] > a[1] for a, b in zip(c, r["average_curve"], strict=True))
+              for c, r in zip(d["curves"][v], runs, strict=True)]
+    lower = [sum(b[1] < a[1] for a, b in zip(c, r["average_curve"], strict=True))
+             for c, r in zip(d["curves"][v], runs, strict=True)]
+    assert higher == [35, 38] and lower == [10, 8] and all(len(c) == 49 for c in d["curves"][v])
+    last10 = [[y for _, y in r["average_curve"][-10:]] for r in runs]
+    assert [(min(x), max(x)) for x in last10] == [(0.88, 0.96), (0.88, 0.94)]
+    assert [(min(y for _, y in c[-10:]), max(y for _, y in c[-10:])) for c in d["curves"][v]] == \
+        [(0.78, 0.94), (0.82, 0.9)]
+    assert [round(r["wall_seconds"] / 60) for r in runs] == [107, 105]
+    folder = res / "her_large_average"
+    plain, avg = heldout500(folder, v, (0, 1)), heldout500(folder, v, (0, 1), of="_average")
+    assert plain == [0.858, 0.882] == heldout500(res / "her_large_ln", v, (0, 1)) and avg == [0.928, 0.916]
+    assert json.loads((folder / "heldout500" / f"{v}-seed0_average_heldout500.json").read_text())[
+        "policy"].endswith("actor_average.pt")
+    notes = (ROOT / "docs" / "lab-notes.md").read_text()
+    assert "| the averaged actor | 2 | 0.96, 0.92 | 0.94 | 0.92 | 0.84 | 0.80 | 0.928, 0.916 (0.92) |" \
+        in notes
+    assert "| the actor (the same runs) | 2 | 0.84, 0.90 | 0.87 | 0.86 | 0.77 | 0.76 | " \
+        "0.858, 0.882 (0.87) |" in notes
+    flat = notes.replace("\n  ", " ")
+    assert "averaged actor scores higher at 35 and 38, lower at 10 and 8" in flat
+    assert "0.88–0.96 (seed 0) and 0.88–0.94 (seed 1), where the actor moves over 0.78–0.94 and " \
+        "0.82–0.90" in flat
+    assert "first reaches 90% at 230k and 182k env steps (the actor at 326k and 294k)" in flat
+    findings = (ROOT / "docs" / "findings.md").read_text().replace("\n   ", " ")
+    assert "ends at 0.96 and 0.92 on its first two seeds (0.84 and 0.90 with the last actor; 0.928 and " \
+        "0.916 on 500 fresh pairs)" in findings
+    assert "0.96 and 0.92 on seeds 0 and 1 (the actor 0.84 and 0.90; 0.928 and 0.916 on 500 fresh pairs)" in \
+        (ROOT / "docs" / "status.md").read_text().replace("\n  ", " ")
+    assert "ends at 0.96 and 0.92 on two seeds (0.84, 0.90 without; 0.92 on 500 fresh pairs)" in \
         (ROOT / "README.md").read_text().replace("\n  ", " ")
 
 

@@ -358,7 +358,7 @@ def detour_set_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
 #: numbers → (the experimental field that turns them on, the table's words, the plot's label)
 ALTERNATES = {
     "escape": ("eval_stall_escape_steps", "with act-time stall escapes", "with stall escapes"),
-    "average": ("eval_actor_average_updates", "with the averaged actor (a moving average of its weights)",
+    "average": ("eval_actor_average_updates", "with the averaged actor, a moving average of its weights",
                 "averaged actor"),
 }
 #: the curves a run records of its :data:`ALTERNATES` evaluations

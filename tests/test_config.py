@@ -34,9 +34,10 @@ def test_the_top_level_is_the_protocol_and_at_most_thirty_fields():
     top = [f.name for f in dataclasses.fields(TrainConfig)]
     assert len(top) <= 30
     assert set(GROUPS) <= set(top)
-    assert len(FLAT) == 64  # the regrouping's 63 (none lost or added by it) and critic_layer_norm
+    # the regrouping's 63 (none lost or added by it), critic_layer_norm and eval_actor_average_updates
+    assert len(FLAT) == 65
     grouped = [f.name for g in GROUPS.values() for f in dataclasses.fields(g)]
-    assert len(set(top) - set(GROUPS)) + len(grouped) == 64  # no flat name in two places
+    assert len(set(top) - set(GROUPS)) + len(grouped) == 65  # no flat name in two places
     assert FIELD_TYPES["hidden"] == "int" and FIELD_TYPES["agent_kwargs"].startswith("dict")
     for group in GROUPS.values():
         assert dataclasses.is_dataclass(group) and callable(group.validate)

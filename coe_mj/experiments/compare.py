@@ -355,11 +355,11 @@ def detour_set_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 #: the same evaluations of a run another way, beside the plain ones: the key prefix of their curves and
-#: numbers → (the experimental field that turns them on, the table's words, the plot's label)
+#: numbers → (the experimental field that turns them on, the table's words, the plot's label and line)
 ALTERNATES = {
-    "escape": ("eval_stall_escape_steps", "with act-time stall escapes", "with stall escapes"),
+    "escape": ("eval_stall_escape_steps", "with act-time stall escapes", "with stall escapes", "--"),
     "average": ("eval_actor_average_updates", "with the averaged actor, a moving average of its weights",
-                "averaged actor"),
+                "averaged actor", "-."),
 }
 #: the curves a run records of its :data:`ALTERNATES` evaluations
 ALTERNATE_KEYS = tuple(f"{kind}_{c}" for kind in ALTERNATES for c in ("curve", "detour_set_curve"))
@@ -410,7 +410,7 @@ def alternate_summary(runs: list[dict[str, Any]], kind: str) -> dict[str, Any]:
 def alternate_markdown(rows: dict[str, dict[str, Any]], kind: str) -> list[str]:
     """The table of the variants evaluated the ``kind`` way too (:func:`alternate_summary`); the columns
     of the last three only where every such row has them; [] where none was."""
-    field, words, _ = ALTERNATES[kind]
+    field, words, _, _ = ALTERNATES[kind]
     done = {v: r for v, r in rows.items() if f"{kind}_final_success_mean" in r}
     if not done:
         return []
@@ -569,11 +569,10 @@ def plot(curves: dict[str, list[list[tuple[int, float]]]], path: Path, title: st
         x, y = mean_of(runs)
         (line,) = ax.plot(x, y.mean(0), label=f"{name} (n={len(runs)})", color=colour(name))
         ax.fill_between(x, y.min(0), y.max(0), alpha=0.2, color=line.get_color())
-        for kind, style in (("escape", "--"), ("average", "-.")):
+        for kind, (_, _, label, style) in ALTERNATES.items():
             if (other := (alternates or {}).get(kind, {}).get(name)):
                 x, y = mean_of(other)
-                ax.plot(x, y.mean(0), ls=style, color=line.get_color(),
-                        label=f"{name}, {ALTERNATES[kind][2]}")
+                ax.plot(x, y.mean(0), ls=style, color=line.get_color(), label=f"{name}, {label}")
     if reference is not None:
         ax.axhline(reference, color="0.4", ls="--", lw=1, label="straight at the goal (no learning)")
     if ceiling is not None:

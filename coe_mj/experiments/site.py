@@ -205,7 +205,7 @@ def _compare(entry: Entry, d: dict[str, Any], rel: str) -> None:
     best = max(finals, key=finals.get)
     parts = [f"{best} {finals[best]:.2f}"] + [f"{v} {finals[v]:.2f}" for v in ("ddpg+her",)
                                                if v in finals and v != best]
-    for kind, (_, _, label) in ALTERNATES.items():  # the same evaluations another way (escapes, average)
+    for kind, (_, _, label, _) in ALTERNATES.items():  # the same evaluations another way (escapes, average)
         other = {v: r[f"{kind}_final_success_mean"] for v, r in d["summary"].items()
                  if f"{kind}_final_success_mean" in r}
         if other:

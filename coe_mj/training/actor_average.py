@@ -13,7 +13,6 @@ reads it: every evaluation scores it as well, on the fixed set and the around-th
 
 from __future__ import annotations
 
-import copy
 from pathlib import Path
 from typing import Any
 
@@ -49,8 +48,7 @@ class ActorAverage:
     def save_policy(self, run_dir: Path, config: dict[str, Any]) -> Path:
         """``run_dir/actor_average.pt``: the agent's policy checkpoint with the averaged actor in place of
         the actor (written atomically)."""
-        agent = copy.copy(self.agent.state_dict())
-        agent["actor"] = self.state_dict()
+        agent = {**self.agent.state_dict(), "actor": self.state_dict()}
         file = Path(run_dir) / AVERAGE_CHECKPOINT
         write_checkpoint(file, {"config": plain(config), "agent": agent})
         return file

@@ -474,12 +474,13 @@ class Trainer:
             out = {"values": self.probe.report(self.agent, self.adapter), **out}
         return rate, out
 
-    def evaluate_detour_set(self, edges: tuple[int, ...] | None) -> dict[str, Any]:
-        """The around-the-wall set (:func:`envs.pair_sets.detour_pairs`, ``detour_set_pairs`` pairs):
-        its success rate as ``eval_detour_set_success_rate`` and the rest of :func:`fixed_set_metrics`
-        as ``eval_detour_set_*``. Deterministic and drawing no random numbers of the run's."""
+    def evaluate_detour_set(self, edges: tuple[int, ...] | None, act=None) -> dict[str, Any]:
+        """The around-the-wall set (:func:`envs.pair_sets.detour_pairs`, ``detour_set_pairs`` pairs)
+        for ``act`` (default: the agent's): its success rate as ``eval_detour_set_success_rate`` and the
+        rest of :func:`fixed_set_metrics` as ``eval_detour_set_*``. Deterministic and drawing no random
+        numbers of the run's."""
         envs, pairs = self.detour_set
-        out, self._detour_truth = fixed_set_metrics(self.adapter, envs, self.agent.act, edges,
+        out, self._detour_truth = fixed_set_metrics(self.adapter, envs, act or self.agent.act, edges,
                                                     self._detour_truth, pairs=pairs)
         return {k.replace("eval_", "eval_detour_set_", 1): v for k, v in out.items()
                 if k not in ("eval_success_detour", "eval_detour_pairs")}
@@ -490,11 +491,7 @@ class Trainer:
         (``eval_average_success_rate``, ``eval_average_detour_set_success_rate``, ...)."""
         out, _ = fixed_set_metrics(self.adapter, self.eval_envs, self.average.act, edges, self._eval_truth)
         if self.detour_set is not None:
-            envs, pairs = self.detour_set
-            detour, _ = fixed_set_metrics(self.adapter, envs, self.average.act, edges, self._detour_truth,
-                                          pairs=pairs)
-            out.update({k.replace("eval_", "eval_detour_set_", 1): v for k, v in detour.items()
-                        if k not in ("eval_success_detour", "eval_detour_pairs")})
+            out.update(self.evaluate_detour_set(edges, self.average.act))
         return {k.replace("eval_", "eval_average_", 1): v for k, v in out.items()}
 
     def evaluate_escapes(self, edges: tuple[int, ...] | None) -> dict[str, Any]:

@@ -187,6 +187,10 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--env", default=None, help="only the runs of this env id")
     p.add_argument("--reps", type=int, default=2000, help="bootstrap draws (default 2000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
+    p.add_argument("--alternates", action="store_true",
+                   help="also report each run's second readings of the same agent, where it logged them "
+                        "(the averaged actor, eval_actor_average_updates; act-time stall escapes), as "
+                        "VARIANT~average and VARIANT~escape")
     p.set_defaults(func=cmd_report)
 
 
@@ -195,7 +199,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     out = args.out or split_tag(args.dirs[0])[1]
     report = build_report(args.dirs, out, baseline=args.baseline, env=args.env, reps=args.reps,
-                          seed=args.seed)
+                          seed=args.seed, alternates=args.alternates)
     print(markdown(report), end="")
     print(f"wrote {out / 'report.md'}, report.json and {len(report.get('plots', []))} plot(s)")
     return 0

@@ -224,3 +224,30 @@ def test_cells_say_what_the_numbers_cannot(tmp_path):
         "| neither reached | neither reached |")
     assert next(x for x in poi.splitlines() if x.startswith("| lone |")) == \
         "| lone | " + " | ".join(["1.00 (one run: no interval)"] * 3) + " |"
+
+
+def test_alternates_report_the_averaged_actor_as_its_own_variant(tmp_path):
+    """``--alternates``: a run's averaged-actor evaluations (``eval_average_success_rate`` in a run
+    folder's metrics, ``average_curve`` in a her.json run entry) become the variant ``VARIANT~average``
+    beside the run's own, with their own finals and probability of improvement; off by default."""
+    root = tmp_path / "runs"
+    for i, f in enumerate([0.4, 0.5, 0.6]):
+        d = make_run(root / "folders", f"a-seed{i}", f)
+        rows = [json.loads(x) for x in (d / "metrics.jsonl").read_text().splitlines()]
+        for r in rows:
+            r["eval_average_success_rate"] = r["eval_success_rate"] + 0.3
+        (d / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    entries = [{"seed": 0, "average_curve": [[1000, 0.5], [2000, 0.9]]},
+               {"seed": 1, "average_curve": [[1000, 0.4], [2000, 0.7]]}]
+    (root / "cmp" / "her.json").parent.mkdir(parents=True)
+    (root / "cmp" / "her.json").write_text(json.dumps({
+        "env": ENV, "eval_every": 1000, "runs": {"b": entries},
+        "curves": {"b": [[[1000, 0.2], [2000, 0.6]], [[1000, 0.3], [2000, 0.5]]]}}))
+    assert sorted(report(tmp_path)["envs"][ENV]["variants"]) == ["a", "b"]
+    r = report(tmp_path, baseline="a", alternates=True)["envs"][ENV]
+    assert sorted(r["variants"]) == ["a", "a~average", "b", "b~average"]
+    finals = {v: d["metrics"]["final_success"]["per_run"] for v, d in r["variants"].items()}
+    assert finals["a~average"] == pytest.approx([0.7, 0.8, 0.9])
+    assert finals["a"] == pytest.approx([0.4, 0.5, 0.6])
+    assert finals["b~average"] == pytest.approx([0.9, 0.7]) and finals["b"] == pytest.approx([0.6, 0.5])
+    assert r["probability_of_improvement"]["a~average"]["final_success"]["p"] == 1.0

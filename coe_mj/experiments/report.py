@@ -74,12 +74,15 @@ def split_tag(root: Path | str) -> tuple[str | None, Path]:
     return tag, Path(folder)
 
 
-def find_runs(roots: list[Path]) -> list[Run]:
+def find_runs(roots: list[Path], alternates: bool = False) -> list[Run]:
     """Every run folder under ``roots`` (a folder with ``config.json`` and ``metrics.jsonl``); a folder
     holding a ``compare_her.py`` result (``her.json``) gives that comparison's evaluation curves
     instead, SB3's runs among them, and its own run folders are not read twice. A root given as
     ``TAG=DIR`` names its variants ``VARIANT@TAG``, so that two folders holding the same variants (the
-    same agent with and without a switch, say) are compared rather than pooled."""
+    same agent with and without a switch, say) are compared rather than pooled. ``alternates``: each
+    run's second readings of the same agent (compare's ``ALTERNATES``: the averaged actor, act-time
+    stall escapes), where it logged them at every evaluation, as the variant ``VARIANT~KIND``."""
+    from coe_mj.experiments.compare import alternate_records
     from coe_mj.training.checkpoint import read_config, read_metrics
 
     runs, empty = [], []
@@ -93,6 +96,9 @@ def find_runs(roots: list[Path]) -> list[Run]:
             try:
                 d = json.loads(her.read_text())
                 runs += runs_from_curves(d["env"], d["curves"], int(d["eval_every"]), name=str(her.parent))
+                if alternates:
+                    runs += runs_from_curves(d["env"], alternate_curves_of(d.get("runs", {})),
+                                             int(d["eval_every"]), name=str(her.parent))
             except (ValueError, KeyError, TypeError) as e:
                 raise ConfigError(f"{str(her)!r} is not a compare_her result: {type(e).__name__}: "
                                   f"{e}") from None
@@ -111,6 +117,12 @@ def find_runs(roots: list[Path]) -> list[Run]:
             if missing:
                 raise ConfigError(f"{str(d)!r}: metrics.jsonl rows lack {missing}")
             runs.append(Run(d, str(config.get("env")), SEED_SUFFIX.sub("", d.name), config, rows))
+            for key, curve in (alternate_records(rows) if alternates else {}).items():
+                if key.endswith("_detour_set_curve"):
+                    continue
+                runs.append(Run(d, runs[-1].env, f"{runs[-1].variant}~{key.removesuffix('_curve')}", config,
+                                [{"epoch": r["epoch"], "env_steps": s, "eval_success_rate": y}
+                                 for r, (s, y) in zip(rows, curve, strict=True)]))
         if tag is not None:
             for r in runs[found:]:
                 r.variant = f"{r.variant}@{tag}"
@@ -405,6 +417,15 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def alternate_curves_of(runs: dict[str, list[dict[str, Any]]]) -> dict[str, list[list[tuple[int, float]]]]:
+    """A ``her.json``'s alternate evaluation curves (its run entries' ``{kind}_curve``, where every run
+    of the variant has one) as ``{"VARIANT~KIND": curves}``, the shape :func:`runs_from_curves` reads."""
+    from coe_mj.experiments.compare import ALTERNATES, alternate_curves
+
+    return {f"{v}~{kind}": c for v, entries in runs.items() for kind in ALTERNATES
+            if (c := alternate_curves(entries, kind)) is not None}
+
+
 def runs_from_curves(env: str, curves: dict[str, list[list[tuple[int, float]]]], eval_every: int,
                      name: str = "curve") -> list[Run]:
     """Runs given as evaluation curves (``[(env_steps, success), ...]`` per run and variant), such as
@@ -417,10 +438,11 @@ def runs_from_curves(env: str, curves: dict[str, list[list[tuple[int, float]]]],
 
 def build_report(roots: list[Path], out: Path, baseline: str | list[str] | None = None,
                  env: str | None = None, reps: int = 2000, seed: int = 0, plots: bool = True,
-                 runs: list[Run] | None = None, stem: str = "report") -> dict[str, Any]:
+                 runs: list[Run] | None = None, stem: str = "report", alternates: bool = False
+                 ) -> dict[str, Any]:
     """Write ``OUT/STEM.{md,json}`` and ``OUT/STEM_ENV.png`` for the runs under ``roots`` (or ``runs``);
     ``baseline``: one variant, a list of them or a comma-separated string (the probability of
-    improvement over each; the first is the primary one)."""
+    improvement over each; the first is the primary one); ``alternates``: see :func:`find_runs`."""
     from coe_mj.artifacts import atomic_write_bytes, atomic_write_json, provenance
 
     try:
@@ -429,7 +451,7 @@ def build_report(roots: list[Path], out: Path, baseline: str | list[str] | None 
         raise ConfigError(f"coe-mj report needs rliable ({e}); pip install 'coe-mj[report]'") from None
     if reps < 10:
         raise ConfigError(f"--reps must be >= 10, got {reps}")
-    runs = find_runs(roots) if runs is None else runs
+    runs = find_runs(roots, alternates) if runs is None else runs
     if env is not None:
         envs_there = sorted({r.env for r in runs})
         runs = [r for r in runs if r.env == env]

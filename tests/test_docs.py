@@ -917,56 +917,64 @@ def test_the_layer_norm_ddpg_notes_quote_the_committed_runs():
 
 def test_the_averaged_actor_notes_quote_the_committed_runs():
     """The lab notes', findings', status and README's numbers of the averaged actor in the large maze
-    against results/her_large_average (two seeds): its runs train as her_large_ln's first two seeds
-    (the same curves), the averaged actor's finals, last three, around the wall and 500 fresh pairs."""
+    against results/her_large_average (four seeds): its runs train as her_large_ln's seeds (the same
+    curves), the averaged actor's finals, last three, around the wall and 500 fresh pairs."""
     res = ROOT / "results"
     v = "coe-ddpg-insample-twin-junction+her"
+    seeds = (0, 1, 2, 3)
     d = json.loads((res / "her_large_average" / "her.json").read_text())
     assert d["missing_runs"] == [] and d["updates_per_step"] == 1
     assert "eval_actor_average_updates=4000" in d["command"] and "critic_layer_norm=true" in d["command"]
     ln = json.loads((res / "her_large_ln" / "her.json").read_text())
-    assert d["curves"][v] == ln["curves"][v][:2]  # the same training, bit for bit
+    assert d["curves"][v] == ln["curves"][v][:len(seeds)]  # the same training, bit for bit
     s = d["summary"][v]
-    assert s["final_success_per_seed"] == [0.84, 0.9] and s["average_final_success_per_seed"] == [0.96, 0.92]
+    assert s["final_success_per_seed"] == [0.84, 0.9, 0.84, 0.92]
+    assert s["average_final_success_per_seed"] == [0.96, 0.92, 0.94, 0.94]
     assert [f"{s[k]:.2f}" for k in ("average_final_success_mean", "average_final_last3_mean",
-                                    "average_detour_set_last3_mean", "final_last3_mean",
-                                    "detour_set_last3_mean", "mean_over_evals")] == \
-        ["0.94", "0.92", "0.84", "0.86", "0.77", "0.76"]
-    assert [f"{x:.2f}" for x in s["average_final_last3_per_seed"]] == ["0.95", "0.90"]
-    assert s["average_steps_to_90"] == [230_000, 182_000] and s["steps_to_90"] == [326_000, 294_000]
+                                    "average_detour_set_last3_mean", "final_success_mean",
+                                    "final_last3_mean", "detour_set_last3_mean", "mean_over_evals")] == \
+        ["0.94", "0.93", "0.87", "0.88", "0.88", "0.81", "0.77"]
+    assert [f"{x:.2f}" for x in s["average_final_last3_per_seed"]] == ["0.95", "0.90", "0.94", "0.95"]
+    assert s["average_steps_to_90"] == [230_000, 182_000, 214_000, 182_000]
+    assert s["steps_to_90"] == [326_000, 294_000, 238_000, 206_000]
     runs = d["runs"][v]
-    assert f"{mean_over_run([r['average_curve'] for r in runs]):.2f}" == "0.80"
+    assert f"{mean_over_run([r['average_curve'] for r in runs]):.2f}" == "0.81"
     higher = [sum(b[1] > a[1] for a, b in zip(c, r["average_curve"], strict=True))
               for c, r in zip(d["curves"][v], runs, strict=True)]
     lower = [sum(b[1] < a[1] for a, b in zip(c, r["average_curve"], strict=True))
              for c, r in zip(d["curves"][v], runs, strict=True)]
-    assert higher == [35, 38] and lower == [10, 8] and all(len(c) == 49 for c in d["curves"][v])
+    assert higher == [35, 38, 32, 34] and lower == [10, 8, 11, 11]
+    assert all(len(c) == 49 for c in d["curves"][v])
     last10 = [[y for _, y in r["average_curve"][-10:]] for r in runs]
-    assert [(min(x), max(x)) for x in last10] == [(0.88, 0.96), (0.88, 0.94)]
+    assert [(min(x), max(x)) for x in last10] == [(0.88, 0.96), (0.88, 0.94), (0.88, 0.94), (0.94, 0.98)]
     assert [(min(y for _, y in c[-10:]), max(y for _, y in c[-10:])) for c in d["curves"][v]] == \
-        [(0.78, 0.94), (0.82, 0.9)]
-    assert [round(r["wall_seconds"] / 60) for r in runs] == [107, 105]
+        [(0.78, 0.94), (0.82, 0.9), (0.76, 0.94), (0.9, 0.98)]
+    assert [round(r["wall_seconds"] / 60) for r in runs] == [107, 105, 75, 78]
     folder = res / "her_large_average"
-    plain, avg = heldout500(folder, v, (0, 1)), heldout500(folder, v, (0, 1), of="_average")
-    assert plain == [0.858, 0.882] == heldout500(res / "her_large_ln", v, (0, 1)) and avg == [0.928, 0.916]
+    plain, avg = heldout500(folder, v, seeds), heldout500(folder, v, seeds, of="_average")
+    assert plain == [0.858, 0.882, 0.912, 0.936] == heldout500(res / "her_large_ln", v, seeds)
+    assert avg == [0.928, 0.916, 0.966, 0.942]
+    assert [f"{sum(x) / len(x):.2f}" for x in (plain, avg)] == ["0.90", "0.94"]
     assert json.loads((folder / "heldout500" / f"{v}-seed0_average_heldout500.json").read_text())[
         "policy"].endswith("actor_average.pt")
     notes = (ROOT / "docs" / "lab-notes.md").read_text()
-    assert "| the averaged actor | 2 | 0.96, 0.92 | 0.94 | 0.92 | 0.84 | 0.80 | 0.928, 0.916 (0.92) |" \
-        in notes
-    assert "| the actor (the same runs) | 2 | 0.84, 0.90 | 0.87 | 0.86 | 0.77 | 0.76 | " \
-        "0.858, 0.882 (0.87) |" in notes
+    assert "| the averaged actor | 4 | 0.96, 0.92, 0.94, 0.94 | 0.94 | 0.93 | 0.87 | 0.81 | " \
+        "0.928, 0.916, 0.966, 0.942 (0.94) |" in notes
+    assert "| the actor (the same runs) | 4 | 0.84, 0.90, 0.84, 0.92 | 0.88 | 0.88 | 0.81 | 0.77 | " \
+        "0.858, 0.882, 0.912, 0.936 (0.90) |" in notes
     flat = notes.replace("\n  ", " ")
-    assert "averaged actor scores higher at 35 and 38, lower at 10 and 8" in flat
-    assert "0.88–0.96 (seed 0) and 0.88–0.94 (seed 1), where the actor moves over 0.78–0.94 and " \
-        "0.82–0.90" in flat
-    assert "first reaches 90% at 230k and 182k env steps (the actor at 326k and 294k)" in flat
+    assert "averaged actor scores higher at 35, 38, 32 and 34, lower at 10, 8, 11 and 11" in flat
+    assert "0.88–0.96, 0.88–0.94, 0.88–0.94 and 0.94–0.98 (seeds 0–3), where the actor moves over " \
+        "0.78–0.94, 0.82–0.90, 0.76–0.94 and 0.90–0.98" in flat
+    assert "first reaches 90% at 230k, 182k, 214k and 182k env steps (the actor at 326k, 294k, 238k and " \
+        "206k)" in flat
     findings = (ROOT / "docs" / "findings.md").read_text().replace("\n   ", " ")
-    assert "ends at 0.96 and 0.92 on its first two seeds (0.84 and 0.90 with the last actor; 0.928 and " \
-        "0.916 on 500 fresh pairs)" in findings
-    assert "0.96 and 0.92 on seeds 0 and 1 (the actor 0.84 and 0.90; 0.928 and 0.916 on 500 fresh pairs)" in \
+    assert "ends at 0.96, 0.92, 0.94 and 0.94 on its first four seeds (mean 0.94; 0.84, 0.90, 0.84 and " \
+        "0.92 with the last actor; 0.94 on 500 fresh pairs" in findings
+    assert "0.96, 0.92, 0.94 and 0.94 on seeds 0–3 (mean 0.94; the actor 0.84, 0.90, 0.84 and 0.92; " \
+        "0.928, 0.916, 0.966 and 0.942 on 500 fresh pairs)" in \
         (ROOT / "docs" / "status.md").read_text().replace("\n  ", " ")
-    assert "ends at 0.96 and 0.92 on two seeds (0.84, 0.90 without; 0.92 on 500 fresh pairs)" in \
+    assert "ends at 0.94 on four seeds (0.96, 0.92, 0.94, 0.94; 0.88 without; 0.94 on 500 fresh pairs)" in \
         (ROOT / "README.md").read_text().replace("\n  ", " ")
 
 

@@ -957,12 +957,23 @@ def test_the_averaged_actor_notes_quote_the_committed_runs():
     assert [f"{sum(x) / len(x):.2f}" for x in (plain, avg)] == ["0.90", "0.94"]
     assert json.loads((folder / "heldout500" / f"{v}-seed0_average_heldout500.json").read_text())[
         "policy"].endswith("actor_average.pt")
+    rep = json.loads((folder / "vs_field" / "report.json").read_text())["envs"]["PointMaze_Large-v3"]
+    pi = {b: p[f"{v}~average@avg"]["final_success"] for b, p in
+          [(rep["baseline"], rep["probability_of_improvement"])] + list(rep["more_baselines"].items())}
+    assert {b: (f"{x['p']:.2f}", [f"{c:.2f}" for c in x["ci"]]) for b, x in pi.items()} == {
+        **{b: ("1.00", ["1.00", "1.00"]) for b in ("qrl+her@field", "ddpg+her@ln", "trl+her@trlln",
+                                                   "crl+her@field", "ddpg-mrn+her@field")},
+        f"{v}@ln": ("0.97", ["0.90", "1.00"])}
+    m = rep["variants"][f"{v}~average@avg"]["metrics"]["final_success"]
+    assert m["per_run"] == s["average_final_success_per_seed"]
+    assert (f"{m['iqm']:.2f}", [f"{c:.2f}" for c in m["ci"]]) == ("0.94", ["0.92", "0.96"])
     notes = (ROOT / "docs" / "lab-notes.md").read_text()
     assert "| the averaged actor | 4 | 0.96, 0.92, 0.94, 0.94 | 0.94 | 0.93 | 0.87 | 0.81 | " \
         "0.928, 0.916, 0.966, 0.942 (0.94) |" in notes
     assert "| the actor (the same runs) | 4 | 0.84, 0.90, 0.84, 0.92 | 0.88 | 0.88 | 0.81 | 0.77 | " \
         "0.858, 0.882, 0.912, 0.936 (0.90) |" in notes
     flat = notes.replace("\n  ", " ")
+    assert "Over the same runs' actor it is 0.97 [0.90, 1.00]. Its IQM final is 0.94 [0.92, 0.96]" in flat
     assert "averaged actor scores higher at 35, 38, 32 and 34, lower at 10, 8, 11 and 11" in flat
     assert "0.88–0.96, 0.88–0.94, 0.88–0.94 and 0.94–0.98 (seeds 0–3), where the actor moves over " \
         "0.78–0.94, 0.82–0.90, 0.76–0.94 and 0.90–0.98" in flat

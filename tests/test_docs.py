@@ -917,76 +917,83 @@ def test_the_layer_norm_ddpg_notes_quote_the_committed_runs():
 
 def test_the_averaged_actor_notes_quote_the_committed_runs():
     """The lab notes', findings', status and README's numbers of the averaged actor in the large maze
-    against results/her_large_average (four seeds): its runs train as her_large_ln's seeds (the same
+    against results/her_large_average (five seeds): its runs train as her_large_ln's seeds (the same
     curves), the averaged actor's finals, last three, around the wall and 500 fresh pairs."""
     res = ROOT / "results"
     v = "coe-ddpg-insample-twin-junction+her"
-    seeds = (0, 1, 2, 3)
+    seeds = (0, 1, 2, 3, 4)
     d = json.loads((res / "her_large_average" / "her.json").read_text())
     assert d["missing_runs"] == [] and d["updates_per_step"] == 1
     assert "eval_actor_average_updates=4000" in d["command"] and "critic_layer_norm=true" in d["command"]
     ln = json.loads((res / "her_large_ln" / "her.json").read_text())
     assert d["curves"][v] == ln["curves"][v][:len(seeds)]  # the same training, bit for bit
     s = d["summary"][v]
-    assert s["final_success_per_seed"] == [0.84, 0.9, 0.84, 0.92]
-    assert s["average_final_success_per_seed"] == [0.96, 0.92, 0.94, 0.94]
+    assert s["final_success_per_seed"] == [0.84, 0.9, 0.84, 0.92, 0.86]
+    assert s["average_final_success_per_seed"] == [0.96, 0.92, 0.94, 0.94, 0.86]
     assert [f"{s[k]:.2f}" for k in ("average_final_success_mean", "average_final_last3_mean",
                                     "average_detour_set_last3_mean", "final_success_mean",
                                     "final_last3_mean", "detour_set_last3_mean", "mean_over_evals")] == \
-        ["0.94", "0.93", "0.87", "0.88", "0.88", "0.81", "0.77"]
-    assert [f"{x:.2f}" for x in s["average_final_last3_per_seed"]] == ["0.95", "0.90", "0.94", "0.95"]
-    assert s["average_steps_to_90"] == [230_000, 182_000, 214_000, 182_000]
-    assert s["steps_to_90"] == [326_000, 294_000, 238_000, 206_000]
+        ["0.92", "0.92", "0.85", "0.87", "0.87", "0.79", "0.76"]
+    assert [f"{x:.2f}" for x in s["average_final_last3_per_seed"]] == ["0.95", "0.90", "0.94", "0.95", "0.86"]
+    assert s["average_steps_to_90"] == [230000, 182000, 214000, 182000, None]
+    assert s["steps_to_90"] == [326000, 294000, 238000, 206000, None]
     runs = d["runs"][v]
-    assert f"{mean_over_run([r['average_curve'] for r in runs]):.2f}" == "0.81"
+    assert f"{mean_over_run([r['average_curve'] for r in runs]):.2f}" == "0.79"
     higher = [sum(b[1] > a[1] for a, b in zip(c, r["average_curve"], strict=True))
               for c, r in zip(d["curves"][v], runs, strict=True)]
     lower = [sum(b[1] < a[1] for a, b in zip(c, r["average_curve"], strict=True))
              for c, r in zip(d["curves"][v], runs, strict=True)]
-    assert higher == [35, 38, 32, 34] and lower == [10, 8, 11, 11]
+    assert higher == [35, 38, 32, 34, 29] and lower == [10, 8, 11, 11, 9]
     assert all(len(c) == 49 for c in d["curves"][v])
     last10 = [[y for _, y in r["average_curve"][-10:]] for r in runs]
-    assert [(min(x), max(x)) for x in last10] == [(0.88, 0.96), (0.88, 0.94), (0.88, 0.94), (0.94, 0.98)]
+    assert [(min(x), max(x)) for x in last10] == \
+        [(0.88, 0.96), (0.88, 0.94), (0.88, 0.94), (0.94, 0.98), (0.82, 0.86)]
     assert [(min(y for _, y in c[-10:]), max(y for _, y in c[-10:])) for c in d["curves"][v]] == \
-        [(0.78, 0.94), (0.82, 0.9), (0.76, 0.94), (0.9, 0.98)]
-    assert [round(r["wall_seconds"] / 60) for r in runs] == [107, 105, 75, 78]
+        [(0.78, 0.94), (0.82, 0.9), (0.76, 0.94), (0.9, 0.98), (0.8, 0.86)]
+    assert [round(r["wall_seconds"] / 60) for r in runs] == [107, 105, 75, 78, 83]
     folder = res / "her_large_average"
     plain, avg = heldout500(folder, v, seeds), heldout500(folder, v, seeds, of="_average")
-    assert plain == [0.858, 0.882, 0.912, 0.936] == heldout500(res / "her_large_ln", v, seeds)
-    assert avg == [0.928, 0.916, 0.966, 0.942]
-    assert [f"{sum(x) / len(x):.2f}" for x in (plain, avg)] == ["0.90", "0.94"]
+    assert plain == [0.858, 0.882, 0.912, 0.936, 0.886] == heldout500(res / "her_large_ln", v, seeds)
+    assert avg == [0.928, 0.916, 0.966, 0.942, 0.884]
+    assert [f"{sum(x) / len(x):.2f}" for x in (plain, avg)] == ["0.89", "0.93"]
     assert json.loads((folder / "heldout500" / f"{v}-seed0_average_heldout500.json").read_text())[
         "policy"].endswith("actor_average.pt")
     rep = json.loads((folder / "vs_field" / "report.json").read_text())["envs"]["PointMaze_Large-v3"]
     pi = {b: p[f"{v}~average@avg"]["final_success"] for b, p in
           [(rep["baseline"], rep["probability_of_improvement"])] + list(rep["more_baselines"].items())}
     assert {b: (f"{x['p']:.2f}", [f"{c:.2f}" for c in x["ci"]]) for b, x in pi.items()} == {
-        **{b: ("1.00", ["1.00", "1.00"]) for b in ("qrl+her@field", "ddpg+her@ln", "trl+her@trlln",
-                                                   "crl+her@field", "ddpg-mrn+her@field")},
-        f"{v}@ln": ("0.97", ["0.90", "1.00"])}
+        "qrl+her@field": ("1.00", ["1.00", "1.00"]),
+        "ddpg+her@ln": ("0.94", ["0.76", "1.00"]),
+        "trl+her@trlln": ("1.00", ["1.00", "1.00"]),
+        "crl+her@field": ("1.00", ["1.00", "1.00"]),
+        "ddpg-mrn+her@field": ("1.00", ["1.00", "1.00"]),
+        f"{v}@ln": ("0.88", ["0.60", "1.00"])}
     m = rep["variants"][f"{v}~average@avg"]["metrics"]["final_success"]
     assert m["per_run"] == s["average_final_success_per_seed"]
-    assert (f"{m['iqm']:.2f}", [f"{c:.2f}" for c in m["ci"]]) == ("0.94", ["0.92", "0.96"])
+    assert (f"{m['iqm']:.2f}", [f"{c:.2f}" for c in m["ci"]]) == ("0.93", ["0.88", "0.95"])
     notes = (ROOT / "docs" / "lab-notes.md").read_text()
-    assert "| the averaged actor | 4 | 0.96, 0.92, 0.94, 0.94 | 0.94 | 0.93 | 0.87 | 0.81 | " \
-        "0.928, 0.916, 0.966, 0.942 (0.94) |" in notes
-    assert "| the actor (the same runs) | 4 | 0.84, 0.90, 0.84, 0.92 | 0.88 | 0.88 | 0.81 | 0.77 | " \
-        "0.858, 0.882, 0.912, 0.936 (0.90) |" in notes
     flat = notes.replace("\n  ", " ")
-    assert "Over the same runs' actor it is 0.97 [0.90, 1.00]. Its IQM final is 0.94 [0.92, 0.96]" in flat
-    assert "averaged actor scores higher at 35, 38, 32 and 34, lower at 10, 8, 11 and 11" in flat
-    assert "0.88–0.96, 0.88–0.94, 0.88–0.94 and 0.94–0.98 (seeds 0–3), where the actor moves over " \
-        "0.78–0.94, 0.82–0.90, 0.76–0.94 and 0.90–0.98" in flat
-    assert "first reaches 90% at 230k, 182k, 214k and 182k env steps (the actor at 326k, 294k, 238k and " \
-        "206k)" in flat
     findings = (ROOT / "docs" / "findings.md").read_text().replace("\n   ", " ")
-    assert "ends at 0.96, 0.92, 0.94 and 0.94 on its first four seeds (mean 0.94; 0.84, 0.90, 0.84 and " \
-        "0.92 with the last actor; 0.94 on 500 fresh pairs" in findings
-    assert "0.96, 0.92, 0.94 and 0.94 on seeds 0–3 (mean 0.94; the actor 0.84, 0.90, 0.84 and 0.92; " \
-        "0.928, 0.916, 0.966 and 0.942 on 500 fresh pairs)" in \
-        (ROOT / "docs" / "status.md").read_text().replace("\n  ", " ")
-    assert "ends at 0.94 on four seeds (0.96, 0.92, 0.94, 0.94; 0.88 without; 0.94 on 500 fresh pairs)" in \
-        (ROOT / "README.md").read_text().replace("\n  ", " ")
+    status = (ROOT / "docs" / "status.md").read_text().replace("\n  ", " ")
+    readme = (ROOT / "README.md").read_text().replace("\n  ", " ")
+    assert ("| the averaged actor | 5 | 0.96, 0.92, 0.94, 0.94, 0.86 | 0.92 | 0.92 | 0.85 | 0"
+         ".79 | 0.928, 0.916, 0.966, 0.942, 0.884 (0.93) |") in notes
+    assert ("| the actor (the same runs) | 5 | 0.84, 0.90, 0.84, 0.92, 0.86 | 0.87 | 0.87 | 0"
+         ".79 | 0.76 | 0.858, 0.882, 0.912, 0.936, 0.886 (0.89) |") in notes
+    assert ("averaged actor scores higher at 35, 38, 32, 34 and 29, lower at 10, 8, 11, 11 an"
+         "d 9") in flat
+    assert ("0.88–0.96, 0.88–0.94, 0.88–0.94, 0.94–0.98 and 0.82–0.86 (seeds 0–4), where the "
+         "actor moves over 0.78–0.94, 0.82–0.90, 0.76–0.94, 0.90–0.98 and 0.80–0.86") in flat
+    assert ("first reaches 90% at 230k, 182k, 214k, 182k and never env steps, seeds 0–4 (the "
+         "actor at 326k, 294k, 238k, 206k and never)") in flat
+    assert ("Its IQM final is 0.93 [0.88, 0.95]") in flat
+    assert ("normalised critic ends at 0.96, 0.92, 0.94, 0.94 and 0.86 on five seeds (mean 0."
+         "92; 0.84, 0.90, 0.84, 0.92 and 0.86 with the last actor; 0.93 on 500 fresh pairs"
+         ")") in findings
+    assert ("0.96, 0.92, 0.94, 0.94 and 0.86 on seeds 0–4 (mean 0.92; the actor 0.84, 0.90, 0"
+         ".84, 0.92 and 0.86; 0.928, 0.916, 0.966, 0.942 and 0.884 on 500 fresh pairs)") in status
+    assert ("ends at 0.92 on five seeds (0.96, 0.92, 0.94, 0.94, 0.86; 0.87 without; 0.93 on "
+         "500 fresh pairs)") in readme
 
 
 def test_the_layer_norm_trl_notes_quote_the_committed_runs():

@@ -82,7 +82,6 @@ def find_runs(roots: list[Path], alternates: bool = False) -> list[Run]:
     same agent with and without a switch, say) are compared rather than pooled. ``alternates``: each
     run's second readings of the same agent (compare's ``ALTERNATES``: the averaged actor, act-time
     stall escapes), where it logged them at every evaluation, as the variant ``VARIANT~KIND``."""
-    from coe_mj.experiments.compare import alternate_records
     from coe_mj.training.checkpoint import read_config, read_metrics
 
     runs, empty = [], []
@@ -116,13 +115,16 @@ def find_runs(roots: list[Path], alternates: bool = False) -> list[Run]:
             missing = [k for k in ("env_steps", "eval_success_rate") if k not in rows[-1]]
             if missing:
                 raise ConfigError(f"{str(d)!r}: metrics.jsonl rows lack {missing}")
-            runs.append(Run(d, str(config.get("env")), SEED_SUFFIX.sub("", d.name), config, rows))
-            for key, curve in (alternate_records(rows) if alternates else {}).items():
-                if key.endswith("_detour_set_curve"):
-                    continue
-                runs.append(Run(d, runs[-1].env, f"{runs[-1].variant}~{key.removesuffix('_curve')}", config,
-                                [{"epoch": r["epoch"], "env_steps": s, "eval_success_rate": y}
-                                 for r, (s, y) in zip(rows, curve, strict=True)]))
+            run = Run(d, str(config.get("env")), SEED_SUFFIX.sub("", d.name), config, rows)
+            runs.append(run)
+            if alternates:  # the run's entry as compare records it, read as a her.json's are
+                from coe_mj.experiments.compare import alternate_records
+
+                entry = {run.variant: [alternate_records(rows)]}
+                for variant, (curve,) in alternate_curves_of(entry).items():
+                    runs.append(Run(d, run.env, variant, config,
+                                    [{"epoch": r["epoch"], "env_steps": s, "eval_success_rate": y}
+                                     for r, (s, y) in zip(rows, curve, strict=True)]))
         if tag is not None:
             for r in runs[found:]:
                 r.variant = f"{r.variant}@{tag}"

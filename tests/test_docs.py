@@ -976,24 +976,22 @@ def test_the_averaged_actor_notes_quote_the_committed_runs():
     findings = (ROOT / "docs" / "findings.md").read_text().replace("\n   ", " ")
     status = (ROOT / "docs" / "status.md").read_text().replace("\n  ", " ")
     readme = (ROOT / "README.md").read_text().replace("\n  ", " ")
-    assert ("| the averaged actor | 5 | 0.96, 0.92, 0.94, 0.94, 0.86 | 0.92 | 0.92 | 0.85 | 0"
-         ".79 | 0.928, 0.916, 0.966, 0.942, 0.884 (0.93) |") in notes
-    assert ("| the actor (the same runs) | 5 | 0.84, 0.90, 0.84, 0.92, 0.86 | 0.87 | 0.87 | 0"
-         ".79 | 0.76 | 0.858, 0.882, 0.912, 0.936, 0.886 (0.89) |") in notes
-    assert ("averaged actor scores higher at 35, 38, 32, 34 and 29, lower at 10, 8, 11, 11 an"
-         "d 9") in flat
-    assert ("0.88–0.96, 0.88–0.94, 0.88–0.94, 0.94–0.98 and 0.82–0.86 (seeds 0–4), where the "
-         "actor moves over 0.78–0.94, 0.82–0.90, 0.76–0.94, 0.90–0.98 and 0.80–0.86") in flat
-    assert ("first reaches 90% at 230k, 182k, 214k, 182k and never env steps, seeds 0–4 (the "
-         "actor at 326k, 294k, 238k, 206k and never)") in flat
-    assert ("Its IQM final is 0.93 [0.88, 0.95]") in flat
-    assert ("normalised critic ends at 0.96, 0.92, 0.94, 0.94 and 0.86 on five seeds (mean 0."
-         "92; 0.84, 0.90, 0.84, 0.92 and 0.86 with the last actor; 0.93 on 500 fresh pairs"
-         ")") in findings
-    assert ("0.96, 0.92, 0.94, 0.94 and 0.86 on seeds 0–4 (mean 0.92; the actor 0.84, 0.90, 0"
-         ".84, 0.92 and 0.86; 0.928, 0.916, 0.966, 0.942 and 0.884 on 500 fresh pairs)") in status
-    assert ("ends at 0.92 on five seeds (0.96, 0.92, 0.94, 0.94, 0.86; 0.87 without; 0.93 on "
-         "500 fresh pairs)") in readme
+    assert "| the averaged actor | 5 | 0.96, 0.92, 0.94, 0.94, 0.86 | 0.92 | 0.92 | 0.85 | 0.79 | " \
+        "0.928, 0.916, 0.966, 0.942, 0.884 (0.93) |" in notes
+    assert "| the actor (the same runs) | 5 | 0.84, 0.90, 0.84, 0.92, 0.86 | 0.87 | 0.87 | 0.79 | 0.76 | " \
+        "0.858, 0.882, 0.912, 0.936, 0.886 (0.89) |" in notes
+    assert "averaged actor scores higher at 35, 38, 32, 34 and 29, lower at 10, 8, 11, 11 and 9" in flat
+    assert "0.88–0.96, 0.88–0.94, 0.88–0.94, 0.94–0.98 and 0.82–0.86 (seeds 0–4), where the actor moves " \
+        "over 0.78–0.94, 0.82–0.90, 0.76–0.94, 0.90–0.98 and 0.80–0.86" in flat
+    assert "first reaches 90% at 230k, 182k, 214k and 182k env steps on seeds 0–3 and never on seed 4 " \
+        "(the actor at 326k, 294k, 238k and 206k, and never)" in flat
+    assert "Its IQM final is 0.93 [0.88, 0.95]" in flat
+    assert "normalised critic ends at 0.96, 0.92, 0.94, 0.94 and 0.86 on five seeds (mean 0.92; 0.84, " \
+        "0.90, 0.84, 0.92 and 0.86 with the last actor; 0.93 on 500 fresh pairs)" in findings
+    assert "0.96, 0.92, 0.94, 0.94 and 0.86 on seeds 0–4 (mean 0.92; the actor 0.84, 0.90, 0.84, 0.92 " \
+        "and 0.86; 0.928, 0.916, 0.966, 0.942 and 0.884 on 500 fresh pairs)" in status
+    assert "ends at 0.92 on five seeds (0.96, 0.92, 0.94, 0.94, 0.86; 0.87 without; 0.93 on 500 fresh " \
+        "pairs)" in readme
 
 
 def test_the_layer_norm_trl_notes_quote_the_committed_runs():
